@@ -1,0 +1,44 @@
+# Entry points. Every target creates the virtual environment when it is missing.
+#   make demo    the main job: synthetic data, train EMLP + baselines, evaluate, report
+#   make verify  the whole test suite (unit tests + equivariance property suites + browser test)
+#   make bench   pytest-benchmark suites (speed ratios, side by side)
+#   make report  render reports/index.html from the latest results JSON
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.stack-installed
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+export PYTHONHASHSEED := 0
+
+.PHONY: setup verify test properties demo bench report clean
+
+$(STAMP): requirements/stack.txt pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q -r requirements/stack.txt 2>&1 | grep -v "is ignored: it is neither" || true
+	$(BIN)/python -m pip install -q --no-deps escnn==1.0.11
+	$(BIN)/python -m pip install -q --no-deps -e .
+	$(BIN)/python -c "import torch, escnn, emlp, eqcheck, eqhand; print('stack ok: torch', torch.__version__)"
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+verify: setup
+	$(BIN)/python -m pytest -p no:cacheprovider
+
+test: setup
+	$(BIN)/python -m pytest tests
+
+properties: setup
+	$(BIN)/python -m pytest -m equivariance properties
+
+demo: setup
+	$(BIN)/python -m eqhand.demo
+
+bench: setup
+	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only --benchmark-columns=min,mean,median,rounds -p no:cacheprovider
+
+report: setup
+	$(BIN)/eqcheck report --results reports/results.json --out reports/
+
+clean:
+	rm -rf $(VENV) build src/*.egg-info .pytest_cache
