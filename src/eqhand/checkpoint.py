@@ -1,0 +1,264 @@
+"""Training checkpoints: atomic writes, the latest and the best, exact resume, safe loading.
+
+A checkpoint is one ``torch.save`` file holding only tensors and JSON-able values (dicts, lists,
+str, int, float, bool, None), so it loads with ``torch.load(path, weights_only=True)`` and nothing
+else: no pickled classes, no code runs on load.
+
+Contents (``FORMAT_VERSION`` 1)::
+
+    format, eqhand_version, epoch (completed epochs), global_step,
+    model_config (JSON-able: name, preset, overrides, ...), topology_hash (the mesh's),
+    train_config (JSON-able), metrics (the last epoch's), best (the best metric so far),
+    model (state_dict), optimizer (state_dict), scheduler (state_dict),
+    rng (torch CPU / CUDA, numpy, python random states), extra (JSON-able)
+
+Writing goes to a temporary file in the same directory, is flushed and fsynced, then
+``os.replace``d over the target: a reader sees the old file or the new one, never half of one.
+``restore`` refuses a checkpoint whose model config or mesh topology differs from the model it is
+loaded into, and says which field differs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = [
+    "FORMAT_VERSION",
+    "CheckpointError",
+    "CheckpointMismatch",
+    "atomic_torch_save",
+    "rng_state",
+    "set_rng_state",
+    "make_checkpoint",
+    "save_checkpoint",
+    "load_checkpoint",
+    "check_compatible",
+    "restore",
+    "LATEST",
+    "BEST",
+]
+
+FORMAT_VERSION = 1
+LATEST = "latest.pt"
+BEST = "best.pt"
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint file is missing, unreadable or not an eqhand checkpoint."""
+
+
+class CheckpointMismatch(CheckpointError, ValueError):
+    """A checkpoint does not fit the model (config, mesh topology or parameter shapes differ)."""
+
+
+def _jsonable(value: Any, what: str) -> Any:
+    """Round-trip through JSON to prove the value is JSON-able (and drop tuples for lists)."""
+    try:
+        return json.loads(json.dumps(value))
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"{what} must be JSON-able (dict/list/str/int/float/bool/None) to be stored in a "
+            f"weights_only checkpoint: {exc}"
+        ) from None
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save(obj, path)`` through a temporary file + ``os.replace`` (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            torch.save(obj, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# random-number generator states, stored as tensors / ints only
+
+def rng_state() -> dict[str, Any]:
+    """The states of torch (CPU and every CUDA device), numpy's global and python's ``random``."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    state: dict[str, Any] = {
+        "torch": torch.get_rng_state(),
+        "numpy": {"kind": str(kind), "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)),
+                  "pos": int(pos), "has_gauss": int(has_gauss), "gauss": float(gauss)},
+        "python": {"version": int(version), "internal": list(internal),
+                   "gauss_next": None if gauss_next is None else float(gauss_next)},
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = list(torch.cuda.get_rng_state_all())
+    return state
+
+
+def set_rng_state(state: Mapping[str, Any]) -> None:
+    """Restore what :func:`rng_state` returned."""
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
+    p = state["python"]
+    random.setstate((p["version"], tuple(p["internal"]), p["gauss_next"]))
+    if "cuda" in state and torch.cuda.is_available():
+        cuda = state["cuda"]
+        if len(cuda) == torch.cuda.device_count():
+            torch.cuda.set_rng_state_all(cuda)
+
+
+# ---------------------------------------------------------------------------------------------
+
+def _unwrap(model: torch.nn.Module) -> torch.nn.Module:
+    return getattr(model, "module", model) if isinstance(model, torch.nn.parallel.DistributedDataParallel) else model
+
+
+def make_checkpoint(*, model: torch.nn.Module, model_config: Mapping[str, Any], topology_hash: str,
+                    epoch: int, global_step: int = 0, optimizer: torch.optim.Optimizer | None = None,
+                    scheduler: Any | None = None, train_config: Mapping[str, Any] | None = None,
+                    metrics: Mapping[str, Any] | None = None, best: Mapping[str, Any] | None = None,
+                    extra: Mapping[str, Any] | None = None, include_rng: bool = True) -> dict[str, Any]:
+    """The checkpoint dict (see the module docstring); tensors are moved to the CPU."""
+    from eqhand import __version__
+
+    def cpu(sd: Any) -> Any:
+        if isinstance(sd, torch.Tensor):
+            return sd.detach().cpu()
+        if isinstance(sd, dict):
+            return {k: cpu(v) for k, v in sd.items()}
+        if isinstance(sd, (list, tuple)):
+            return type(sd)(cpu(v) for v in sd)
+        return sd
+
+    return {
+        "format": FORMAT_VERSION,
+        "eqhand_version": __version__,
+        "epoch": int(epoch),
+        "global_step": int(global_step),
+        "model_config": _jsonable(dict(model_config), "model_config"),
+        "topology_hash": str(topology_hash),
+        "train_config": _jsonable(dict(train_config or {}), "train_config"),
+        "metrics": _jsonable(dict(metrics or {}), "metrics"),
+        "best": _jsonable(dict(best or {}), "best"),
+        "extra": _jsonable(dict(extra or {}), "extra"),
+        "model": cpu(_unwrap(model).state_dict()),
+        "optimizer": cpu(optimizer.state_dict()) if optimizer is not None else None,
+        "scheduler": scheduler.state_dict() if scheduler is not None else None,
+        "rng": rng_state() if include_rng else None,
+    }
+
+
+def save_checkpoint(path: str | os.PathLike, **kwargs: Any) -> Path:
+    """``atomic_torch_save(make_checkpoint(**kwargs), path)``."""
+    return atomic_torch_save(make_checkpoint(**kwargs), path)
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Load and validate a checkpoint with ``torch.load(..., weights_only=True)``."""
+    path = Path(path)
+    if path.is_dir():
+        for name in (BEST, LATEST):
+            if (path / name).is_file():
+                path = path / name
+                break
+        else:
+            raise CheckpointError(f"no checkpoint in directory {path}: expected {BEST} or {LATEST} there "
+                                  f"(written by `eqhand train --out {path}`)")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}; pass the .pt file written by `eqhand train` "
+                              f"(OUT/{LATEST} or OUT/{BEST})")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - anything torch.load raises means "not loadable"
+        raise CheckpointError(
+            f"cannot load {path} as a weights-only checkpoint ({type(exc).__name__}: {exc}). It is "
+            f"truncated, not a torch file, or holds pickled objects that eqhand refuses to load."
+        ) from None
+    if not isinstance(ckpt, dict) or "format" not in ckpt or "model" not in ckpt:
+        raise CheckpointError(f"{path} is a torch file but not an eqhand checkpoint (no 'format'/'model' keys)")
+    if ckpt["format"] != FORMAT_VERSION:
+        raise CheckpointError(f"{path} has checkpoint format {ckpt['format']}, this eqhand reads format "
+                              f"{FORMAT_VERSION}; retrain or load it with the eqhand version that wrote it")
+    ckpt["path"] = str(path)
+    return ckpt
+
+
+def _diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(a) | set(b)):
+        name = f"{prefix}{k}"
+        if k not in a:
+            out.append(f"{name}: missing in the checkpoint, model has {b[k]!r}")
+        elif k not in b:
+            out.append(f"{name}: checkpoint has {a[k]!r}, missing in the model's config")
+        elif isinstance(a[k], Mapping) and isinstance(b[k], Mapping):
+            out.extend(_diff(a[k], b[k], name + "."))
+        elif a[k] != b[k]:
+            out.append(f"{name}: checkpoint has {a[k]!r}, model has {b[k]!r}")
+    return out
+
+
+def check_compatible(ckpt: Mapping[str, Any], *, model_config: Mapping[str, Any] | None = None,
+                     topology_hash: str | None = None, model: torch.nn.Module | None = None) -> None:
+    """Raise :class:`CheckpointMismatch` naming every field where ``ckpt`` differs from the model."""
+    where = ckpt.get("path", "the checkpoint")
+    if topology_hash is not None and ckpt.get("topology_hash") != topology_hash:
+        raise CheckpointMismatch(
+            f"{where} was trained on a mesh with topology hash {ckpt.get('topology_hash')!r}, the current "
+            f"template has {topology_hash!r}: vertex order or faces differ, so its vertices would be "
+            f"misread. Retrain on the current template (or load it with the template it was trained on)."
+        )
+    if model_config is not None:
+        diffs = _diff(ckpt.get("model_config", {}), _jsonable(dict(model_config), "model_config"))
+        if diffs:
+            raise CheckpointMismatch(
+                f"{where} was written for a different model configuration:\n  " + "\n  ".join(diffs)
+                + "\nBuild the model from the checkpoint's model_config (eqhand.train.model_from_checkpoint) "
+                  "or train a new checkpoint for this configuration."
+            )
+    if model is not None:
+        own = _unwrap(model).state_dict()
+        saved = ckpt["model"]
+        problems = [f"{k}: missing in the checkpoint" for k in own if k not in saved]
+        problems += [f"{k}: not a parameter of the model" for k in saved if k not in own]
+        problems += [f"{k}: checkpoint shape {tuple(saved[k].shape)}, model shape {tuple(own[k].shape)}"
+                     for k in own if k in saved and tuple(saved[k].shape) != tuple(own[k].shape)]
+        if problems:
+            shown = problems[:8] + ([f"... and {len(problems) - 8} more"] if len(problems) > 8 else [])
+            raise CheckpointMismatch(f"{where} does not fit the model's parameters:\n  " + "\n  ".join(shown))
+
+
+def restore(ckpt: Mapping[str, Any], model: torch.nn.Module, optimizer: torch.optim.Optimizer | None = None,
+            scheduler: Any | None = None, *, model_config: Mapping[str, Any] | None = None,
+            topology_hash: str | None = None, restore_rng: bool = True) -> int:
+    """Load model (and optimiser, scheduler, RNG) states from ``ckpt``; return the completed epochs.
+
+    Checks :func:`check_compatible` first, so a mismatched model is refused before anything changes.
+    """
+    check_compatible(ckpt, model_config=model_config, topology_hash=topology_hash, model=model)
+    _unwrap(model).load_state_dict(ckpt["model"])
+    if optimizer is not None:
+        if ckpt.get("optimizer") is None:
+            raise CheckpointError(f"{ckpt.get('path', 'checkpoint')} holds no optimiser state; it cannot resume training")
+        optimizer.load_state_dict(ckpt["optimizer"])
+    if scheduler is not None and ckpt.get("scheduler") is not None:
+        scheduler.load_state_dict(ckpt["scheduler"])
+    if restore_rng and ckpt.get("rng") is not None:
+        set_rng_state(ckpt["rng"])
+    return int(ckpt["epoch"])

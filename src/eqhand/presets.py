@@ -1,0 +1,142 @@
+"""Training presets: the paper's schedule and a CPU schedule that trains in minutes.
+
+``paper`` (section 3.7): Adam, learning rate 1e-5 halved every 100 epochs, 1000 epochs, batch 8,
+256x256 images, no data augmentation, ``L = L_v + 10 L_l`` from the first epoch, the model's
+``paper`` size preset. Two options follow the authors' public code instead of the text:
+``laplacian_from_epoch=50`` (MSE only for the first 50 epochs) and ``lr=1e-3``
+(:data:`AUTHORS_CODE`).
+
+``cpu``: the same loss, optimiser and model structure at the ``small`` size preset, on 64x64
+images, with a larger learning rate and a short schedule, so that each model reaches a meaningful
+error in a few minutes on 2 CPU cores. Its measured results are in docs/TRAINING.md (written from
+``eqhand compare --preset cpu``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["TrainConfig", "PRESETS", "AUTHORS_CODE", "get_preset", "preset_names", "apply_overrides"]
+
+
+@dataclass
+class TrainConfig:
+    """Everything that determines a training run (stored in every checkpoint as a JSON dict).
+
+    **Arguments:**
+
+    - ``model``: ``emlp``, ``mlp`` or ``gnn`` (``eqhand.registry.build_model``'s names).
+    - ``model_preset``: the model's size preset (``paper`` or ``small``); ``model_overrides`` its kwargs.
+    - ``epochs``, ``batch_size`` (global: split over DDP ranks), ``lr``, ``lr_step_epochs``,
+      ``lr_gamma``: Adam with ``StepLR(step_size=lr_step_epochs, gamma=lr_gamma)`` stepped per epoch.
+    - ``image_size``: square input size; data of another size is resized (exactly by area averaging
+      when the sizes divide, which commutes with 90-degree rotations).
+    - ``lambda_v``, ``lambda_l``: loss weights (1 and 10); ``laplacian_from_epoch``: epochs trained
+      with ``lambda_l = 0`` first (0 = the paper's text, 50 = the authors' code).
+    - ``loss_unit_mm``: coordinates are divided by this before the loss (1 = mm^2).
+    - ``seed``; ``deterministic`` (``torch.use_deterministic_algorithms`` during training).
+    - ``num_workers``: DataLoader workers (seeded from ``seed``, epoch and worker id).
+    - ``max_steps``: stop after this many optimiser steps in total (smoke tests); ``None`` = no cap.
+    - ``max_train_samples``: use only the first n training samples; ``None`` = all.
+    - ``val_split``: the split evaluated after each ``val_every`` epochs to choose the best checkpoint.
+    - ``weight_decay``, ``grad_clip`` (max global norm or ``None``).
+    """
+
+    model: str = "emlp"
+    model_preset: str = "small"
+    model_overrides: dict[str, Any] = field(default_factory=dict)
+    epochs: int = 1000
+    batch_size: int = 8
+    lr: float = 1e-5
+    lr_step_epochs: int = 100
+    lr_gamma: float = 0.5
+    image_size: int = 256
+    lambda_v: float = 1.0
+    lambda_l: float = 10.0
+    laplacian_from_epoch: int = 0
+    loss_unit_mm: float = 1.0
+    seed: int = 0
+    deterministic: bool = True
+    num_workers: int = 0
+    max_steps: int | None = None
+    max_train_samples: int | None = None
+    val_split: str | None = "val"
+    val_every: int = 1
+    val_batch_size: int = 32
+    weight_decay: float = 0.0
+    grad_clip: float | None = None
+    preset: str = "custom"
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"TrainConfig: unknown fields {unknown}; known fields are {sorted(names)}")
+        return cls(**d)
+
+    def validate(self) -> TrainConfig:
+        def positive(name: str, allow_none: bool = False) -> None:
+            v = getattr(self, name)
+            if v is None and allow_none:
+                return
+            if v is None or v <= 0:
+                raise ValueError(f"TrainConfig.{name} must be > 0, got {name}={v!r}")
+
+        for n in ("epochs", "batch_size", "lr", "lr_step_epochs", "lr_gamma", "image_size", "loss_unit_mm",
+                  "val_every", "val_batch_size"):
+            positive(n)
+        for n in ("max_steps", "max_train_samples", "grad_clip"):
+            positive(n, allow_none=True)
+        if self.laplacian_from_epoch < 0 or self.num_workers < 0 or self.lambda_v < 0 or self.lambda_l < 0:
+            raise ValueError("TrainConfig: laplacian_from_epoch, num_workers, lambda_v and lambda_l must be >= 0, got "
+                             f"{self.laplacian_from_epoch}, {self.num_workers}, {self.lambda_v}, {self.lambda_l}")
+        return self
+
+
+#: The two settings where the authors' public code differs from the paper's text.
+AUTHORS_CODE: dict[str, Any] = {"laplacian_from_epoch": 50, "lr": 1e-3}
+
+# Base settings per preset, then per-model adjustments.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {
+        "base": dict(model_preset="paper", epochs=1000, batch_size=8, lr=1e-5, lr_step_epochs=100,
+                     lr_gamma=0.5, image_size=256, laplacian_from_epoch=0),
+        "per_model": {},
+    },
+    "cpu": {
+        "base": dict(model_preset="small", epochs=40, batch_size=16, lr=2e-3, lr_step_epochs=15,
+                     lr_gamma=0.5, image_size=64, laplacian_from_epoch=0, val_every=5,
+                     max_train_samples=None),
+        "per_model": {},
+    },
+}
+
+
+def preset_names() -> list[str]:
+    return sorted(PRESETS)
+
+
+def get_preset(name: str, model: str = "emlp", **overrides: Any) -> TrainConfig:
+    """The :class:`TrainConfig` of preset ``name`` for ``model``, with ``overrides`` applied last."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown training preset {name!r}; choose one of {preset_names()}")
+    p = PRESETS[name]
+    d: dict[str, Any] = {**p["base"], **p["per_model"].get(model, {}), "model": model, "preset": name}
+    cfg = TrainConfig.from_dict(d)
+    return apply_overrides(cfg, overrides)
+
+
+def apply_overrides(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
+    """A copy of ``cfg`` with ``overrides`` (field name -> value; ``None`` values are skipped)."""
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    bad = sorted(k for k in overrides if k not in names)
+    if bad:
+        raise ValueError(f"unknown training settings {bad}; known settings are {sorted(names)}")
+    new = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    return new.validate()
