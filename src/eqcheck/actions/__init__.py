@@ -1,0 +1,25 @@
+"""How group elements act on data: images, escnn field tensors, feature vectors, points, tuples.
+
+Every :class:`Action` has ``group``, ``name``, ``action(g, x)`` (pure), ``is_exact(g)``,
+``validate(x)``, ``exact_elements()`` and ``mask(y)``; see :mod:`eqcheck.actions.base`.
+"""
+
+from eqcheck.actions.base import Action
+from eqcheck.actions.fields import FieldTypeAction
+from eqcheck.actions.image import ImageRotation
+from eqcheck.actions.image_to_mesh import ImageToMesh
+from eqcheck.actions.pair import Pair
+from eqcheck.actions.points import PointsRotation
+from eqcheck.actions.reps import RepAction
+from eqcheck.actions.trivial import Trivial
+
+__all__ = [
+    "Action",
+    "ImageRotation",
+    "FieldTypeAction",
+    "RepAction",
+    "PointsRotation",
+    "Pair",
+    "Trivial",
+    "ImageToMesh",
+]

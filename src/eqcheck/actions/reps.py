@@ -1,0 +1,215 @@
+"""A representation acting on the trailing feature axes: :class:`RepAction`.
+
+For a representation ``rho`` of dimension ``d`` and data ``x`` of shape ``(..., *shape)`` with
+``prod(shape) == d`` (default ``shape = (d,)``), the action is a matrix product on the flattened
+trailing axes (row-major):
+
+.. math::  (g.x)_{..., i} = \\sum_j \\rho(g)_{ij}\\, x_{..., j}.
+
+``rho`` is either an eqcheck :class:`~eqcheck.representations.Representation` or an **emlp**
+``Rep`` bound to a group (``emlp.reps.V(emlp.groups.SO(3))``, ``954 * V``, ``V**2 + V``, ...),
+read directly: its matrix is ``rep.rho_dense(M)`` with ``M`` the group element's defining matrix,
+``R(theta)`` for emlp ``SO(2)`` / ``O(2)``, 3x3 for ``SO(3)`` / ``O(3)``, and the ``k``-th power
+of emlp's cyclic shift for ``Z(n)``. Elements of C_N and SO(2) reach SO(3) reps through the
+canonical embedding ``theta -> Rz(theta)``. emlp's ``SO(2)`` Lie algebra generator is
+``[[0, -1], [1, 0]]``, so ``expm(theta A) = R(theta)``: the same counter-clockwise matrices.
+
+emlp returns float32 matrices unless jax's x64 mode is on (importing escnn turns it on); the
+adapter asks jax for float64 inside ``jax.experimental.enable_x64()`` either way and caches every
+matrix per element (building dense emlp matrices is slow).
+
+>>> import torch
+>>> from eqcheck.groups import SO2
+>>> from eqcheck.representations import irrep, trivial
+>>> act = RepAction(trivial(SO2()) + irrep(SO2(), 1))
+>>> act(SO2().element(degrees=90), torch.tensor([[5.0, 1.0, 0.0]])).round().tolist()
+[[5.0, 0.0, 1.0]]
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+import torch
+
+from eqcheck.actions.base import Action
+from eqcheck.errors import InvalidArgument, ShapeMismatch
+from eqcheck.groups import SO2, SO3, C, Element, Group
+from eqcheck.representations import Representation
+
+__all__ = ["RepAction", "is_emlp_rep", "emlp_group_of"]
+
+_CACHE_SIZE = 1024
+
+
+def is_emlp_rep(rep: Any) -> bool:
+    """True for an emlp ``Rep`` (checked without importing emlp)."""
+    return type(rep).__module__.startswith("emlp.") and hasattr(rep, "rho_dense")
+
+
+def _emlp_groups_in(rep: Any) -> list[Any]:
+    """The emlp groups bound anywhere in ``rep`` (ScalarRep's ``G`` is a shared global: skipped)."""
+    found = []
+    if type(rep).__name__ != "ScalarRep" and getattr(rep, "G", None) is not None:
+        found.append(rep.G)
+    sub = getattr(rep, "reps", None)
+    if isinstance(sub, dict):
+        for r in sub:
+            found += _emlp_groups_in(r)
+    return found
+
+
+def emlp_group_of(rep: Any) -> Any | None:
+    """The emlp group ``rep`` is bound to, or ``None`` (unbound, or scalars only)."""
+    groups = _emlp_groups_in(rep)
+    for G in groups[1:]:
+        if G != groups[0]:
+            raise InvalidArgument(f"emlp rep {rep} mixes groups {groups[0]} and {G}; bind it to one group")
+    return groups[0] if groups else None
+
+
+def _eqcheck_group_of_emlp(G: Any) -> Group:
+    kind, args = type(G).__name__, tuple(getattr(G, "args", ()))
+    if kind in ("SO", "O") and args in ((2,), (3,)):
+        return SO2() if args == (2,) else SO3()
+    if kind == "Z" and len(args) == 1:
+        return C(int(args[0]))
+    raise InvalidArgument(
+        f"RepAction reads emlp reps of SO(2), O(2), SO(3), O(3) (rotations only) and Z(n); got a rep of "
+        f"{G}. Wrap other groups in an eqcheck Representation instead"
+    )
+
+
+def _x64():
+    try:
+        from jax.experimental import enable_x64
+    except ImportError:  # pragma: no cover - newer jax
+        return contextlib.nullcontext()
+    return enable_x64()
+
+
+class RepAction(Action):
+    """``rho(g)`` acting on the flattened trailing axes of shape ``shape`` (default ``(rho.dim,)``).
+
+    **Arguments:**
+
+    - ``rep``: an eqcheck Representation or an emlp Rep bound to a group.
+    - ``shape``: the trailing shape the representation acts on (an int or a tuple whose product is
+      the dimension), e.g. ``(954, 3)`` for ``954 * V`` on vertices ``(B, 954, 3)``.
+    - ``group``: the group whose elements are fed in (default: the representation's group); it
+      must embed into the representation's group (e.g. ``C(8)`` for an emlp ``SO(3)`` rep).
+    """
+
+    always_exact = True
+
+    def __init__(self, rep: Any, shape: Any = None, group: Group | None = None):
+        if isinstance(rep, Representation):
+            self.kind = "eqcheck"
+            rep_group, dim, rep_name = rep.group, rep.dim, rep.name
+        elif is_emlp_rep(rep):
+            self.kind = "emlp"
+            G = emlp_group_of(rep)
+            if G is None and group is None:
+                raise InvalidArgument(
+                    f"RepAction: the emlp rep {rep} is not bound to a group; bind it, e.g. "
+                    f"rep(emlp.groups.SO(3)), or pass group=..."
+                )
+            rep_group = _eqcheck_group_of_emlp(G) if G is not None else group
+            try:
+                dim = int(rep.size())
+            except Exception as exc:
+                raise InvalidArgument(
+                    f"RepAction: cannot read the size of the emlp rep {rep} ({type(exc).__name__}); bind it "
+                    f"to a group, e.g. rep(emlp.groups.SO(3))"
+                ) from exc
+            self._emlp_G = G
+            rep_name = f"emlp {rep}"
+        else:
+            raise InvalidArgument(
+                f"RepAction expects an eqcheck Representation or an emlp Rep, got {rep!r} of type "
+                f"{type(rep).__name__}"
+            )
+        group = rep_group if group is None else group
+        if not isinstance(group, Group):
+            raise InvalidArgument(f"group must be an eqcheck Group, got {group!r}")
+        if not group.embeds_into(rep_group):
+            raise InvalidArgument(
+                f"RepAction: elements of {group.name} do not embed into {rep_group.name}, the group of {rep_name}"
+            )
+        super().__init__(group)
+        self.rep = rep
+        self.rep_group = rep_group
+        self.dim = dim
+        self.shape = self._check_shape(shape, dim, rep_name)
+        self.name = f"RepAction({rep_name}, dim {dim})"
+        self._cache: OrderedDict = OrderedDict()
+
+    @staticmethod
+    def _check_shape(shape: Any, dim: int, rep_name: str) -> tuple[int, ...]:
+        if shape is None:
+            return (dim,)
+        if isinstance(shape, int) and not isinstance(shape, bool):
+            shape = (shape,)
+        try:
+            shape = tuple(int(s) for s in shape)
+        except TypeError as exc:
+            raise InvalidArgument(f"shape must be an int or a tuple of ints, got {shape!r}") from exc
+        if math.prod(shape) != dim:
+            raise InvalidArgument(
+                f"shape={shape} holds {math.prod(shape)} numbers but {rep_name} has dimension {dim}; "
+                f"the trailing axes must flatten to the representation's dimension"
+            )
+        return shape
+
+    def validate(self, x: Any) -> None:
+        if not isinstance(x, torch.Tensor):
+            raise InvalidArgument(f"{self.name}: expected a torch.Tensor (..., {self._layout()}), got {type(x).__name__}")
+        k = len(self.shape)
+        if x.dim() < k or tuple(x.shape[x.dim() - k:]) != self.shape:
+            raise ShapeMismatch(
+                f"{self.name}: expected trailing shape {self.shape} (layout (..., {self._layout()})), got shape "
+                f"{tuple(x.shape)}; pass shape=... to RepAction if the features span several axes"
+            )
+        if not x.is_floating_point():
+            raise InvalidArgument(f"{self.name}: expected a floating-point tensor, got dtype {x.dtype}")
+
+    def _layout(self) -> str:
+        return ", ".join(str(s) for s in self.shape)
+
+    def matrix(self, g: Element) -> torch.Tensor:
+        """``rho(g)``: float64 CPU tensor ``(dim, dim)``, cached per element."""
+        g = self.group.coerce(g)
+        m = self._cache.get(g)
+        if m is None:
+            m = self._compute(g)
+            if m.shape != (self.dim, self.dim):
+                raise ShapeMismatch(f"{self.name}: rho({g.label}) has shape {tuple(m.shape)}, expected ({self.dim}, {self.dim})")
+            self._cache[g] = m
+            if len(self._cache) > _CACHE_SIZE:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(g)
+        return m
+
+    def _compute(self, g: Element) -> torch.Tensor:
+        h = self.rep_group.coerce(g)
+        if self.kind == "eqcheck":
+            return self.rep(h)
+        if self._emlp_G is not None and type(self._emlp_G).__name__ == "Z":
+            gen = np.asarray(self._emlp_G.discrete_generators[0].to_dense(), dtype=np.float64)
+            M = np.linalg.matrix_power(gen, h.index)
+        else:
+            M = h.matrix.numpy()
+        with _x64():
+            out = np.asarray(self.rep.rho_dense(M), dtype=np.float64)
+        return torch.from_numpy(out.copy())
+
+    def apply(self, g: Element, x: torch.Tensor) -> torch.Tensor:
+        rho = self.matrix(g).to(dtype=x.dtype, device=x.device)
+        lead = x.shape[: x.dim() - len(self.shape)]
+        flat = x.reshape(*lead, self.dim)
+        return (flat @ rho.T).reshape(x.shape)
