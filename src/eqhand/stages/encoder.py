@@ -1,0 +1,273 @@
+r"""Stage 1 of the paper (section 3.3): a C8 steerable CNN from an RGB image to regular fields.
+
+The encoder is an escnn network on the gspace ``rot2dOnR2(8)`` (C8 acting on Z^2). It satisfies
+
+.. math::
+
+    E(\,g \cdot x\,) = g \cdot E(x), \qquad (g \cdot f)(u) = \rho_\mathrm{reg}(g)\, f(g^{-1} u),
+
+for every C8 element ``g``: the image on the left is rotated counter-clockwise on screen
+(docs/CONVENTIONS.md, escnn's convention), the latent on the right transforms as escnn's
+``out_type`` says (a fibre permutation plus a pixel rotation). On the pixel grid the identity is
+**exact** for the C4 elements (multiples of 90 degrees are pixel permutations) and only approximate
+for the odd multiples of 45 degrees (they need interpolation).
+
+Layout (the authors' public code, which used e2cnn): a stem ``R2Conv -> InnerBatchNorm -> ReLU``;
+five residual blocks ``x -> relu(x + bn(conv(relu(bn(conv(x))))))``, each followed by a 2x2
+``PointwiseMaxPool``; a final ``R2Conv`` to the latent fields. Kernel 5, padding 2, regular fields.
+With 8 regular fields (64 channels) the encoder has 62,488 parameters, the paper's 0.06 M.
+
+Shapes: input ``(B, 3, H, W)`` float in [0, 1] with ``H == W`` divisible by ``2**num_blocks``;
+output a ``GeometricTensor`` of ``latent_fields`` regular fields, tensor
+``(B, 8 * latent_fields, H / 2**num_blocks, W / 2**num_blocks)``.
+
+Why 2x2 max pooling keeps 90 degrees exact: on an even-sized grid, rotating by 90 degrees about the
+image centre maps the aligned 2x2 pooling windows onto each other. A stride-2 convolution on an
+even size samples pixels 0, 2, 4, ... which the rotation maps onto the odd pixels, so exactness is
+lost (``downsample="stride"`` builds that broken variant, for negative controls only).
+
+.. warning:: The encoder deep-copies its escnn modules when it is built, so that its tensors are
+   not shared with escnn's process-wide kernel-basis cache: ``encoder.to(torch.float64)`` then
+   leaves escnn modules built later working in float32 (docs: /work/shared/ENVIRONMENT.md).
+
+Example::
+
+    >>> import torch
+    >>> enc = Encoder(fields=2, latent_fields=2).eval()
+    >>> enc(torch.rand(1, 3, 32, 32)).tensor.shape
+    torch.Size([1, 16, 1, 1])
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Literal
+
+import torch
+from escnn import gspaces
+from escnn import nn as enn
+
+__all__ = ["Encoder", "ResidualBlock", "ExportedEncoder", "check_image"]
+
+Downsample = Literal["maxpool", "stride"]
+
+
+def check_image(x: torch.Tensor, *, channels: int = 3, multiple: int = 32) -> None:
+    """Raise ``ValueError`` unless ``x`` is ``(B, channels, H, W)`` with ``H == W`` divisible by ``multiple``."""
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"expected a torch.Tensor image batch (B, {channels}, H, W), got {type(x).__name__}")
+    ok = (
+        x.dim() == 4
+        and x.shape[1] == channels
+        and x.shape[2] == x.shape[3]
+        and x.shape[2] > 0
+        and x.shape[2] % multiple == 0
+    )
+    if not ok:
+        side = x.shape[-1] if x.dim() >= 2 else multiple
+        raise ValueError(
+            f"expected (B, {channels}, H, W) with H = W divisible by {multiple}, got {tuple(x.shape)}; "
+            f"give {channels}-channel images cropped or resized to a square side that is a multiple "
+            f"of {multiple} (e.g. {multiple * max(1, round(side / multiple))})"
+        )
+    if not torch.is_floating_point(x):
+        raise TypeError(f"expected a floating-point image in [0, 1], got dtype {x.dtype}; use x.float() / 255")
+
+
+class ResidualBlock(enn.EquivariantModule):
+    r"""``x -> relu(x + bn(conv(relu(bn(conv(x))))))`` on one field type (equivariant: every part is).
+
+    Shapes: ``(B, field_type.size, H, W) -> (B, field_type.size, H, W)`` (kernel ``k``, padding ``k // 2``).
+    """
+
+    def __init__(self, field_type: enn.FieldType, kernel_size: int = 5) -> None:
+        super().__init__()
+        self.in_type = self.out_type = field_type
+        pad = kernel_size // 2
+        self.body = enn.SequentialModule(
+            enn.R2Conv(field_type, field_type, kernel_size, padding=pad),
+            enn.InnerBatchNorm(field_type),
+            enn.ReLU(field_type),
+            enn.R2Conv(field_type, field_type, kernel_size, padding=pad),
+            enn.InnerBatchNorm(field_type),
+        )
+        self.relu = enn.ReLU(field_type)
+
+    def forward(self, x: enn.GeometricTensor) -> enn.GeometricTensor:
+        return self.relu(x + self.body(x))
+
+    def evaluate_output_shape(self, input_shape: tuple[int, ...]) -> tuple[int, ...]:
+        return input_shape
+
+    def export(self) -> torch.nn.Module:
+        """A plain-torch copy (eval mode): ``relu(x + body(x))`` on tensors."""
+        self.eval()
+        return _ExportedResidual(self.body.export(), self.relu.export()).eval()
+
+
+class _ExportedResidual(torch.nn.Module):
+    def __init__(self, body: torch.nn.Module, relu: torch.nn.Module) -> None:
+        super().__init__()
+        self.body, self.relu = body, relu
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.relu(x + self.body(x))
+
+
+class Encoder(enn.EquivariantModule):
+    r"""The C8 steerable-CNN encoder (see the module docstring for the identity and shapes).
+
+    **Arguments:**
+
+    - ``fields``: regular C8 fields in the stem and the residual blocks (8 -> 64 channels, the paper).
+    - ``latent_fields``: regular fields out of the final convolution (default: ``fields``).
+    - ``num_blocks``: residual blocks, each followed by a 2x2 max pool (5: 256 px -> 8 px).
+    - ``kernel_size``: odd kernel size (5, padding 2, as the authors).
+    - ``order``: the cyclic group C_N (8).
+    - ``downsample``: ``"maxpool"`` (exact at 90 degrees) or ``"stride"`` (a stride-2 convolution:
+      breaks exactness on even sizes; for negative controls).
+
+    Attributes ``in_type`` (3 trivial fields: R, G, B) and ``out_type`` (``latent_fields`` regular
+    fields) are escnn ``FieldType`` s, read by eqcheck.
+    """
+
+    def __init__(
+        self,
+        fields: int = 8,
+        latent_fields: int | None = None,
+        *,
+        num_blocks: int = 5,
+        kernel_size: int = 5,
+        order: int = 8,
+        downsample: Downsample = "maxpool",
+    ) -> None:
+        super().__init__()
+        latent_fields = fields if latent_fields is None else latent_fields
+        for name, value, low in (("fields", fields, 1), ("latent_fields", latent_fields, 1),
+                                 ("num_blocks", num_blocks, 0), ("order", order, 1)):
+            if not isinstance(value, int) or value < low:
+                raise ValueError(f"`{name}` must be an int >= {low}, got {value!r}")
+        if not isinstance(kernel_size, int) or kernel_size < 1 or kernel_size % 2 == 0:
+            raise ValueError(
+                f"`kernel_size` must be a positive odd int (even kernels give an empty or unstable "
+                f"steerable basis), got {kernel_size!r}"
+            )
+        if downsample not in ("maxpool", "stride"):
+            raise ValueError(f"`downsample` must be 'maxpool' or 'stride', got {downsample!r}")
+        self.fields, self.latent_fields, self.num_blocks = fields, latent_fields, num_blocks
+        self.kernel_size, self.order, self.downsample = kernel_size, order, downsample
+
+        gspace = gspaces.rot2dOnR2(N=order)
+        self.gspace = gspace
+        self.in_type = enn.FieldType(gspace, 3 * [gspace.trivial_repr])
+        hidden = enn.FieldType(gspace, fields * [gspace.regular_repr])
+        self.out_type = enn.FieldType(gspace, latent_fields * [gspace.regular_repr])
+        pad = kernel_size // 2
+
+        layers: list[enn.EquivariantModule] = [
+            enn.R2Conv(self.in_type, hidden, kernel_size, padding=pad),
+            enn.InnerBatchNorm(hidden),
+            enn.ReLU(hidden),
+        ]
+        for _ in range(num_blocks):
+            layers.append(ResidualBlock(hidden, kernel_size))
+            if downsample == "maxpool":
+                layers.append(enn.PointwiseMaxPool2D(hidden, 2))
+            else:
+                layers.append(enn.R2Conv(hidden, hidden, 3, padding=1, stride=2))
+        layers.append(enn.R2Conv(hidden, self.out_type, kernel_size, padding=pad))
+        # Private copies: escnn shares sampled kernel bases between modules through a cache, and an
+        # in-place dtype cast would otherwise change them for every escnn module built later.
+        self.net = copy.deepcopy(enn.SequentialModule(*layers))
+
+        self._register_state_dict_hook(_drop_cached_filters)
+        self._register_load_state_dict_pre_hook(_fill_cached_filters, with_module=True)
+        self.register_load_state_dict_post_hook(_refresh_cached_filters)
+
+    def train(self, mode: bool = True) -> "Encoder":
+        """Set the mode; in eval mode escnn caches each expanded filter, here as a constant (no graph).
+
+        escnn builds the eval-mode filters with autograd on, which makes an eval-mode module
+        impossible to ``copy.deepcopy`` ("Only Tensors created explicitly by the user ...").
+        """
+        with torch.no_grad():
+            return super().train(mode)
+
+    @property
+    def multiple(self) -> int:
+        """The image side must be a multiple of this (``2**num_blocks``)."""
+        return 2**self.num_blocks
+
+    def forward(self, x: torch.Tensor | enn.GeometricTensor) -> enn.GeometricTensor:
+        """``(B, 3, H, W)`` image (tensor or GeometricTensor of ``in_type``) -> GeometricTensor of ``out_type``."""
+        if isinstance(x, enn.GeometricTensor):
+            if x.type != self.in_type:
+                raise ValueError(f"expected a GeometricTensor of type {self.in_type}, got {x.type}")
+            x = x.tensor
+        check_image(x, channels=self.in_type.size, multiple=self.multiple)
+        return self.net(enn.GeometricTensor(x, self.in_type))
+
+    def evaluate_output_shape(self, input_shape: tuple[int, ...]) -> tuple[int, ...]:
+        b, _, h, w = input_shape
+        return (b, self.out_type.size, h // self.multiple, w // self.multiple)
+
+    def export(self) -> "ExportedEncoder":
+        """A plain-torch copy for inference (eval mode, no escnn type checks); this module is unchanged."""
+        was_training = self.training
+        net = copy.deepcopy(self.net).eval()
+        exported = ExportedEncoder(net.export(), self.in_type, self.out_type, self.multiple)
+        self.train(was_training)
+        return exported
+
+
+# escnn's R2Conv holds the buffers `filter` and `expanded_bias` only in some modes (zeros when built,
+# deleted by train(), recomputed by eval()), so its state_dict keys depend on the mode it was saved
+# in. The encoder saves without them and recomputes them after loading: checkpoints load in any mode.
+_CACHED = ("filter", "expanded_bias")
+
+
+def _cached_buffer_names(module: torch.nn.Module) -> list[str]:
+    names = []
+    for prefix, sub in module.named_modules():
+        if isinstance(sub, enn.R2Conv):
+            names += [f"{prefix}.{b}" if prefix else b for b in _CACHED if b in sub._buffers]
+    return names
+
+
+def _drop_cached_filters(module, state_dict, prefix, local_metadata):
+    # Only R2Convs (inside the encoder) hold buffers of these names: derived tensors, never weights.
+    for key in [k for k in state_dict if k.startswith(prefix) and k.rsplit(".", 1)[-1] in _CACHED]:
+        del state_dict[key]
+    return state_dict
+
+
+def _fill_cached_filters(module, state_dict, prefix, local_metadata, strict, missing, unexpected, errors):
+    current = set(_cached_buffer_names(module))
+    for key in [k for k in state_dict if k.startswith(prefix) and k.rsplit(".", 1)[-1] in _CACHED]:
+        if key[len(prefix):] not in current:
+            del state_dict[key]  # saved in another mode: the buffer does not exist here
+    for name in current:
+        state_dict.setdefault(prefix + name, module.get_buffer(name))
+
+
+def _refresh_cached_filters(module, incompatible_keys) -> None:
+    if not module.training:  # recompute the eval-mode filters from the loaded weights
+        torch.nn.Module.train(module, True)
+        module.train(False)
+
+
+class ExportedEncoder(torch.nn.Module):
+    """The exported encoder: ``(B, 3, H, W)`` tensor -> ``(B, out_type.size, H / m, W / m)`` tensor.
+
+    Same function as the live :class:`Encoder` in eval mode; carries ``in_type`` / ``out_type`` so
+    that eqcheck reads the same representations.
+    """
+
+    def __init__(self, net: torch.nn.Module, in_type: enn.FieldType, out_type: enn.FieldType, multiple: int) -> None:
+        super().__init__()
+        self.net = net
+        self.in_type, self.out_type, self.multiple = in_type, out_type, multiple
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        check_image(x, channels=self.in_type.size, multiple=self.multiple)
+        return self.net(x)
