@@ -1,0 +1,284 @@
+"""The HTML page: results JSON in, one self-contained ``index.html`` out.
+
+``render(results, out_dir)`` validates ``results`` (``eqcheck.results/1``), draws the figures,
+renders ``templates/index.html`` with jinja2 (autoescape on, so any text from the results, such
+as a module name containing HTML markup, is shown as text) and writes ``out_dir/index.html``
+atomically (temporary file in the same folder, then ``os.replace``).
+
+The page needs nothing outside itself: CSS inline, images as ``data:`` URIs, no script, no
+external font, and a Content-Security-Policy that forbids every network request. Each section
+renders what the results hold and says which keys are absent.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import jinja2
+
+from eqcheck.report import figures as F
+from eqcheck.report.paper import PAPER_TABLES
+from eqcheck.report.schema import STATUSES, is_finite, validate_results
+
+__all__ = ["render", "render_html", "atomic_write_text"]
+
+#: Machine epsilon (spacing of floats at 1.0) per dtype, for "error in epsilons".
+EPS = {"float32": 2.0**-23, "float64": 2.0**-52, "float16": 2.0**-10, "bfloat16": 2.0**-7}
+
+
+def fmt_num(x: Any, digits: int = 3) -> str:
+    """Numbers for tables: ``None`` as an em dash, NaN / inf spelled out, small or large in e-notation."""
+    if x is None or isinstance(x, jinja2.Undefined):
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if not isinstance(x, (int, float)):
+        return str(x)
+    if isinstance(x, float) and math.isnan(x):
+        return "NaN"
+    if isinstance(x, float) and math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if x == 0:
+        return "0"
+    if isinstance(x, int) and abs(x) < 10**6:
+        return str(x)
+    if 1e-3 <= abs(x) < 1e5:
+        return f"{x:.{digits}g}"
+    return f"{x:.{max(digits - 1, 1)}e}"
+
+
+def fmt_paper(x: Any) -> str:
+    """The paper's numbers as printed (up to 6 significant digits; tiny ones in e-notation)."""
+    if x is None or isinstance(x, jinja2.Undefined):
+        return "—"
+    if isinstance(x, (int, float)) and x != 0 and not 1e-3 <= abs(x) < 1e5:
+        return f"{x:.1e}"
+    return f"{x:.6g}" if isinstance(x, (int, float)) else str(x)
+
+
+def _worst(statuses) -> str | None:
+    ranked = [s for s in STATUSES[::-1] if s in statuses]
+    return ranked[0] if ranked else None
+
+
+def _environment(results: dict) -> list[tuple[str, Any]]:
+    env = results.get("environment") or {}
+    return [(k, env[k]) for k in env]
+
+
+def _summary(checks: list[dict]) -> dict:
+    """Rows (model, stage) x columns (group): the status counts of the checks in each cell."""
+    rows: dict[tuple[str, str], dict[str, Counter]] = {}
+    groups: list[str] = []
+    for c in checks:
+        model, stage, group = c.get("model") or "—", c.get("stage") or "—", c.get("group") or "—"
+        if group not in groups:
+            groups.append(group)
+        rows.setdefault((model, stage), {}).setdefault(group, Counter())[c["status"]] += 1
+    table = []
+    for (model, stage), cells in rows.items():
+        row_cells = []
+        for g in groups:
+            counts = cells.get(g)
+            if counts is None:
+                row_cells.append(None)
+            else:
+                row_cells.append({"worst": _worst(counts),
+                                  "counts": [(s, counts[s]) for s in STATUSES if counts[s]]})
+        allc = sum(cells.values(), Counter())
+        table.append({"model": model, "stage": stage, "cells": row_cells, "worst": _worst(allc)})
+    return {"groups": groups, "rows": table}
+
+
+def _element_rows(check: dict) -> list[dict]:
+    eps = EPS.get(check.get("dtype") or "")
+    rows = []
+    for el in check.get("elements") or []:
+        eps_units, derived = el.get("eps_units"), False
+        if eps_units is None and eps and is_finite(el.get("rel_max")):
+            eps_units, derived = el["rel_max"] / eps, True
+        rad = el.get("radians")
+        tol = el.get("tolerance") or check.get("tolerance") or {}
+        passed = el.get("passed")
+        rows.append({
+            **el,
+            "degrees": math.degrees(rad) if is_finite(rad) else None,
+            "eps_units": eps_units,
+            "eps_derived": derived,
+            "tol": tol,
+            "status": None if passed is None else ("passed" if passed else "failed"),
+            "worst_index": ", ".join(str(i) for i in el.get("worst_index") or []) or None,
+        })
+    return rows
+
+
+def _checks_by_model(checks: list[dict]) -> list[tuple[str, list[dict]]]:
+    grouped: dict[str, list[dict]] = {}
+    for i, c in enumerate(checks):
+        entry = {**c, "anchor": f"check-{i}", "element_rows": _element_rows(c)}
+        grouped.setdefault(c.get("model") or "(no model named)", []).append(entry)
+    return list(grouped.items())
+
+
+def _ratio(row: dict, num: str, den: str) -> float | None:
+    a, b = row.get(num), row.get(den)
+    return a / b if is_finite(a) and is_finite(b) and b != 0 else None
+
+
+def _training_tables(tables: dict) -> list[dict]:
+    """Each paper table beside this run's numbers; tables the paper does not have, as given."""
+    out = []
+    known = set()
+    for pt in PAPER_TABLES:
+        known.add(pt.key)
+        ours = tables.get(pt.key) or {}
+        models = list(dict.fromkeys([*ours, *pt.values]))
+        extra = [m for m in dict.fromkeys(k for row in ours.values() for k in row)
+                 if m not in dict(pt.metrics)]
+        rows = []
+        for model in models:
+            mine = ours.get(model, {})
+            paper = pt.values.get(model, {})
+            cells = [(mine.get(k), paper.get(k)) for k, _ in pt.metrics]
+            cells += [(_ratio(mine, a, b), _ratio(paper, a, b)) for a, b, _ in pt.ratios]
+            rows.append({"model": model, "cells": cells, "extra": [mine.get(k) for k in extra]})
+        out.append({"key": pt.key, "title": pt.title, "caption": pt.caption,
+                    "headers": [h for _, h in pt.metrics] + [h for _, _, h in pt.ratios],
+                    "extra": extra, "rows": rows,
+                    "measured": bool(ours)})
+    for key, table in tables.items():
+        if key in known:
+            continue
+        metrics = list(dict.fromkeys(k for row in table.values() for k in row))
+        out.append({"key": key, "title": str(key), "caption": "Reported by the run (no paper counterpart).",
+                    "headers": metrics, "extra": [], "measured": True, "generic": True,
+                    "rows": [{"model": m, "cells": [(row.get(k), None) for k in metrics], "extra": []}
+                             for m, row in table.items()]})
+    return out
+
+
+def build_context(results: dict) -> dict:
+    """Everything the template needs, computed from validated results."""
+    checks = results.get("checks") or []
+    curves = results.get("curves") or []
+    traces = results.get("traces") or []
+    lie = results.get("lie") or []
+    meshes = results.get("meshes") or []
+    training = results.get("training") or {}
+    tcurves = training.get("curves") or {}
+    ttables = training.get("tables") or {}
+
+    curve_figs = F.curve_figures(curves) if curves else []
+    lie_fig = F.lie_figure(lie) if lie else None
+    blame_figs = [F.blame_figure(t, i) for i, t in enumerate(traces)]
+    mesh_figs = [
+        F.Figure(id=f"fig-mesh-{i}", title=m.get("model") or f"mesh {i + 1}",
+                 caption=m.get("caption") or f"Mesh picture for {m.get('model') or 'an unnamed model'} "
+                 "(the results gave no caption).",
+                 alt=f"mesh picture for {m.get('model') or 'unnamed model'}",
+                 data_uri="data:image/png;base64," + m["png_base64"])
+        for i, m in enumerate(meshes)
+    ]
+    train_fig = F.training_figure(tcurves) if tcurves else None
+
+    number = 0
+    numbered: dict[str, int] = {}
+    # Numbered in page order (the template's section order).
+    for fig in [*curve_figs, *blame_figs, *([lie_fig] if lie_fig else []), *mesh_figs,
+                *([train_fig] if train_fig else [])]:
+        number += 1
+        numbered[fig.id] = number
+
+    totals = Counter(c["status"] for c in checks)
+    per_model: dict[str, Counter] = {}
+    for c in checks:
+        per_model.setdefault(c.get("model") or "(no model named)", Counter())[c["status"]] += 1
+    models = [{"model": m, "worst": _worst(n), "counts": [(s, n[s]) for s in STATUSES if n[s]]}
+              for m, n in per_model.items()]
+    return {
+        "schema": results.get("schema"),
+        "created": results.get("created"),
+        "environment": _environment(results),
+        "totals": [(s, totals[s]) for s in STATUSES],
+        "n_checks": len(checks),
+        "overall": _worst(totals) if checks else None,
+        "models": models,
+        "summary": _summary(checks),
+        "precision": [c for c in checks if c.get("precision")],
+        "checks_by_model": _checks_by_model(checks),
+        "curve_figs": curve_figs,
+        "lie": lie,
+        "lie_fig": lie_fig,
+        "traces": list(zip(traces, blame_figs)),
+        "mesh_figs": mesh_figs,
+        "training": training,
+        "train_fig": train_fig,
+        "train_tables": _training_tables(ttables) if ttables else [],
+        "fig_number": numbered,
+        "n_figures": number,
+        "has": {k: bool(results.get(k)) for k in ("checks", "curves", "traces", "lie", "meshes", "training")},
+    }
+
+
+def _environment_jinja() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("eqcheck.report", "templates"),
+        autoescape=True,
+        # Optional keys of the results are tested with `{% if ... %}`: plain Undefined is falsy.
+        undefined=jinja2.Undefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["num"] = fmt_num
+    env.filters["paper"] = fmt_paper
+    return env
+
+
+def render_html(results: dict) -> str:
+    """The report page as a string (validates ``results`` first)."""
+    validate_results(results)
+    template = _environment_jinja().get_template("index.html")
+    return template.render(**build_context(results))
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that readers see the old file or the new one, never half."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def render(results: dict, out_dir: str | Path) -> Path:
+    """Render ``results`` to ``out_dir/index.html`` (created if missing) and return that path.
+
+    Raises :class:`eqcheck.report.ResultsSchemaError` when ``results`` does not follow
+    ``eqcheck.results/1``; nothing is written then.
+    """
+    html = render_html(results)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        from eqcheck.errors import InvalidArgument
+
+        raise InvalidArgument(f"out_dir must be a folder, got the file {str(out_dir)!r}; "
+                              "pass a folder such as reports/")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "index.html"
+    atomic_write_text(path, html)
+    return path

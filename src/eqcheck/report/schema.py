@@ -1,0 +1,279 @@
+"""Reading and validating the results JSON (``eqcheck.results/1``, docs/RESULTS_SCHEMA.md).
+
+The report is rendered from this file only. :func:`validate_results` checks every key the report
+reads, with the types the schema gives; keys it does not know are kept and ignored (the schema
+says keys may be added). Optional sections (``checks``, ``curves``, ``traces``, ``lie``,
+``meshes``, ``training``) may be missing: the page then says what is absent.
+
+An error names the JSON path of the bad value, what was expected and what was found, e.g.::
+
+    results.json: checks[2].status: expected one of 'passed', 'failed', 'untested', 'error',
+    found 'ok' (str). Fix the writer of this file (the eqcheck pytest plugin) ...
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+import numbers
+from pathlib import Path
+from typing import Any
+
+from eqcheck.errors import EqcheckError
+
+__all__ = [
+    "SCHEMA_ID",
+    "STATUSES",
+    "ResultsSchemaError",
+    "ResultsNotFound",
+    "load_results",
+    "validate_results",
+]
+
+SCHEMA_ID = "eqcheck.results/1"
+#: Check statuses, from best to worst (the summary colours a cell by its worst status).
+STATUSES = ("passed", "untested", "failed", "error")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+_HOW_TO_FIX = (
+    "Fix the writer of this file (the eqcheck pytest plugin, or the tool that produced it) so "
+    "that it follows docs/RESULTS_SCHEMA.md."
+)
+
+
+class ResultsSchemaError(EqcheckError, ValueError):
+    """The results JSON does not follow ``eqcheck.results/1`` (the message gives the JSON path)."""
+
+
+class ResultsNotFound(EqcheckError, FileNotFoundError):
+    """The results file does not exist."""
+
+
+def _found(value: Any) -> str:
+    text = repr(value)
+    if len(text) > 80:
+        text = text[:77] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+class _Validator:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, path: str, expected: str, value: Any, hint: str = "") -> None:
+        msg = f"{self.source}: {path}: expected {expected}, found {_found(value)}. "
+        msg += hint + " " if hint else ""
+        raise ResultsSchemaError(msg + _HOW_TO_FIX)
+
+    def dict(self, value: Any, path: str) -> dict:
+        if not isinstance(value, dict):
+            self.fail(path, "a JSON object", value)
+        return value
+
+    def list(self, value: Any, path: str) -> list:
+        if not isinstance(value, list):
+            self.fail(path, "a JSON array", value)
+        return value
+
+    def str(self, value: Any, path: str, optional: bool = True) -> None:
+        if value is None and optional:
+            return
+        if not isinstance(value, str):
+            self.fail(path, "a string" + (" or null" if optional else ""), value)
+
+    def num(self, value: Any, path: str, optional: bool = True) -> None:
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            self.fail(path, "a number" + (" or null" if optional else ""), value)
+
+    def bool(self, value: Any, path: str) -> None:
+        if value is not None and not isinstance(value, bool):
+            self.fail(path, "true, false or null", value)
+
+    def required(self, obj: dict, key: str, path: str) -> Any:
+        if key not in obj:
+            self.fail(f"{path}.{key}", f"the key {key!r} (required)", obj,
+                      f"Present keys: {sorted(obj)}.")
+        return obj[key]
+
+    # -- sections ---------------------------------------------------------------------------
+
+    def tolerance(self, tol: Any, path: str) -> None:
+        if tol is None:
+            return
+        self.dict(tol, path)
+        self.num(tol.get("atol"), path + ".atol")
+        self.num(tol.get("rtol"), path + ".rtol")
+        self.str(tol.get("why"), path + ".why")
+
+    def check(self, check: Any, path: str) -> None:
+        self.dict(check, path)
+        self.str(self.required(check, "name", path), path + ".name", optional=False)
+        status = self.required(check, "status", path)
+        if status not in STATUSES:
+            self.fail(path + ".status", "one of " + ", ".join(repr(s) for s in STATUSES), status)
+        for key in ("test", "model", "stage", "group", "in_action", "out_action", "dtype", "reason"):
+            self.str(check.get(key), f"{path}.{key}")
+        self.tolerance(check.get("tolerance"), path + ".tolerance")
+        elements = check.get("elements")
+        if elements is not None:
+            for j, el in enumerate(self.list(elements, path + ".elements")):
+                self.element(el, f"{path}.elements[{j}]")
+        worst = check.get("worst")
+        if worst is not None:
+            self.dict(worst, path + ".worst")
+            self.str(worst.get("label"), path + ".worst.label")
+            self.num(worst.get("rel_max"), path + ".worst.rel_max")
+        prec = check.get("precision")
+        if prec is not None:
+            self.dict(prec, path + ".precision")
+            for key in ("float32_rel", "float64_rel", "ratio"):
+                self.num(prec.get(key), f"{path}.precision.{key}")
+            self.str(prec.get("verdict"), path + ".precision.verdict")
+
+    def element(self, el: Any, path: str) -> None:
+        self.dict(el, path)
+        self.str(self.required(el, "label", path), path + ".label", optional=False)
+        for key in ("radians", "abs_max", "abs_mean", "rel_max", "rel_mean", "eps_units"):
+            self.num(el.get(key), f"{path}.{key}")
+        self.bool(el.get("exact"), path + ".exact")
+        self.bool(el.get("passed"), path + ".passed")
+        idx = el.get("worst_index")
+        if idx is not None:
+            for k, i in enumerate(self.list(idx, path + ".worst_index")):
+                if isinstance(i, bool) or not isinstance(i, int):
+                    self.fail(f"{path}.worst_index[{k}]", "an integer", i)
+        self.tolerance(el.get("tolerance"), path + ".tolerance")
+
+    def curve(self, curve: Any, path: str) -> None:
+        self.dict(curve, path)
+        for key in ("name", "model", "stage", "dtype"):
+            self.str(curve.get(key), f"{path}.{key}")
+        angles = self.list(self.required(curve, "angles_deg", path), path + ".angles_deg")
+        errors = self.list(self.required(curve, "rel_error", path), path + ".rel_error")
+        for k, a in enumerate(angles):
+            self.num(a, f"{path}.angles_deg[{k}]", optional=False)
+        for k, e in enumerate(errors):
+            self.num(e, f"{path}.rel_error[{k}]")
+        if len(angles) != len(errors):
+            self.fail(path + ".rel_error", f"{len(angles)} values (one per entry of angles_deg)",
+                      errors, f"It has {len(errors)}.")
+
+    def trace(self, trace: Any, path: str) -> None:
+        self.dict(trace, path)
+        for key in ("name", "element", "first_failure"):
+            self.str(trace.get(key), f"{path}.{key}")
+        layers = self.list(self.required(trace, "layers", path), path + ".layers")
+        for k, layer in enumerate(layers):
+            lp = f"{path}.layers[{k}]"
+            self.dict(layer, lp)
+            self.str(self.required(layer, "module", lp), lp + ".module", optional=False)
+            self.num(layer.get("rel_error"), lp + ".rel_error")
+            self.str(layer.get("status"), lp + ".status")
+
+    def lie(self, entry: Any, path: str) -> None:
+        self.dict(entry, path)
+        for key in ("model", "layer", "kind"):
+            self.str(entry.get(key), f"{path}.{key}")
+        self.num(self.required(entry, "value", path), path + ".value")
+
+    def mesh(self, entry: Any, path: str) -> None:
+        self.dict(entry, path)
+        for key in ("model", "caption"):
+            self.str(entry.get(key), f"{path}.{key}")
+        data = self.required(entry, "png_base64", path)
+        self.str(data, path + ".png_base64", optional=False)
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except (binascii.Error, ValueError):
+            self.fail(path + ".png_base64", "base64-encoded PNG bytes", data,
+                      "It is not valid base64 (use base64.b64encode(png_bytes).decode('ascii')).")
+        if not raw.startswith(PNG_MAGIC):
+            self.fail(path + ".png_base64", "a PNG image (bytes starting with \\x89PNG)",
+                      raw[:8], "Save the picture as PNG before encoding it.")
+
+    def training(self, training: Any, path: str) -> None:
+        self.dict(training, path)
+        tables = training.get("tables")
+        if tables is not None:
+            for tname, table in self.dict(tables, path + ".tables").items():
+                tp = f"{path}.tables.{tname}"
+                for model, row in self.dict(table, tp).items():
+                    rp = f"{tp}.{model}"
+                    for metric, value in self.dict(row, rp).items():
+                        if not isinstance(value, str):
+                            self.num(value, f"{rp}.{metric}")
+        curves = training.get("curves")
+        if curves is not None:
+            for model, series in self.dict(curves, path + ".curves").items():
+                sp = f"{path}.curves.{model}"
+                lengths = set()
+                for sname, values in self.dict(series, sp).items():
+                    for k, v in enumerate(self.list(values, f"{sp}.{sname}")):
+                        self.num(v, f"{sp}.{sname}[{k}]")
+                    lengths.add(len(values))
+                if len(lengths) > 1:
+                    self.fail(sp, "series of equal length (one value per epoch)", series,
+                              f"Lengths found: {sorted(lengths)}.")
+
+
+def validate_results(results: Any, source: str = "results") -> dict:
+    """Check ``results`` against ``eqcheck.results/1`` and return it unchanged.
+
+    Raises :class:`ResultsSchemaError` naming the JSON path, the expected and the found value.
+    """
+    v = _Validator(source)
+    v.dict(results, "(top level)")
+    schema = results.get("schema")
+    if schema != SCHEMA_ID:
+        v.fail("schema", repr(SCHEMA_ID), schema,
+               "This renderer reads version 1 of the results format; regenerate the file with "
+               "this version of eqcheck (`make verify` writes reports/results.json).")
+    v.str(results.get("created"), "created")
+    env = results.get("environment")
+    if env is not None:
+        for key, value in v.dict(env, "environment").items():
+            if isinstance(value, (dict, list)):
+                v.fail(f"environment.{key}", "a string, number, boolean or null", value)
+    for key, check in (("checks", v.check), ("curves", v.curve), ("traces", v.trace),
+                       ("lie", v.lie), ("meshes", v.mesh)):
+        section = results.get(key)
+        if section is not None:
+            for i, entry in enumerate(v.list(section, key)):
+                check(entry, f"{key}[{i}]")
+    if results.get("training") is not None:
+        v.training(results["training"], "training")
+    return results
+
+
+def load_results(path: str | Path) -> dict:
+    """Read and validate a results JSON file; return the parsed dict.
+
+    Raises :class:`ResultsNotFound` when the file is missing and :class:`ResultsSchemaError` when
+    it is not valid JSON or does not follow the schema.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ResultsNotFound(
+            f"results file {str(path)!r} not found (expected the JSON written by the eqcheck "
+            "pytest plugin). Run `make verify` to produce reports/results.json, or pass the "
+            "right file with --results."
+        )
+    text = path.read_text(encoding="utf-8")
+    try:
+        results = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultsSchemaError(
+            f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}. "
+            "The file may be truncated (written while a run was interrupted); rerun to "
+            "regenerate it."
+        ) from None
+    return validate_results(results, source=str(path))
+
+
+def is_finite(x: Any) -> bool:
+    """True for a real, finite number (not None, not NaN, not infinite)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
