@@ -70,12 +70,14 @@ class CyclicGroup(Group):
         idx = torch.randint(0, self.N, (n,), generator=as_generator(generator))
         return [Element(self, int(k)) for k in idx]
 
-    def element(self, *, index: Any = None, radians: Any = None, degrees: Any = None, matrix: Any = None) -> Element:
+    def element(
+        self, *, index: Any = None, radians: Any = None, degrees: Any = None, matrix: Any = None, **unknown: Any
+    ) -> Element:
         """The element with the given ``index`` (taken mod N), angle (``radians=`` / ``degrees=``,
         which must be a multiple of 360/N degrees) or 2x2 rotation ``matrix``."""
         kind, value = one_parametrisation(
             self.name, ("index", "radians", "degrees", "matrix"),
-            dict(index=index, radians=radians, degrees=degrees, matrix=matrix),
+            dict(index=index, radians=radians, degrees=degrees, matrix=matrix, **unknown),
         )
         if kind == "index":
             return Element(self, check_int(value, "index") % self.N)

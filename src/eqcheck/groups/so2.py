@@ -64,10 +64,10 @@ class SO2Group(Group):
         u = torch.rand(n, generator=as_generator(generator), dtype=torch.float64)
         return [Element(self, normalise_angle(2 * math.pi * float(t))) for t in u]
 
-    def element(self, *, radians: Any = None, degrees: Any = None, matrix: Any = None) -> Element:
+    def element(self, *, radians: Any = None, degrees: Any = None, matrix: Any = None, **unknown: Any) -> Element:
         """The rotation by ``radians=`` or ``degrees=``, or given by a 2x2 rotation ``matrix=``."""
         kind, value = one_parametrisation(
-            self.name, ("radians", "degrees", "matrix"), dict(radians=radians, degrees=degrees, matrix=matrix)
+            self.name, ("radians", "degrees", "matrix"), dict(radians=radians, degrees=degrees, matrix=matrix, **unknown)
         )
         if kind == "radians":
             theta = check_finite_float(value, "radians")

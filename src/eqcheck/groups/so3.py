@@ -151,13 +151,14 @@ class SO3Group(Group):
         radians: Any = None,
         degrees: Any = None,
         axis: Any = None,
+        **unknown: Any,
     ) -> Element:
         """The rotation given by a 3x3 ``matrix=``, a ``quaternion=(w, x, y, z)``, or an angle
         (``radians=`` / ``degrees=``) about ``axis=`` (a 3-vector, default z: ``Rz``)."""
         kind, value = one_parametrisation(
             self.name,
             ("matrix", "quaternion", "radians", "degrees"),
-            dict(matrix=matrix, quaternion=quaternion, radians=radians, degrees=degrees),
+            dict(matrix=matrix, quaternion=quaternion, radians=radians, degrees=degrees, **unknown),
         )
         if axis is not None and kind not in ("radians", "degrees"):
             raise InvalidArgument(f"SO(3).element(axis=...) goes with radians= or degrees=, not {kind}=")
@@ -220,7 +221,7 @@ class SO3Group(Group):
         names = {(1.0, 0.0, 0.0): "x", (0.0, 1.0, 0.0): "y", (0.0, 0.0, 1.0): "z",
                  (-1.0, 0.0, 0.0): "-x", (0.0, -1.0, 0.0): "-y", (0.0, 0.0, -1.0): "-z"}
         rounded = tuple(round(a, 12) + 0.0 for a in axis)
-        where = names.get(rounded, "[" + ", ".join(f"{a:.3f}" for a in axis) + "]")
+        where = names.get(rounded, "[" + ", ".join(f"{round(a, 3) + 0.0:.3f}" for a in axis) + "]")
         return f"SO(3) ({text} about {where})"
 
     def _is_identity(self, g: Element) -> bool:

@@ -1,0 +1,186 @@
+"""Hypothesis strategies for group elements and the data they act on.
+
+Group elements shrink toward the identity and try the special cases first (identity, multiples
+of 90 degrees, near-identity rotations). Tensor strategies draw a seed and fill the tensor from
+``torch.Generator(seed)``: they shrink toward seed 0, the smallest size and the smallest batch,
+and are cheap for large tensors.
+
+>>> from hypothesis import given
+>>> from eqcheck.groups import C
+>>> @given(elements(C(8)))
+... def test_inverse(g):
+...     assert (g * g.inverse()).is_identity
+>>> test_inverse()
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from hypothesis import strategies as st
+from hypothesis.strategies import SearchStrategy
+
+from eqcheck.actions.base import Action
+from eqcheck.errors import InvalidArgument, check_positive_int, check_type
+from eqcheck.groups import CyclicGroup, Element, Group, SO2Group, SO3Group
+
+__all__ = ["elements", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
+
+# Image sizes: odd ones keep the rotation centre on a pixel, even ones on a pixel corner.
+DEFAULT_SIZES = (5, 8, 9, 16, 17)
+NEAR_IDENTITY = 1e-3  # radians: the largest "near-identity" angle drawn
+_SEEDS = st.integers(min_value=0, max_value=2**31 - 1)
+
+
+def elements(group: Group) -> SearchStrategy[Element]:
+    """Elements of ``group``.
+
+    - C_N: index ``0..N-1``, shrinking toward index 0 (the identity), then small rotations.
+    - SO(2): first the special angles 0, 90, 180, 270 degrees, then near-identity angles
+      (``|theta| <= 1e-3``, shrinking toward 0), then uniform angles in ``[0, 2*pi)``; shrinks
+      toward the earlier branches, i.e. toward the identity.
+    - SO(3): first the identity and the 90/180/270-degree rotations about x, y and z, then
+      near-identity rotations (angle ``<= 1e-3`` about any axis), then Haar-random rotations (a
+      uniform point of the unit 4-ball normalised to a unit quaternion); shrinks likewise.
+    - Other groups: ``sampled_from(elements())`` if finite (shrinks to the first), else a seeded
+      ``group.sample``.
+    """
+    check_type(group, Group, "group")
+    if isinstance(group, CyclicGroup):
+        return st.integers(0, group.N - 1).map(lambda k: group.element(index=k))
+    if isinstance(group, SO2Group):
+        return st.one_of(
+            st.sampled_from(group.special_elements()),
+            st.floats(-NEAR_IDENTITY, NEAR_IDENTITY, allow_nan=False).map(lambda t: group.element(radians=t)),
+            st.floats(0.0, 2 * math.pi, exclude_max=True, allow_nan=False).map(lambda t: group.element(radians=t)),
+        )
+    if isinstance(group, SO3Group):
+        unit = st.floats(-1.0, 1.0, allow_nan=False)
+        axes = st.tuples(unit, unit, unit).filter(lambda a: sum(c * c for c in a) > 1e-4)
+        near = st.tuples(st.floats(0.0, NEAR_IDENTITY, allow_nan=False), axes).map(
+            lambda ta: group.element(radians=ta[0], axis=ta[1])
+        )
+        haar = (
+            st.tuples(unit, unit, unit, unit)
+            .filter(lambda q: 1e-2 <= sum(c * c for c in q) <= 1.0)
+            .map(lambda q: group.element(quaternion=q))
+        )
+        return st.one_of(st.sampled_from(group.special_elements()), near, haar)
+    if group.is_finite:
+        return st.sampled_from(group.elements())
+    return _SEEDS.map(lambda s: group.sample(1, generator=s)[0])
+
+
+def exact_elements(action: Action) -> SearchStrategy[Element]:
+    """Elements that ``action`` applies exactly (``action.is_exact(g)``), shrinking toward the
+    identity: ``sampled_from(action.exact_elements())`` (identity first), or :func:`elements`
+    of the group when every element acts exactly on a continuous group."""
+    check_type(action, Action, "action")
+    if not action.group.is_finite and action.always_exact:
+        return elements(action.group)
+    exact = action.exact_elements()
+    if not exact:
+        raise InvalidArgument(f"{action.name} has no exact element to draw")
+    return st.sampled_from(exact)
+
+
+def _ints(value: Any, name: str, minimum: int = 1) -> SearchStrategy[int]:
+    if isinstance(value, SearchStrategy):
+        return value
+    if isinstance(value, int) and not isinstance(value, bool):
+        return st.just(check_positive_int(value, name, minimum))
+    if isinstance(value, Sequence) and value:
+        return st.sampled_from([check_positive_int(v, name, minimum) for v in value])
+    raise InvalidArgument(f"{name} must be an int, a non-empty sequence of ints or a strategy, got {value!r}")
+
+
+def _generator(seed: int) -> torch.Generator:
+    g = torch.Generator()
+    g.manual_seed(seed)
+    return g
+
+
+def _fill(shape: tuple[int, ...], seed: int, dtype: torch.dtype, smooth: bool, low: float, high: float) -> torch.Tensor:
+    gen = _generator(seed)
+    if smooth and len(shape) >= 2 and shape[-1] > 1:
+        lead, S = shape[:-2], shape[-1]
+        coarse = torch.rand(math.prod(lead) or 1, 1, 4, 4, generator=gen, dtype=torch.float64)
+        fine = F.interpolate(coarse, size=(S, S), mode="bicubic", align_corners=True).clamp(0, 1)
+        x = fine.reshape(*shape)
+    else:
+        x = torch.rand(shape, generator=gen, dtype=torch.float64)
+    return (low + (high - low) * x).to(dtype)
+
+
+def images(
+    channels: Any = 3,
+    sizes: Any = DEFAULT_SIZES,
+    batch_size: Any = 1,
+    dtype: torch.dtype = torch.float32,
+    smooth: bool = False,
+    low: float = 0.0,
+    high: float = 1.0,
+) -> SearchStrategy[torch.Tensor]:
+    """Square images ``(B, C, S, S)`` with values in ``[low, high]``.
+
+    ``channels``, ``sizes``, ``batch_size``: an int, a sequence (sampled, shrinking toward the
+    first) or a strategy; the default sizes mix odd and even (``DEFAULT_SIZES``). ``smooth=True``
+    gives band-limited content (a 4x4 random image upsampled bicubically), ``False`` white noise.
+    Shrinks toward the first size, the first channel count, batch 1 and seed 0.
+    """
+    return st.builds(
+        lambda b, c, s, seed: _fill((b, c, s, s), seed, dtype, smooth, low, high),
+        _ints(batch_size, "batch_size"), _ints(channels, "channels"), _ints(sizes, "sizes"), _SEEDS,
+    )
+
+
+def point_clouds(
+    n: Any = st.integers(1, 32),
+    batch_size: Any = None,
+    scale: float = 1.0,
+    dtype: torch.dtype = torch.float32,
+) -> SearchStrategy[torch.Tensor]:
+    """Point sets ``(n, 3)`` (or ``(B, n, 3)`` with ``batch_size``) of standard normals times ``scale``.
+
+    ``n``, ``batch_size``: int, sequence or strategy. Shrinks toward fewer points and seed 0.
+    """
+    def build(b: int | None, k: int, seed: int) -> torch.Tensor:
+        shape = (k, 3) if b is None else (b, k, 3)
+        return (scale * torch.randn(shape, generator=_generator(seed), dtype=torch.float64)).to(dtype)
+
+    b = st.none() if batch_size is None else _ints(batch_size, "batch_size")
+    return st.builds(build, b, _ints(n, "n"), _SEEDS)
+
+
+def field_tensors(
+    field_type: Any,
+    size: Any = DEFAULT_SIZES,
+    batch_size: Any = 1,
+    dtype: torch.dtype = torch.float32,
+    geometric: bool = False,
+) -> SearchStrategy[Any]:
+    """Random feature maps of an escnn ``FieldType``: ``(B, field_type.size, S, S)`` standard normals
+    (``size=None``: ``(B, field_type.size)``); ``geometric=True`` wraps them in a GeometricTensor.
+
+    ``size``, ``batch_size``: int, sequence or strategy. Shrinks toward the first size, batch 1
+    and seed 0.
+    """
+    C_ = getattr(field_type, "size", None)
+    if not isinstance(C_, int):
+        raise InvalidArgument(f"field_tensors expects an escnn FieldType, got {field_type!r}")
+
+    def build(b: int, s: int | None, seed: int) -> Any:
+        shape = (b, C_) if s is None else (b, C_, s, s)
+        x = torch.randn(shape, generator=_generator(seed), dtype=torch.float64).to(dtype)
+        if geometric:
+            from escnn.nn import GeometricTensor
+
+            return GeometricTensor(x, field_type)
+        return x
+
+    s = st.none() if size is None else _ints(size, "size")
+    return st.builds(build, _ints(batch_size, "batch_size"), s, _SEEDS)
