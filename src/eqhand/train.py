@@ -137,16 +137,13 @@ def build_model_from_config(model_config: Mapping[str, Any]) -> nn.Module:
 
 
 def template_info() -> dict[str, Any]:
-    """The mesh template's ``neighbours`` (one list per vertex), ``faces`` ``(F, 3)`` and ``topology_hash``."""
-    from eqhand.hand import template as t
+    """The mesh template's ``neighbours`` (one index list per vertex), ``faces`` ``(F, 3)`` and ``topology_hash``."""
+    from eqhand.hand.template import template
 
-    def val(name: str) -> Any:
-        obj = getattr(t, name)
-        return obj() if callable(obj) else obj
-
-    faces = val("faces") if hasattr(t, "faces") else val("FACES")
-    return {"neighbours": val("neighbours"), "faces": torch.as_tensor(np.asarray(faces), dtype=torch.int64),
-            "topology_hash": str(val("topology_hash"))}
+    t = template()
+    return {"neighbours": [list(map(int, n)) for n in t.neighbours()],
+            "faces": torch.tensor(np.array(t.faces, dtype=np.int64)),
+            "topology_hash": str(t.topology_hash())}
 
 
 def model_from_checkpoint(checkpoint: str | os.PathLike | Mapping[str, Any], *, device: torch.device | str | None = None,

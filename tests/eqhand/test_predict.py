@@ -1,0 +1,124 @@
+"""eqhand predict: meshes in three formats and an overlay; conversions with notices; non-images refused."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from PIL import Image
+
+from eqhand.predict import NotAnImage, export_mesh, load_image, overlay, predict_files
+from eqhand.presets import TrainConfig
+from eqhand.hand.template import template
+from eqhand.train import train
+from training_standins import TOPOLOGY_HASH, BarData, faces, model_fn, neighbours
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig(model="standin_sym", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
+                      image_size=16, val_split=None, max_steps=1, preset="test")
+    train(cfg, out_dir=out, train_set=BarData(4), model_fn=model_fn, neighbours=neighbours(),
+          topology_hash=TOPOLOGY_HASH, progress=False)
+    return out / "latest.pt"
+
+
+def predict(ckpt, images, out, **kw):
+    logs = []
+    recs = predict_files(ckpt, images, out, model_fn=model_fn, topology_hash=TOPOLOGY_HASH, faces=faces(),
+                         log=logs.append, **kw)
+    return recs, logs
+
+
+def test_writes_meshes_and_overlay(checkpoint, tmp_path):
+    img = tmp_path / "hand.png"
+    Image.fromarray((np.asarray(BarData(1)[0]["image"].permute(1, 2, 0)) * 255).astype(np.uint8)).save(img)
+    recs, logs = predict(checkpoint, [img], tmp_path / "out")
+    names = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert names == ["hand.glb", "hand.obj", "hand.ply", "hand_overlay.png"]
+    assert recs[0]["notices"] == [] and recs[0]["vertices_shape"] == [954, 3]
+    for ext in ("ply", "obj", "glb"):
+        mesh = trimesh.load(tmp_path / "out" / f"hand.{ext}", force="mesh", process=False)
+        assert mesh.vertices.shape == (954, 3) and len(mesh.faces) == len(faces())
+    with Image.open(tmp_path / "out" / "hand_overlay.png") as ov:
+        assert ov.size == (256, 256) and ov.mode == "RGB"
+    assert any("wrote" in line for line in logs)
+
+
+@pytest.mark.parametrize("mode, size, expect", [
+    ("RGBA", (16, 16), "alpha: composited over black"),
+    ("L", (16, 16), "L image converted to RGB"),
+    ("I;16", (16, 16), "high bit depth"),
+    ("P", (16, 16), "P image converted to RGB"),
+    ("RGB", (30, 20), "30x20 is not square: centre-cropped to 20x20"),
+    ("RGB", (64, 64), "resized 64x64 to 16x16"),
+])
+def test_conversions_with_notices(tmp_path, mode, size, expect):
+    rng = np.random.default_rng(0)
+    if mode == "I;16":
+        img = Image.fromarray(rng.integers(0, 65535, size[::-1], dtype=np.uint16))
+    else:
+        img = Image.fromarray(rng.integers(0, 255, (*size[::-1], 3), dtype=np.uint8)).convert(mode)
+    path = tmp_path / ("x.png" if mode != "RGB" or size[0] == size[1] else "x.jpg")
+    img.save(path)
+    tensor, square, notices = load_image(path, 16)
+    assert tensor.shape == (3, 16, 16) and tensor.dtype == torch.float32
+    assert 0.0 <= float(tensor.min()) and float(tensor.max()) <= 1.0
+    assert any(expect in n for n in notices), notices
+
+
+def test_exif_orientation_is_applied(tmp_path):
+    arr = np.zeros((8, 16, 3), dtype=np.uint8)
+    arr[:, :8] = 255
+    img = Image.fromarray(arr)
+    exif = img.getexif()
+    exif[0x0112] = 6  # rotate 90 degrees clockwise on display
+    p = tmp_path / "o.jpg"
+    img.save(p, exif=exif.tobytes())
+    tensor, square, notices = load_image(p, 8)
+    assert square.size == (8, 8) and any("EXIF orientation" in n for n in notices)
+
+
+def test_non_images_are_refused_before_anything_is_written(checkpoint, tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("hello")
+    good = tmp_path / "ok.png"
+    Image.new("RGB", (16, 16)).save(good)
+    out = tmp_path / "out"
+    with pytest.raises(NotAnImage, match=r"notes.txt is not an image file Pillow can read"):
+        predict(checkpoint, [good, text], out)
+    assert not out.exists() or list(out.iterdir()) == []
+    with pytest.raises(FileNotFoundError, match="image not found"):
+        load_image(tmp_path / "missing.png", 16)
+    with pytest.raises(NotAnImage, match="is a directory"):
+        load_image(tmp_path, 16)
+    with pytest.raises(ValueError, match="unknown mesh formats"):
+        predict(checkpoint, [good], out, formats=["stl"])
+
+
+def test_duplicate_names_do_not_overwrite(checkpoint, tmp_path):
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        Image.new("RGB", (16, 16)).save(tmp_path / d / "hand.png")
+    predict(checkpoint, [tmp_path / "a" / "hand.png", tmp_path / "b" / "hand.png"], tmp_path / "out", formats=["ply"],
+            with_overlay=False)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["hand.ply", "hand_2.ply"]
+
+
+def test_overlay_rotates_with_the_mesh():
+    # a mesh turned by Rz(-90deg) in the camera frame overlays as the image rotated CCW by 90 degrees
+    t = template()
+    v = torch.tensor(np.array(t.rest_vertices()), dtype=torch.float32)
+    f = np.array(t.faces)
+    blank = Image.new("RGB", (64, 64))
+    a = np.asarray(overlay(blank, v, f)).astype(int)
+    rz = torch.tensor([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    b = np.asarray(overlay(blank, v @ rz.T, f)).astype(int)
+    diff = np.abs(np.rot90(a, 1, axes=(0, 1)) - b)
+    assert (diff > 40).mean() < 0.005  # equal up to antialiased edge pixels
+    assert (np.abs(a - b) > 40).mean() > 0.05  # and not because the overlay is rotation-symmetric
+
+
+def test_export_rejects_unknown_suffix(tmp_path):
+    with pytest.raises(ValueError, match="unknown mesh format"):
+        export_mesh(np.zeros((3, 3)), np.array([[0, 1, 2]]), tmp_path / "m.stl")
