@@ -23,6 +23,7 @@ $(STAMP): requirements/stack.txt pyproject.toml
 setup: $(STAMP)
 
 verify: setup
+	bash scripts/ensure-chromium.sh
 	$(BIN)/python -m pytest -p no:cacheprovider
 
 test: setup
