@@ -25,7 +25,7 @@ from eqcheck.report import figures as F
 from eqcheck.report.paper import PAPER_TABLES
 from eqcheck.report.schema import STATUSES, is_finite, validate_results
 
-__all__ = ["render", "render_html", "atomic_write_text"]
+__all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes"]
 
 #: Machine epsilon (spacing of floats at 1.0) per dtype, for "error in epsilons".
 EPS = {"float32": 2.0**-23, "float64": 2.0**-52, "float16": 2.0**-10, "bfloat16": 2.0**-7}
@@ -144,8 +144,9 @@ def _training_tables(tables: dict) -> list[dict]:
         for model in models:
             mine = ours.get(model, {})
             paper = pt.values.get(model, {})
-            cells = [(mine.get(k), paper.get(k)) for k, _ in pt.metrics]
-            cells += [(_ratio(mine, a, b), _ratio(paper, a, b)) for a, b, _ in pt.ratios]
+            # (this run, the paper, derived?): the paper's own numbers are shown as printed
+            cells = [(mine.get(k), paper.get(k), False) for k, _ in pt.metrics]
+            cells += [(_ratio(mine, a, b), _ratio(paper, a, b), True) for a, b, _ in pt.ratios]
             rows.append({"model": model, "cells": cells, "extra": [mine.get(k) for k in extra]})
         out.append({"key": pt.key, "title": pt.title, "caption": pt.caption,
                     "headers": [h for _, h in pt.metrics] + [h for _, _, h in pt.ratios],
@@ -157,7 +158,7 @@ def _training_tables(tables: dict) -> list[dict]:
         metrics = list(dict.fromkeys(k for row in table.values() for k in row))
         out.append({"key": key, "title": str(key), "caption": "Reported by the run (no paper counterpart).",
                     "headers": metrics, "extra": [], "measured": True, "generic": True,
-                    "rows": [{"model": m, "cells": [(row.get(k), None) for k in metrics], "extra": []}
+                    "rows": [{"model": m, "cells": [(row.get(k), None, False) for k in metrics], "extra": []}
                              for m, row in table.items()]})
     return out
 
@@ -246,13 +247,13 @@ def render_html(results: dict) -> str:
     return template.render(**build_context(results))
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the new one, never half."""
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
@@ -263,6 +264,11 @@ def atomic_write_text(path: Path, text: str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """:func:`atomic_write_bytes` of ``text`` encoded as UTF-8."""
+    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def render(results: dict, out_dir: str | Path) -> Path:
