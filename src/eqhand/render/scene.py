@@ -1,0 +1,97 @@
+"""A renderable scene (mesh, albedo, lights, background) and the renderer that draws it.
+
+:func:`render` rasterises the mesh (:mod:`.rasterizer`), interpolates vertex normals and albedo,
+shades them (:mod:`.shading`) and composites over the background (:mod:`.backgrounds`).
+:meth:`Scene.rotated` rotates **everything** about the optical axis: vertices by ``Rz(-theta)``,
+light directions likewise, the background with the image plane. The renderer satisfies
+
+.. math:: \\mathrm{render}(\\mathrm{scene.rotated}(90 k)) = \\mathrm{rot90}(\\mathrm{render}(\\mathrm{scene}), k)
+
+bit for bit for a centred camera with ``fx = fy`` (any size, odd or even), also with
+``supersample > 1``: the ``s x s`` sub-pixel block of each pixel is averaged after sorting its
+values, so the order of summation does not depend on the orientation.
+
+Shapes: image ``(H, W, 3)`` float64 in [0, 1], mask ``(H, W)`` bool (pixel covered by the mesh;
+with supersampling, at least half of its sub-pixels).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .backgrounds import Background
+from .camera import PinholeCamera
+from .optical_axis import rotate_points
+from .rasterizer import Fragments, rasterize
+from .shading import Lighting, lambertian, normalise, vertex_normals
+
+
+@dataclass(frozen=True)
+class Scene:
+    """``vertices (V, 3)`` camera frame mm, ``faces (F, 3)``, ``albedo (V, 3)``, lights, background."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    albedo: np.ndarray
+    lighting: Lighting
+    background: Background
+
+    def rotated(self, theta_deg: float) -> "Scene":
+        """The scene turned about the optical axis so that its image rotates CCW by ``theta_deg``."""
+        return Scene(
+            rotate_points(self.vertices, theta_deg),
+            self.faces,
+            self.albedo,
+            self.lighting.rotated(theta_deg),
+            self.background.rotated(theta_deg),
+        )
+
+
+@dataclass(frozen=True)
+class Rendering:
+    image: np.ndarray
+    mask: np.ndarray
+    fragments: Fragments | None
+
+
+def block_mean(x: np.ndarray, factor: int) -> np.ndarray:
+    """Mean over ``factor x factor`` blocks of the first two axes ``(H, W, ...)``, order-independent.
+
+    The block's values are sorted before they are summed one by one, so the result depends only
+    on the multiset of values in the block: block means commute exactly with 90-degree rotations.
+    """
+    if factor == 1:
+        return np.asarray(x, dtype=np.float64)
+    h, w = x.shape[:2]
+    if h % factor or w % factor:
+        raise ValueError(f"block_mean: size {h}x{w} is not divisible by the factor {factor}")
+    rest = x.shape[2:]
+    b = x.reshape(h // factor, factor, w // factor, factor, *rest)
+    b = np.moveaxis(b, 2, 1).reshape(h // factor, w // factor, factor * factor, *rest)
+    b = np.sort(b, axis=2)
+    acc = b[:, :, 0].astype(np.float64)
+    for i in range(1, factor * factor):
+        acc = acc + b[:, :, i]
+    return acc / float(factor * factor)
+
+
+def render(scene: Scene, camera: PinholeCamera, supersample: int = 1, keep_fragments: bool = False) -> Rendering:
+    """Render a scene with a centred pinhole camera (see the module docstring)."""
+    if int(supersample) != supersample or supersample < 1:
+        raise ValueError(f"supersample must be a positive integer, got {supersample}")
+    cam = camera.upsampled(supersample) if supersample > 1 else camera
+    frags = rasterize(scene.vertices, scene.faces, cam.K, cam.size)
+    normals = vertex_normals(scene.vertices, scene.faces)
+    n = normalise(frags.interpolate(normals, scene.faces))
+    albedo = frags.interpolate(scene.albedo, scene.faces)
+    shaded = lambertian(n, albedo, scene.lighting)
+    bg = scene.background.render(cam.size)
+    mask = frags.mask
+    image = np.where(mask[..., None], shaded, bg)
+    if supersample > 1:
+        image = block_mean(image, supersample)
+        cover = block_mean(mask.astype(np.float64), supersample)
+        mask = cover >= 0.5
+    return Rendering(image, mask, frags if keep_fragments else None)
