@@ -71,6 +71,8 @@ def baseline_config(preset: str = "small", **overrides) -> BaselineConfig:
     bad = sorted(set(overrides) - names)
     if bad:
         raise ValueError(f"unknown baseline settings {bad}; known settings are {sorted(names)}")
+    # JSON round trips (checkpoints) turn tuples into lists: store tuples.
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
     return dataclasses.replace(BASELINE_PRESETS[preset], **overrides)
 
 

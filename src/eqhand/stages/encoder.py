@@ -26,9 +26,21 @@ image centre maps the aligned 2x2 pooling windows onto each other. A stride-2 co
 even size samples pixels 0, 2, 4, ... which the rotation maps onto the odd pixels, so exactness is
 lost (``downsample="stride"`` builds that broken variant, for negative controls only).
 
-.. warning:: The encoder deep-copies its escnn modules when it is built, so that its tensors are
-   not shared with escnn's process-wide kernel-basis cache: ``encoder.to(torch.float64)`` then
-   leaves escnn modules built later working in float32 (docs: /work/shared/ENVIRONMENT.md).
+Three escnn traps handled here (each tested):
+
+* **Shared cache.** escnn shares sampled kernel bases between modules through a process-wide
+  cache, so an in-place ``.to(torch.float64)`` of one module breaks every escnn module built later
+  ("expected scalar type Float but found Double"). The encoder deep-copies its modules when built:
+  ``encoder.to(torch.float64)`` is safe.
+* **float32 bases.** escnn samples kernel bases at float32 points, so a float64 copy commutes
+  with 90-degree rotations only to about 2e-7. The encoder keeps float64 bases projected onto the
+  exactly C4-symmetric subspace, ``B(x) = mean_h rho_out(h)^-1 B(h x) rho_in(h)`` over the
+  90-degree rotations h (a change of about 2e-8): float64 errors drop to about 1e-15 and float32
+  ones stay at rounding.
+* **Mode-dependent buffers.** R2Conv's expanded ``filter`` / ``expanded_bias`` exist only in some
+  modes (and eval-mode filters carry an autograd graph, which blocks ``copy.deepcopy``). The
+  encoder computes eval filters without a graph, leaves derived tensors (expanded filters, sampled
+  bases) out of its ``state_dict`` and rebuilds them after loading: checkpoints load in any mode.
 
 Example::
 
@@ -41,8 +53,10 @@ Example::
 from __future__ import annotations
 
 import copy
+import math
 from typing import Literal
 
+import numpy as np
 import torch
 from escnn import gspaces
 from escnn import nn as enn
@@ -179,10 +193,21 @@ class Encoder(enn.EquivariantModule):
         # Private copies: escnn shares sampled kernel bases between modules through a cache, and an
         # in-place dtype cast would otherwise change them for every escnn module built later.
         self.net = copy.deepcopy(enn.SequentialModule(*layers))
+        # float64 bases, exactly symmetric under the 90-degree rotations (not buffers: never cast).
+        self._exact_bases = _exact_bases(self)
+        _restore_exact_bases(self)
 
-        self._register_state_dict_hook(_drop_cached_filters)
-        self._register_load_state_dict_pre_hook(_fill_cached_filters, with_module=True)
-        self.register_load_state_dict_post_hook(_refresh_cached_filters)
+        self._register_state_dict_hook(_drop_derived)
+        self._register_load_state_dict_pre_hook(_fill_derived, with_module=True)
+        self.register_load_state_dict_post_hook(_after_load)
+
+    def _apply(self, fn, recurse: bool = True):
+        # .to(dtype / device), .double(), .cuda(): then put the exact bases back and, in eval mode,
+        # re-expand the cached filters from them (a cast of a float32 filter is not exact).
+        out = super()._apply(fn, recurse)
+        _restore_exact_bases(self)
+        _reexpand_eval_filters(self)
+        return out
 
     def train(self, mode: bool = True) -> "Encoder":
         """Set the mode; in eval mode escnn caches each expanded filter, here as a constant (no graph).
@@ -220,40 +245,104 @@ class Encoder(enn.EquivariantModule):
         return exported
 
 
-# escnn's R2Conv holds the buffers `filter` and `expanded_bias` only in some modes (zeros when built,
-# deleted by train(), recomputed by eval()), so its state_dict keys depend on the mode it was saved
-# in. The encoder saves without them and recomputes them after loading: checkpoints load in any mode.
-_CACHED = ("filter", "expanded_bias")
+# ---- escnn internals: exact bases and derived buffers ---------------------------------------
+
+def _r2convs(module: torch.nn.Module):
+    # remove_duplicate=False: escnn shares basis modules between convolutions; list every path.
+    return [(n, m) for n, m in module.named_modules(remove_duplicate=False) if isinstance(m, enn.R2Conv)]
 
 
-def _cached_buffer_names(module: torch.nn.Module) -> list[str]:
-    names = []
-    for prefix, sub in module.named_modules():
-        if isinstance(sub, enn.R2Conv):
-            names += [f"{prefix}.{b}" if prefix else b for b in _CACHED if b in sub._buffers]
+def _exact_bases(encoder: "Encoder") -> dict[str, torch.Tensor]:
+    """float64 copies of every sampled basis, projected onto the C4-symmetric subspace.
+
+    A basis element B (o, i, p) on grid points p is equivariant iff
+    ``B(h x) = rho_out(h) B(x) rho_in(h)^-1`` for the rotations h that map the grid onto itself;
+    the mean of ``rho_out(h)^-1 B(h x) rho_in(h)`` over them is the orthogonal projection.
+    """
+    from escnn.nn.modules.basismanager.basisexpansion_singleblock import SingleBlockBasisExpansion
+    from escnn.nn.modules.conv.rd_convolution import get_grid_coords
+
+    group = encoder.gspace.fibergroup
+    quarter = [k for k in range(encoder.order) if (4 * k) % encoder.order == 0]  # angles in 90 deg steps
+    out: dict[str, torch.Tensor] = {}
+    done: dict[int, torch.Tensor] = {}
+    for conv_name, conv in _r2convs(encoder):
+        points = get_grid_coords(2, conv.kernel_size, conv.dilation)  # (p, 2): (x right, y up)
+        lookup = {tuple(np.rint(q).astype(int)): i for i, q in enumerate(points)}
+        perms = []
+        for k in quarter:
+            c, s_ = round(math.cos(2 * math.pi * k / encoder.order)), round(math.sin(2 * math.pi * k / encoder.order))
+            rot = np.array([[c, -s_], [s_, c]])
+            perms.append((k, [lookup[tuple(np.rint(rot @ q).astype(int))] for q in points]))
+        for block_name, block in conv.named_modules(remove_duplicate=False):
+            if not isinstance(block, SingleBlockBasisExpansion):
+                continue
+            name = ".".join(x for x in (conv_name, block_name, "sampled_basis") if x)
+            if id(block) in done:  # shared by several convolutions: one basis
+                out[name] = done[id(block)]
+                continue
+            basis = block.sampled_basis.detach().to(torch.float64, copy=True)  # (k, o, i, p)
+            acc = torch.zeros_like(basis)
+            for k, perm in perms:
+                g = group.element(k)
+                rho_out = torch.as_tensor(block.basis.out_repr(g), dtype=torch.float64)
+                rho_in = torch.as_tensor(block.basis.in_repr(g), dtype=torch.float64)
+                acc += torch.einsum("ao,kabp,bi->koip", rho_out, basis[..., perm], rho_in)
+            out[name] = done[id(block)] = (acc / len(perms)).cpu()
+    return out
+
+
+def _restore_exact_bases(encoder: "Encoder") -> None:
+    for name, exact in encoder._exact_bases.items():
+        owner, leaf = name.rsplit(".", 1)
+        mod = encoder.get_submodule(owner)
+        current = mod._buffers[leaf]
+        mod._buffers[leaf] = exact.to(device=current.device, dtype=current.dtype)
+
+
+def _reexpand_eval_filters(module: torch.nn.Module) -> None:
+    for _, conv in _r2convs(module):
+        if not conv.training:
+            with torch.no_grad():
+                weight, bias = conv.expand_parameters()
+            conv.register_buffer("filter", weight)
+            if bias is not None:
+                conv.register_buffer("expanded_bias", bias)
+
+
+def _derived_names(module: torch.nn.Module) -> set[str]:
+    """Buffers escnn derives from the weights or the group: expanded filters, sampled bases."""
+    from escnn.nn.modules.basismanager.basisexpansion_singleblock import SingleBlockBasisExpansion
+
+    names = set()
+    for prefix, sub in module.named_modules(remove_duplicate=False):
+        leaves = ("filter", "expanded_bias") if isinstance(sub, enn.R2Conv) else (
+            ("sampled_basis",) if isinstance(sub, SingleBlockBasisExpansion) else ())
+        names |= {f"{prefix}.{b}" if prefix else b for b in leaves if b in sub._buffers}
     return names
 
 
-def _drop_cached_filters(module, state_dict, prefix, local_metadata):
-    # Only R2Convs (inside the encoder) hold buffers of these names: derived tensors, never weights.
-    for key in [k for k in state_dict if k.startswith(prefix) and k.rsplit(".", 1)[-1] in _CACHED]:
-        del state_dict[key]
+_DERIVED_LEAVES = ("filter", "expanded_bias", "sampled_basis")
+
+
+def _drop_derived(module, state_dict, prefix, local_metadata):
+    for name in _derived_names(module):
+        state_dict.pop(prefix + name, None)
     return state_dict
 
 
-def _fill_cached_filters(module, state_dict, prefix, local_metadata, strict, missing, unexpected, errors):
-    current = set(_cached_buffer_names(module))
-    for key in [k for k in state_dict if k.startswith(prefix) and k.rsplit(".", 1)[-1] in _CACHED]:
+def _fill_derived(module, state_dict, prefix, local_metadata, strict, missing, unexpected, errors):
+    current = _derived_names(module)
+    for key in [k for k in state_dict if k.startswith(prefix) and k.rsplit(".", 1)[-1] in _DERIVED_LEAVES]:
         if key[len(prefix):] not in current:
-            del state_dict[key]  # saved in another mode: the buffer does not exist here
+            del state_dict[key]  # saved in another mode (or by plain escnn): not a buffer here
     for name in current:
-        state_dict.setdefault(prefix + name, module.get_buffer(name))
+        state_dict[prefix + name] = module.get_buffer(name)  # derived: keep ours, rebuilt below
 
 
-def _refresh_cached_filters(module, incompatible_keys) -> None:
-    if not module.training:  # recompute the eval-mode filters from the loaded weights
-        torch.nn.Module.train(module, True)
-        module.train(False)
+def _after_load(module, incompatible_keys) -> None:
+    _restore_exact_bases(module)
+    _reexpand_eval_filters(module)
 
 
 class ExportedEncoder(torch.nn.Module):

@@ -150,21 +150,22 @@ class VectorMap(torch.nn.Module):
         n_fields = len(in_type)
 
         if out_vectors is None:
-            # One vector per (pool, field): its own coefficients over that field's basis.
+            # One vector per (pool, field), from that field's own basis: one coefficient per
+            # (pool, basis element), placed by a fixed 0/1 matrix (stored = free parameters).
             self.out_vectors = n_pools * n_fields
-            mask = torch.zeros(self.out_vectors, n_pools * nb)
-            init = torch.zeros(self.out_vectors, n_pools * nb)
+            placement = torch.zeros(self.out_vectors, n_pools * nb)
+            init = torch.zeros(n_pools * nb)
             for p in range(n_pools):
-                first = {}
+                seen = set()
                 for b, f in enumerate(owner):
-                    mask[p * n_fields + f, p * nb + b] = 1.0
-                    first.setdefault(f, b)
-                for f, b in first.items():
-                    init[p * n_fields + f, p * nb + b] = 1.0
-            self.register_buffer("mask", mask, persistent=False)
+                    placement[p * n_fields + f, p * nb + b] = 1.0
+                    if f not in seen:  # start at the first basis element of each field
+                        init[p * nb + b] = 1.0
+                        seen.add(f)
+            self.register_buffer("placement", placement, persistent=False)
         else:
             self.out_vectors = out_vectors
-            self.mask = None
+            self.placement = None
             init = torch.randn(out_vectors, n_pools * nb) / math.sqrt(n_pools * n_fields)
         if learnable:
             self.coefficients = torch.nn.Parameter(init)
@@ -189,7 +190,7 @@ class VectorMap(torch.nn.Module):
 
     def weight(self) -> torch.Tensor:
         """The equivariant linear map after pooling: ``(out_vectors, 2, pools * C)``."""
-        coef = self.coefficients if self.mask is None else self.coefficients * self.mask
+        coef = self.coefficients if self.placement is None else self.placement * self.coefficients
         n_pools, nb = len(self._pools), self.basis.shape[0]
         coef = coef.reshape(self.out_vectors, n_pools, nb)
         w = torch.einsum("opb,bic->oipc", coef, self.basis.to(coef.dtype))

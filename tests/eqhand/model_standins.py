@@ -1,0 +1,40 @@
+"""Exactly equivariant stand-ins for the 3D projection and the decoder (tests only).
+
+They have the interfaces of ``eqhand.stages.Projection3D`` / ``Decoder`` so that the model's
+assembly, the camera frame and the end-to-end law can be tested on their own:
+
+* ``StandinProjection``: ``(B, v, 2) -> (B, k, 3)``, ``xy = gate(|v|) * (W v)``, ``z = tanh(A |v|)``:
+  SO(2)-equivariant (linear mixing over the vector index, gates and z built from invariant norms).
+* ``StandinDecoder``: ``(B, k, 3) -> (B, n, 3)``, ``y = (1 + tanh(A |p|)) * (W p)``: SO(3)-equivariant.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class StandinProjection(nn.Module):
+    def __init__(self, in_vectors: int, out_points: int) -> None:
+        super().__init__()
+        self.mix = nn.Parameter(torch.randn(out_points, in_vectors) / in_vectors**0.5)
+        self.gate = nn.Linear(in_vectors, out_points)
+        self.depth = nn.Linear(in_vectors, out_points)
+        self.in_vectors, self.out_points = in_vectors, out_points
+
+    def forward(self, v: torch.Tensor) -> torch.Tensor:
+        norms = v.norm(dim=-1)
+        xy = torch.einsum("kv,bvi->bki", self.mix, v) * torch.sigmoid(self.gate(norms))[..., None]
+        z = torch.tanh(self.depth(norms))[..., None]
+        return torch.cat([xy, z], dim=-1)
+
+
+class StandinDecoder(nn.Module):
+    def __init__(self, in_points: int, out_points: int = 954) -> None:
+        super().__init__()
+        self.mix = nn.Parameter(torch.randn(out_points, in_points) / in_points**0.5)
+        self.gate = nn.Linear(in_points, out_points)
+
+    def forward(self, p: torch.Tensor) -> torch.Tensor:
+        y = torch.einsum("nk,bki->bni", self.mix, p)
+        return y * (1 + torch.tanh(self.gate(p.norm(dim=-1))))[..., None]
