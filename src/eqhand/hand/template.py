@@ -246,8 +246,8 @@ def _orient(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     return faces
 
 
-def _smooth(x):
-    x = np.clip(x, 0.0, 1.0)
+def _smooth(x: float) -> float:
+    x = min(max(float(x), 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
 
 

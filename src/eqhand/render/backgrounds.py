@@ -8,9 +8,10 @@ by ``theta`` shows the background rotated the same way. At multiples of 90 degre
 coordinates are the same floating-point numbers on the permuted grid, so
 ``render(scene.rotated(90 k)) == rot90(render(scene), k)`` holds for the background too, exactly.
 
-Kinds (``KINDS``): ``flat`` (one colour), ``noise`` (a sum of 12 random low-frequency cosines per
-channel around a base colour), ``texture`` (a random grating / checker pattern of two colours with
-a slight noise modulation).
+Kinds (``KINDS``): ``flat`` (one colour), ``noise`` (a base colour plus three random colour
+directions, each modulated by a sum of 4 random low-frequency cosines), ``texture`` (a random grating / checker pattern of two colours with
+a slight noise modulation). The waves are smooth cosine-like functions built from basic
+arithmetic (:func:`_wave`), never ``numpy.cos``: see its docstring for why.
 """
 
 from __future__ import annotations
@@ -30,27 +31,75 @@ class Background:
 
     kind: str
     params: dict = field(default_factory=dict)
-    angle_deg: float = 0.0
+    rotation: tuple[float, float] = (1.0, 0.0)  # (cos, sin) of the accumulated rotation
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"unknown background kind {self.kind!r}: expected one of {KINDS}")
 
-    def rotated(self, theta_deg: float) -> "Background":
-        """The background of the scene rotated so that the image turns CCW by ``theta_deg``."""
-        return Background(self.kind, self.params, self.angle_deg + float(theta_deg))
+    @property
+    def angle_deg(self) -> float:
+        return float(np.degrees(np.arctan2(self.rotation[1], self.rotation[0])))
 
-    def render(self, size: int) -> np.ndarray:
-        """The background image ``(size, size, 3)`` float64 in [0, 1]."""
+    def rotated(self, theta_deg: float) -> "Background":
+        """The background of the scene rotated so that the image turns CCW by ``theta_deg``.
+
+        Rotations compose as (cos, sin) pairs, exactly for 90-degree steps:
+        ``b.rotated(a).rotated(90)`` is the exact quarter turn of ``b.rotated(a)``.
+        """
+        c, s = self.rotation
+        cb, sb = _exact_cos_sin(theta_deg)
+        if sb == 0.0:
+            new = (c * cb, s * cb)
+        elif cb == 0.0:
+            new = (-s * sb, c * sb)
+        else:
+            new = (c * cb - s * sb, s * cb + c * sb)
+        return Background(self.kind, self.params, (float(new[0]), float(new[1])))
+
+    def render(self, size: int, where: np.ndarray | None = None) -> np.ndarray:
+        """The background image ``(size, size, 3)`` float64 in [0, 1].
+
+        ``where (size, size) bool`` limits the evaluation to those pixels (others are 0); each
+        pixel's value does not depend on which others are evaluated.
+        """
         c = (size - 1) / 2.0
         half = size / 2.0
         g = (np.arange(size, dtype=np.float64) - c) / half
         y, x = np.meshgrid(g, g, indexing="ij")
+        out = np.zeros((size, size, 3))
+        if where is not None:
+            x, y = x[where], y[where]
         # b_theta(p) = b(R^-1 p): the offset rotated clockwise on screen by theta
-        cs, sn = _exact_cos_sin(self.angle_deg)
+        cs, sn = self.rotation
         xs = cs * x - sn * y
         ys = sn * x + cs * y
-        return np.clip(_evaluate(self.kind, self.params, xs, ys), 0.0, 1.0)
+        values = np.clip(_evaluate(self.kind, self.params, xs, ys), 0.0, 1.0)
+        if where is None:
+            return values
+        out[where] = values
+        return out
+
+
+def _wave(t: np.ndarray) -> np.ndarray:
+    """A smooth cosine-like wave of period 1 (1 at t = 0, -1 at t = 1/2), from +, -, *, floor only.
+
+    numpy's transcendental functions may round differently in the vectorised and the scalar
+    remainder loop, so ``cos`` of the same number can differ by an ulp depending on where it sits
+    in the array; basic arithmetic is correctly rounded everywhere, which keeps the background
+    bit-exact under 90-degree rotations.
+    """
+    r = t - np.floor(t + 0.5)
+    tri = 2.0 * np.abs(r)
+    return 1.0 - 2.0 * (tri * tri * (3.0 - 2.0 * tri))
+
+
+def _softstep(x: np.ndarray) -> np.ndarray:
+    """A sigmoid from 0 to 1 built from basic arithmetic: ``0.5 + 0.5 x / (1 + |x|)``."""
+    return 0.5 + 0.5 * x / (1.0 + np.abs(x))
+
+
+_TWO_PI = 2.0 * np.pi
 
 
 def _evaluate(kind: str, p: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -60,19 +109,20 @@ def _evaluate(kind: str, p: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return out
     if kind == "noise":
         out = np.empty(x.shape + (3,))
-        for ch in range(3):
-            acc = np.full(x.shape, p["colour"][ch])
-            for (fx, fy, ph, amp) in p["waves"][ch]:
-                acc = acc + amp * np.cos(fx * x + fy * y + ph)
-            out[..., ch] = acc
+        out[...] = p["colour"]
+        for waves, colour in zip(p["waves"], p["mix"]):
+            g = np.zeros(x.shape)
+            for (fx, fy, ph, amp) in waves:
+                g = g + amp * _wave((fx * x + fy * y + ph) / _TWO_PI)
+            out += g[..., None] * np.asarray(colour)
         return out
     # texture
     fx1, fy1, fx2, fy2, ph1, ph2, sharp = p["grating"]
-    s = np.sin(fx1 * x + fy1 * y + ph1) * np.sin(fx2 * x + fy2 * y + ph2)
-    t = 0.5 + 0.5 * np.tanh(sharp * s)
+    s = _wave((fx1 * x + fy1 * y + ph1) / _TWO_PI - 0.25) * _wave((fx2 * x + fy2 * y + ph2) / _TWO_PI - 0.25)
+    t = _softstep(sharp * s)
     mod = np.zeros(x.shape)
     for (fx, fy, ph, amp) in p["waves"]:
-        mod = mod + amp * np.cos(fx * x + fy * y + ph)
+        mod = mod + amp * _wave((fx * x + fy * y + ph) / _TWO_PI)
     a, b = np.asarray(p["colour_a"]), np.asarray(p["colour_b"])
     return (a + (b - a) * t[..., None]) * (1.0 + mod[..., None])
 
@@ -102,13 +152,14 @@ def sample_background(rng: np.random.Generator, kinds: tuple[str, ...] = KINDS,
     if kind == "flat":
         return Background("flat", {"colour": tuple(float(v) for v in base)})
     if kind == "noise":
-        waves = [_waves(rng, 12, 6.0, 0.06) for _ in range(3)]
-        return Background("noise", {"colour": tuple(float(v) for v in base), "waves": waves})
+        waves = [_waves(rng, 4, 6.0, 0.12) for _ in range(3)]
+        mix = [tuple(float(v) for v in rng.uniform(-1.0, 1.0, size=3)) for _ in range(3)]
+        return Background("noise", {"colour": tuple(float(v) for v in base), "waves": waves, "mix": mix})
     colour_b = np.clip(base + rng.uniform(-0.4, 0.4, size=3), 0.05, 0.95)
     f1, f2 = rng.uniform(3.0, 25.0, size=2)
     a1 = rng.uniform(0, np.pi)
     a2 = a1 + rng.uniform(0.3, np.pi - 0.3)
     grating = (float(f1 * np.cos(a1)), float(f1 * np.sin(a1)), float(f2 * np.cos(a2)), float(f2 * np.sin(a2)),
-               float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(1.0, 8.0)))
+               float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(2.0, 12.0)))
     return Background("texture", {"colour_a": tuple(float(v) for v in base), "colour_b": tuple(float(v) for v in colour_b),
-                                  "grating": grating, "waves": _waves(rng, 6, 4.0, 0.05)})
+                                  "grating": grating, "waves": _waves(rng, 3, 4.0, 0.06)})

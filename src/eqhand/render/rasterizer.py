@@ -60,11 +60,14 @@ def _edge(ax, ay, bx, by, qx, qy):
 
 
 def rasterize(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, size: int | tuple[int, int],
-              near: float = 1.0) -> Fragments:
+              near: float = 1.0, cull_back: bool = False) -> Fragments:
     """Rasterise a triangle mesh seen by a pinhole camera ``K`` into an image of ``size``.
 
-    Triangles with a vertex closer than ``near`` (mm) are skipped. Both windings are drawn (the
-    mesh is closed, the z-buffer keeps the front surface). Ties in depth go to the lower face index.
+    Triangles with a vertex closer than ``near`` (mm) are skipped. With ``cull_back`` only the
+    triangles that face the camera (counter-clockwise around their outward normal, i.e.
+    ``n . v0 < 0``) are drawn, which halves the work for a closed, outward-wound mesh; otherwise
+    both windings are drawn and the z-buffer keeps the nearest. Ties in depth go to the lower face
+    index.
     """
     h, w = (size, size) if np.isscalar(size) else (int(size[0]), int(size[1]))
     v = np.asarray(vertices, dtype=np.float64)
@@ -87,15 +90,18 @@ def rasterize(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, size: int 
     fidx = np.nonzero(face_ok)[0]
     tri = faces[fidx]
     tx, ty = px[tri], py[tri]
-    j0 = np.floor(tx.min(axis=1) + cgx).astype(np.int64) - 1
-    j1 = np.ceil(tx.max(axis=1) + cgx).astype(np.int64) + 1
-    i0 = np.floor(ty.min(axis=1) + cgy).astype(np.int64) - 1
-    i1 = np.ceil(ty.max(axis=1) + cgy).astype(np.int64) + 1
-    j0, j1 = np.clip(j0, 0, w - 1), np.clip(j1, 0, w - 1)
-    i0, i1 = np.clip(i0, 0, h - 1), np.clip(i1, 0, h - 1)
+    if cull_back:
+        # screen-space area > 0 <=> the triangle faces the camera (n . v0 < 0)
+        front = _edge(tx[:, 0], ty[:, 0], tx[:, 1], ty[:, 1], tx[:, 2], ty[:, 2]) > 0
+        fidx, tri, tx, ty = fidx[front], tri[front], tx[front], ty[front]
+    # pixel j can be inside only if min <= j - c <= max: j in [ceil(min + c), floor(max + c)]
+    # (exact: if j - c == min then min + c == j in floating point)
+    j0 = np.maximum(np.ceil(tx.min(axis=1) + cgx), 0).astype(np.int64)
+    j1 = np.minimum(np.floor(tx.max(axis=1) + cgx), w - 1).astype(np.int64)
+    i0 = np.maximum(np.ceil(ty.min(axis=1) + cgy), 0).astype(np.int64)
+    i1 = np.minimum(np.floor(ty.max(axis=1) + cgy), h - 1).astype(np.int64)
     bw, bh = j1 - j0 + 1, i1 - i0 + 1
-    onscreen = (tx.max(axis=1) + cgx >= -1) & (tx.min(axis=1) + cgx <= w) & (ty.max(axis=1) + cgy >= -1) & (ty.min(axis=1) + cgy <= h)
-    counts = np.where(onscreen, bw * bh, 0)
+    counts = np.where((bw > 0) & (bh > 0), bw * bh, 0)
     total = int(counts.sum())
 
     face_map = np.full((h, w), -1, dtype=np.int64)

@@ -77,19 +77,30 @@ def block_mean(x: np.ndarray, factor: int) -> np.ndarray:
     return acc / float(factor * factor)
 
 
-def render(scene: Scene, camera: PinholeCamera, supersample: int = 1, keep_fragments: bool = False) -> Rendering:
-    """Render a scene with a centred pinhole camera (see the module docstring)."""
+def _barycentric(attr: np.ndarray, tri: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return b[:, 0:1] * attr[tri[:, 0]] + b[:, 1:2] * attr[tri[:, 1]] + b[:, 2:3] * attr[tri[:, 2]]
+
+
+def render(scene: Scene, camera: PinholeCamera, supersample: int = 1, keep_fragments: bool = False,
+           cull_back: bool = True) -> Rendering:
+    """Render a scene with a centred pinhole camera (see the module docstring).
+
+    ``cull_back`` skips triangles facing away from the camera (right for the closed, outward-wound
+    template; pass False for meshes of unknown winding).
+    """
     if int(supersample) != supersample or supersample < 1:
         raise ValueError(f"supersample must be a positive integer, got {supersample}")
     cam = camera.upsampled(supersample) if supersample > 1 else camera
-    frags = rasterize(scene.vertices, scene.faces, cam.K, cam.size)
-    normals = vertex_normals(scene.vertices, scene.faces)
-    n = normalise(frags.interpolate(normals, scene.faces))
-    albedo = frags.interpolate(scene.albedo, scene.faces)
-    shaded = lambertian(n, albedo, scene.lighting)
-    bg = scene.background.render(cam.size)
+    frags = rasterize(scene.vertices, scene.faces, cam.K, cam.size, cull_back=cull_back)
     mask = frags.mask
-    image = np.where(mask[..., None], shaded, bg)
+    image = scene.background.render(cam.size, where=~mask)
+    if mask.any():
+        normals = vertex_normals(scene.vertices, scene.faces)
+        tri = np.asarray(scene.faces)[frags.face[mask]]
+        b = frags.bary[mask]
+        n = normalise(_barycentric(normals, tri, b))
+        albedo = _barycentric(np.asarray(scene.albedo, dtype=np.float64), tri, b)
+        image[mask] = lambertian(n, albedo, scene.lighting)
     if supersample > 1:
         image = block_mean(image, supersample)
         cover = block_mean(mask.astype(np.float64), supersample)
