@@ -3,6 +3,82 @@
 ``f(rho_in(g) x) == rho_out(g) f(x)`` for every group element ``g``: eqcheck measures both sides,
 tells exact group elements (pixel permutations) from approximate ones (interpolated rotations),
 rounding from breakage (float32 vs float64), and names the first layer that breaks.
+
+>>> import torch, eqcheck
+>>> rot = eqcheck.ImageRotation(eqcheck.C(4))
+>>> eqcheck.check_equivariance(torch.nn.Identity(), torch.rand(1, 1, 5, 5), rot, rot).status
+'passed'
+
+The names below are re-exported from their modules and imported on first use, so that
+``import eqcheck`` (which the pytest plugin does in every run) stays cheap and never imports escnn
+(that would switch jax to float64 process-wide).
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+# name -> the module that defines it
+_EXPORTS: dict[str, str] = {
+    # measuring, asserting, formatting
+    "check_equivariance": "eqcheck.check",
+    "assert_equivariant": "eqcheck.check",
+    "format_result": "eqcheck.check",
+    "trace_equivariance": "eqcheck.blame",
+    "lie_derivative": "eqcheck.lie",
+    "lie_derivative_layers": "eqcheck.lie",
+    "compare_precision": "eqcheck.precision",
+    # results and tolerances
+    "CheckResult": "eqcheck.result",
+    "ElementError": "eqcheck.result",
+    "Precision": "eqcheck.result",
+    "TraceResult": "eqcheck.result",
+    "LayerError": "eqcheck.result",
+    "LieResult": "eqcheck.result",
+    "Tolerance": "eqcheck.tolerance",
+    "tolerance_for": "eqcheck.tolerance",
+    "machine_epsilon": "eqcheck.tolerance",
+    "recording": "eqcheck.collect",
+    "record": "eqcheck.collect",
+    # groups, representations, actions
+    "C": "eqcheck.groups",
+    "SO2": "eqcheck.groups",
+    "SO3": "eqcheck.groups",
+    "Group": "eqcheck.groups",
+    "Element": "eqcheck.groups",
+    "Representation": "eqcheck.representations",
+    "trivial": "eqcheck.representations",
+    "regular": "eqcheck.representations",
+    "irrep": "eqcheck.representations",
+    "vector": "eqcheck.representations",
+    "Action": "eqcheck.actions",
+    "ImageRotation": "eqcheck.actions",
+    "FieldTypeAction": "eqcheck.actions",
+    "RepAction": "eqcheck.actions",
+    "PointsRotation": "eqcheck.actions",
+    "Pair": "eqcheck.actions",
+    "Trivial": "eqcheck.actions",
+    "ImageToMesh": "eqcheck.actions",
+    # errors
+    "EqcheckError": "eqcheck.errors",
+    "InvalidArgument": "eqcheck.errors",
+    "ShapeMismatch": "eqcheck.errors",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'eqcheck' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -4,13 +4,54 @@ Registers the ``equivariance`` marker and the hypothesis profiles:
 
 * ``EQCHECK_PROFILE=fast`` (default): few examples, for ``make verify``;
 * ``EQCHECK_PROFILE=thorough``: many examples, for nightly runs.
+
+Records every check: each test runs inside :func:`eqcheck.collect.recording` labelled with its node
+id, so every :class:`~eqcheck.CheckResult`, :class:`~eqcheck.TraceResult` and
+:class:`~eqcheck.LieResult` made during the test (setup and teardown included) is kept. At the end
+of the session, when anything was recorded, ``<report dir>/results.json`` is written atomically
+(schema ``eqcheck.results/1``, docs/RESULTS_SCHEMA.md) and, if :mod:`eqcheck.report` is installed,
+``eqcheck.report.render(results, report_dir)`` writes ``index.html`` next to it. A run that records
+nothing (plain unit tests) leaves an earlier results.json alone.
+
+Options (group ``eqcheck``; see ``pytest --help``):
+
+* ``--eqcheck-report-dir DIR``: where results.json goes (default ``reports/`` under the rootdir);
+* ``--eqcheck-dtype float32|float64``: the dtype of checks that do not set one;
+* ``--eqcheck-seed N``: the seed of checks that do not set one (default 0), also the
+  ``eqcheck_seed`` fixture;
+* ``--eqcheck-no-report``: record nothing to disk (conflicts with ``--eqcheck-report-dir``).
+
+In a conftest.py:
+
+.. code-block:: python
+
+    def test_encoder(eqcheck_seed):
+        result = eqcheck.check_equivariance(encoder, x, seed=eqcheck_seed)  # recorded
+        assert result.passed
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
+from typing import Any
 
 import pytest
+
+from eqcheck import collect
+
+_STATE = pytest.StashKey["_EqcheckState"]()
+
+
+class _EqcheckState:
+    def __init__(self, report_dir: Path | None, seed: int, dtype: str | None):
+        self.report_dir = report_dir
+        self.seed = seed
+        self.dtype = dtype
+        self.collector = collect.Collector()
+        self.written: Path | None = None
+        self.html: Path | None = None
+        self.problem: str | None = None
 
 
 def _register_hypothesis_profiles() -> None:
@@ -27,9 +68,116 @@ def _register_hypothesis_profiles() -> None:
     settings.load_profile(name)
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("eqcheck", "eqcheck: equivariance checks and their results JSON")
+    group.addoption(
+        "--eqcheck-report-dir", dest="eqcheck_report_dir", default=None, metavar="DIR",
+        help="folder for results.json (and index.html when eqcheck.report is installed); "
+             "default: reports/ under the rootdir",
+    )
+    group.addoption(
+        "--eqcheck-dtype", dest="eqcheck_dtype", default=None, choices=("float32", "float64"),
+        help="dtype of every check that does not set one (default: the inputs' dtype)",
+    )
+    group.addoption(
+        "--eqcheck-seed", dest="eqcheck_seed", default=None, type=int, metavar="N",
+        help="seed of every check that does not set one, and of the eqcheck_seed fixture (default 0)",
+    )
+    group.addoption(
+        "--eqcheck-no-report", dest="eqcheck_no_report", action="store_true", default=False,
+        help="do not write results.json (nor index.html)",
+    )
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers",
         "equivariance: an equivariance property suite (select with `pytest -m equivariance`)",
     )
     _register_hypothesis_profiles()
+    report_dir_opt = config.getoption("eqcheck_report_dir", None)
+    no_report = config.getoption("eqcheck_no_report", False)
+    if no_report and report_dir_opt is not None:
+        raise pytest.UsageError(
+            f"--eqcheck-no-report and --eqcheck-report-dir={report_dir_opt} conflict: the first writes "
+            "no results, the second says where to write them; drop one of them"
+        )
+    seed = config.getoption("eqcheck_seed", None)
+    seed = 0 if seed is None else seed
+    if seed < 0:
+        raise pytest.UsageError(f"--eqcheck-seed must be >= 0, got {seed}")
+    dtype = config.getoption("eqcheck_dtype", None)
+    if no_report:
+        report_dir = None
+    elif report_dir_opt is None:
+        report_dir = Path(config.rootpath) / "reports"
+    else:
+        report_dir = Path(config.invocation_params.dir) / report_dir_opt
+    collect.set_defaults(seed=seed, dtype=dtype)
+    config.stash[_STATE] = _EqcheckState(report_dir, seed, dtype)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _STATE in config.stash:
+        collect.set_defaults(seed=0, dtype=None)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Any:
+    state = item.config.stash.get(_STATE, None)
+    if state is None:
+        yield
+        return
+    with collect.recording(test=item.nodeid, into=state.collector):
+        yield
+
+
+@pytest.fixture
+def eqcheck_seed(request: pytest.FixtureRequest) -> int:
+    """The session's ``--eqcheck-seed`` (default 0)."""
+    return request.config.stash[_STATE].seed
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    state = session.config.stash.get(_STATE, None)
+    if state is None or state.report_dir is None or len(state.collector) == 0:
+        return
+    if hasattr(session.config, "workerinput"):  # a pytest-xdist worker: the controller writes
+        return
+    payload = state.collector.payload(collect.environment(seed=state.seed, cwd=session.config.rootpath))
+    state.written = collect.write_results(state.report_dir / "results.json", payload)
+    try:
+        from eqcheck import report
+    except ModuleNotFoundError as e:
+        if e.name in ("eqcheck.report",):
+            return  # no HTML report installed: skip quietly
+        state.problem = f"importing eqcheck.report failed: {type(e).__name__}: {e}"
+        return
+    render = getattr(report, "render", None)
+    if render is None:
+        return
+    try:
+        state.html = render(payload, state.report_dir)
+    except Exception as e:  # noqa: BLE001 - the JSON is written; say what went wrong with the HTML
+        state.problem = f"eqcheck.report.render failed: {type(e).__name__}: {e}"
+
+
+def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    state = config.stash.get(_STATE, None)
+    if state is None or state.written is None:
+        return
+    counts = state.collector.counts()
+    tally = ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) or "no checks"
+    extra = []
+    for section in ("traces", "lie", "curves"):
+        n = len(state.collector.sections[section])
+        if n:
+            extra.append(f"{n} {section}")
+    line = f"eqcheck: {sum(counts.values())} checks ({tally})"
+    if extra:
+        line += ", " + ", ".join(extra)
+    terminalreporter.write_line(f"{line} -> {state.written}")
+    if state.html is not None:
+        terminalreporter.write_line(f"eqcheck: report -> {state.html}")
+    if state.problem:
+        terminalreporter.write_line(f"eqcheck: {state.problem}", red=True)

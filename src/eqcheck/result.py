@@ -1,0 +1,481 @@
+"""The results of checks, as dataclasses with a JSON form (docs/RESULTS_SCHEMA.md).
+
+* :class:`ElementError`: the errors of ``f(rho_in(g) x)`` against ``rho_out(g) f(x)`` at one group
+  element ``g``.
+* :class:`CheckResult`: one check over many elements (exact and approximate ones kept apart).
+* :class:`Precision`: the float32-vs-float64 verdict (rounding or structural).
+* :class:`LayerError` / :class:`TraceResult`: per-layer blame of one element.
+* :class:`LieResult`: Lie derivative values, per model or per layer.
+
+Every class has ``to_json() -> dict`` (plain JSON types, ready for ``json.dumps``) and
+``from_json(dict)``; ``from_json(obj.to_json()) == obj``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+from eqcheck.tolerance import Tolerance
+
+__all__ = [
+    "STATUSES",
+    "ElementError",
+    "Precision",
+    "CheckResult",
+    "LayerError",
+    "TraceResult",
+    "LieResult",
+]
+
+#: The statuses of a check: every element within tolerance / some element beyond / the check
+#: could not be made (with a reason; never a silent pass) / the module raised, returned NaN or Inf,
+#: or changed shape.
+STATUSES = ("passed", "failed", "untested", "error")
+
+
+def _num(x: float | None) -> float | None | str:
+    """JSON cannot hold inf/nan: write them as strings ("inf", "nan")."""
+    if x is None:
+        return None
+    x = float(x)
+    if x != x:
+        return "nan"
+    if x in (float("inf"), float("-inf")):
+        return "inf" if x > 0 else "-inf"
+    return x
+
+
+def _unnum(x: Any) -> float | None:
+    if x is None:
+        return None
+    return float(x)
+
+
+@dataclasses.dataclass
+class ElementError:
+    """The equivariance error at one group element ``g``.
+
+    With ``a = f(rho_in(g) x)`` (the output on the transformed input) and ``b = rho_out(g) f(x)``
+    (the transformed reference output), over all output entries ``i``:
+
+    - ``abs_max = max_i |a_i - b_i|``, ``abs_mean = mean_i |a_i - b_i|``;
+    - ``rel_max = max_i |a_i - b_i| / max_i |b_i|`` (the worst entry against the output's scale;
+      dividing entry by entry would blow up on entries near zero);
+    - ``rel_mean = mean_i |a_i - b_i| / mean_i |b_i|``;
+    - ``rel_norm = ||a - b||_2 / ||b||_2`` (the norm-relative error: the headline figure);
+    - ``eps_units = rel_max / eps(dtype)``: the error in units of the dtype's machine epsilon;
+    - ``ratio``: the judged error over the largest error the tolerance allows (> 1 fails);
+    - ``worst_index``: the index of the worst entry in the output (prefixed with the part number
+      when the output is a tuple).
+
+    When the output is a tuple (e.g. an image and a mesh), each figure is the maximum of the
+    figures of its parts, each part measured against its own scale.
+    """
+
+    label: str
+    radians: float | None
+    exact: bool
+    status: str
+    abs_max: float | None = None
+    abs_mean: float | None = None
+    rel_max: float | None = None
+    rel_mean: float | None = None
+    rel_norm: float | None = None
+    eps_units: float | None = None
+    ratio: float | None = None
+    worst_index: list[int] | None = None
+    tolerance: Tolerance | None = None
+    reason: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
+
+    @property
+    def measure(self) -> float | None:
+        """The figure the tolerance judged: ``rel_max`` (metric max) or ``rel_norm`` (norm)."""
+        if self.tolerance is not None and self.tolerance.metric == "norm":
+            return self.rel_norm
+        return self.rel_max
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "radians": _num(self.radians),
+            "exact": self.exact,
+            "status": self.status,
+            "passed": self.passed,
+            "abs_max": _num(self.abs_max),
+            "abs_mean": _num(self.abs_mean),
+            "rel_max": _num(self.rel_max),
+            "rel_mean": _num(self.rel_mean),
+            "rel_norm": _num(self.rel_norm),
+            "eps_units": _num(self.eps_units),
+            "ratio": _num(self.ratio),
+            "worst_index": self.worst_index,
+            "tolerance": None if self.tolerance is None else self.tolerance.to_json(),
+            "reason": self.reason,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "ElementError":
+        tol = d.get("tolerance")
+        return cls(
+            label=d["label"],
+            radians=_unnum(d.get("radians")),
+            exact=bool(d["exact"]),
+            status=d.get("status", "passed" if d.get("passed") else "failed"),
+            abs_max=_unnum(d.get("abs_max")),
+            abs_mean=_unnum(d.get("abs_mean")),
+            rel_max=_unnum(d.get("rel_max")),
+            rel_mean=_unnum(d.get("rel_mean")),
+            rel_norm=_unnum(d.get("rel_norm")),
+            eps_units=_unnum(d.get("eps_units")),
+            ratio=_unnum(d.get("ratio")),
+            worst_index=d.get("worst_index"),
+            tolerance=None if tol is None else Tolerance.from_json(tol),
+            reason=d.get("reason", ""),
+        )
+
+
+@dataclasses.dataclass
+class Precision:
+    """The same check in float32 and float64: rounding or structural?
+
+    ``float32_rel`` / ``float64_rel`` are the worst ``rel_max`` of the compared elements,
+    ``ratio = float32_rel / float64_rel``. ``verdict``: ``"rounding"`` (the error shrinks by orders
+    of magnitude in float64, or is at float64 rounding level: the network is equivariant, the error
+    is arithmetic), ``"structural"`` (it does not shrink: something breaks equivariance, or for an
+    approximate element, the interpolation of the action itself), ``"inconclusive"`` (in between),
+    ``"unavailable"`` (one of the runs could not be made; ``reason`` says why).
+    ``basis`` says which elements were compared.
+    """
+
+    float32_rel: float | None
+    float64_rel: float | None
+    ratio: float | None
+    verdict: str
+    basis: str = ""
+    reason: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "float32_rel": _num(self.float32_rel),
+            "float64_rel": _num(self.float64_rel),
+            "ratio": _num(self.ratio),
+            "verdict": self.verdict,
+            "basis": self.basis,
+            "reason": self.reason,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "Precision":
+        return cls(
+            float32_rel=_unnum(d.get("float32_rel")),
+            float64_rel=_unnum(d.get("float64_rel")),
+            ratio=_unnum(d.get("ratio")),
+            verdict=d["verdict"],
+            basis=d.get("basis", ""),
+            reason=d.get("reason", ""),
+        )
+
+
+@dataclasses.dataclass
+class CheckResult:
+    """The result of :func:`eqcheck.check_equivariance`: one check over many group elements.
+
+    ``status``: ``"passed"`` (every element within its tolerance), ``"failed"`` (some element
+    beyond), ``"untested"`` (the check could not be made; ``reason`` says why), ``"error"`` (the
+    module raised, returned NaN/Inf or changed shape; ``reason`` says which). Exact and approximate
+    elements are in :attr:`exact_elements` and :attr:`approximate_elements`, with separate
+    summaries in the JSON form.
+    """
+
+    name: str
+    group: str
+    in_action: str
+    out_action: str
+    dtype: str
+    status: str
+    reason: str = ""
+    elements: list[ElementError] = dataclasses.field(default_factory=list)
+    precision: Precision | None = None
+    test: str | None = None
+    model: str | None = None
+    stage: str | None = None
+    mode: str = "eval"
+    seed: int | None = None
+    #: The group elements checked, in the order of ``elements`` (not part of the JSON form).
+    group_elements: list[Any] = dataclasses.field(default_factory=list, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
+
+    @property
+    def exact_elements(self) -> list[ElementError]:
+        return [e for e in self.elements if e.exact]
+
+    @property
+    def approximate_elements(self) -> list[ElementError]:
+        return [e for e in self.elements if not e.exact]
+
+    @staticmethod
+    def _worst_of(elements: list[ElementError]) -> ElementError | None:
+        """The element with the largest error relative to its own bound (errors count as worst)."""
+        worst, worst_key = None, None
+        for e in elements:
+            if e.status == "error":
+                key = float("inf")
+            elif e.ratio is None:
+                continue
+            else:
+                key = e.ratio
+            if worst_key is None or key > worst_key:
+                worst, worst_key = e, key
+        return worst
+
+    @property
+    def worst(self) -> ElementError | None:
+        """The element furthest beyond (or closest to) its tolerance."""
+        return self._worst_of(self.elements)
+
+    def summary(self, exact: bool) -> dict[str, Any] | None:
+        """Max figures over the exact (or approximate) elements, never mixed; None if there are none."""
+        els = [e for e in self.elements if e.exact == exact and e.status != "error"]
+        if not els and not [e for e in self.elements if e.exact == exact]:
+            return None
+
+        def mx(attr: str) -> float | None:
+            vals = [getattr(e, attr) for e in els if getattr(e, attr) is not None]
+            return max(vals) if vals else None
+
+        w = self._worst_of([e for e in self.elements if e.exact == exact])
+        return {
+            "count": sum(1 for e in self.elements if e.exact == exact),
+            "failed": sum(1 for e in self.elements if e.exact == exact and e.status != "passed"),
+            "rel_max": _num(mx("rel_max")),
+            "rel_norm": _num(mx("rel_norm")),
+            "abs_max": _num(mx("abs_max")),
+            "eps_units": _num(mx("eps_units")),
+            "worst": None if w is None else w.label,
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        w = self.worst
+        return {
+            "name": self.name,
+            "test": self.test,
+            "model": self.model,
+            "stage": self.stage,
+            "group": self.group,
+            "in_action": self.in_action,
+            "out_action": self.out_action,
+            "dtype": self.dtype,
+            "mode": self.mode,
+            "seed": self.seed,
+            "status": self.status,
+            "reason": self.reason,
+            "tolerance": None if w is None or w.tolerance is None else w.tolerance.to_json(),
+            "elements": [e.to_json() for e in self.elements],
+            "worst": None
+            if w is None
+            else {
+                "label": w.label,
+                "exact": w.exact,
+                "rel_max": _num(w.rel_max),
+                "rel_norm": _num(w.rel_norm),
+                "worst_index": w.worst_index,
+                "status": w.status,
+            },
+            "exact": self.summary(True),
+            "approximate": self.summary(False),
+            "precision": None if self.precision is None else self.precision.to_json(),
+        }
+
+    def to_json_string(self, **kwargs: Any) -> str:
+        """``json.dumps(self.to_json())``; keyword arguments go to :func:`json.dumps`."""
+        return json.dumps(self.to_json(), **kwargs)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any] | str) -> "CheckResult":
+        if isinstance(d, str):
+            d = json.loads(d)
+        prec = d.get("precision")
+        return cls(
+            name=d["name"],
+            group=d["group"],
+            in_action=d["in_action"],
+            out_action=d["out_action"],
+            dtype=d["dtype"],
+            status=d["status"],
+            reason=d.get("reason", ""),
+            elements=[ElementError.from_json(e) for e in d.get("elements", [])],
+            precision=None if prec is None else Precision.from_json(prec),
+            test=d.get("test"),
+            model=d.get("model"),
+            stage=d.get("stage"),
+            mode=d.get("mode", "eval"),
+            seed=d.get("seed"),
+        )
+
+
+@dataclasses.dataclass
+class LayerError:
+    """The equivariance error at one module's output in a traced run (see :func:`trace_equivariance`).
+
+    ``rel_error`` is the ``rel_max`` of the module's output in the run on ``g.x`` against
+    ``g`` applied to its output in the run on ``x`` (the error accumulated up to this module).
+    ``local_rel_error`` is the module alone on its own recorded input: ``module(g . in)`` against
+    ``g . module(in)`` (None when its input representation is unknown), judged by ``local_status``.
+    """
+
+    module: str
+    kind: str
+    status: str
+    rel_error: float | None = None
+    rel_norm: float | None = None
+    abs_error: float | None = None
+    local_rel_error: float | None = None
+    local_status: str | None = None
+    exact: bool | None = None
+    out_action: str = ""
+    tolerance: Tolerance | None = None
+    reason: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "module": self.module,
+            "kind": self.kind,
+            "status": self.status,
+            "rel_error": _num(self.rel_error),
+            "rel_norm": _num(self.rel_norm),
+            "abs_error": _num(self.abs_error),
+            "local_rel_error": _num(self.local_rel_error),
+            "local_status": self.local_status,
+            "exact": self.exact,
+            "out_action": self.out_action,
+            "tolerance": None if self.tolerance is None else self.tolerance.to_json(),
+            "reason": self.reason,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "LayerError":
+        tol = d.get("tolerance")
+        return cls(
+            module=d["module"],
+            kind=d.get("kind", ""),
+            status=d["status"],
+            rel_error=_unnum(d.get("rel_error")),
+            rel_norm=_unnum(d.get("rel_norm")),
+            abs_error=_unnum(d.get("abs_error")),
+            local_rel_error=_unnum(d.get("local_rel_error")),
+            local_status=d.get("local_status"),
+            exact=d.get("exact"),
+            out_action=d.get("out_action", ""),
+            tolerance=None if tol is None else Tolerance.from_json(tol),
+            reason=d.get("reason", ""),
+        )
+
+
+@dataclasses.dataclass
+class TraceResult:
+    """Per-layer blame for one group element: the layers in execution order, the first that breaks.
+
+    ``first_failure`` is the name of the first module (in the order the modules finished) whose
+    output error exceeds its tolerance, or whose call raised / returned NaN; None if none did.
+    ``skipped`` names the modules whose representation is unknown (not compared).
+    """
+
+    name: str
+    element: str
+    dtype: str
+    layers: list[LayerError] = dataclasses.field(default_factory=list)
+    first_failure: str | None = None
+    skipped: list[str] = dataclasses.field(default_factory=list)
+    test: str | None = None
+    model: str | None = None
+
+    def layer(self, module: str) -> LayerError:
+        """The entry of the module named ``module`` (KeyError listing the traced names otherwise)."""
+        for layer in self.layers:
+            if layer.module == module:
+                return layer
+        raise KeyError(f"no traced module named {module!r}; traced: {[l.module for l in self.layers]}")
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "test": self.test,
+            "model": self.model,
+            "element": self.element,
+            "dtype": self.dtype,
+            "layers": [l.to_json() for l in self.layers],
+            "first_failure": self.first_failure,
+            "skipped": list(self.skipped),
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any] | str) -> "TraceResult":
+        if isinstance(d, str):
+            d = json.loads(d)
+        return cls(
+            name=d["name"],
+            element=d["element"],
+            dtype=d.get("dtype", ""),
+            layers=[LayerError.from_json(l) for l in d.get("layers", [])],
+            first_failure=d.get("first_failure"),
+            skipped=list(d.get("skipped", [])),
+            test=d.get("test"),
+            model=d.get("model"),
+        )
+
+
+@dataclasses.dataclass
+class LieResult:
+    """A Lie derivative figure (see :mod:`eqcheck.lie`) for a model or one of its layers.
+
+    ``kind`` names the norm: ``"mean |Lf|"`` (the released code of Gruver et al.) or
+    ``"||Lf||^2 / n"`` (the paper's normalised squared norm). ``status`` is ``"measured"`` or
+    ``"untested"`` (with ``reason``, e.g. a fibre representation with no continuous-angle action).
+    """
+
+    model: str
+    layer: str
+    value: float | None
+    kind: str
+    status: str = "measured"
+    reason: str = ""
+    step: float | None = None
+    test: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "model": self.model,
+            "layer": self.layer,
+            "value": _num(self.value),
+            "kind": self.kind,
+            "status": self.status,
+            "reason": self.reason,
+            "step": self.step,
+            "test": self.test,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "LieResult":
+        return cls(
+            model=d["model"],
+            layer=d["layer"],
+            value=_unnum(d.get("value")),
+            kind=d["kind"],
+            status=d.get("status", "measured"),
+            reason=d.get("reason", ""),
+            step=d.get("step"),
+            test=d.get("test"),
+        )

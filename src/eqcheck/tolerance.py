@@ -1,0 +1,184 @@
+"""The tolerance policy: how far ``f(g.x)`` may be from ``g.f(x)`` before a check fails.
+
+A check compares, for each group element ``g``, the output on the transformed input
+``a = f(rho_in(g) x)`` with the transformed output ``b = rho_out(g) f(x)``. An element passes when
+
+.. math::
+
+    \\max_i |a_i - b_i| \\le \\mathrm{atol} + \\mathrm{rtol} \\cdot \\max_i |b_i|
+
+(``metric="max"``: the worst single output entry against the output's scale) or, for approximate
+elements,
+
+.. math::
+
+    \\|a - b\\|_2 \\le \\mathrm{atol} \\sqrt{n} + \\mathrm{rtol} \\cdot \\|b\\|_2
+
+(``metric="norm"``: the norm-relative error, which does not blow up on the few border pixels that an
+interpolated rotation cannot reproduce).
+
+The tolerance depends on two things, and the :attr:`Tolerance.why` text says both:
+
+* the dtype (rounding of a correct network grows with its depth; the defaults allow roughly
+  ``1000 eps`` relative for float32 and ``5e5 eps`` for float64, see :data:`EXACT`);
+* whether the group element acts **exactly** on both the input and the output (a pixel permutation
+  such as a 90-degree rotation, a channel permutation, a matrix product) or only
+  **approximately** (a 45-degree rotation of an image interpolates). Exact elements leave only
+  rounding error, so they get a tight, dtype-scaled tolerance; approximate elements get a loose one
+  (:data:`APPROXIMATE`) that flags gross breakage only. They are reported separately, never
+  averaged together.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from eqcheck.errors import InvalidArgument, check_finite_float, check_one_of
+
+__all__ = ["Tolerance", "EXACT", "APPROXIMATE", "machine_epsilon", "tolerance_for", "dtype_name"]
+
+#: Machine epsilon (spacing of floats at 1.0) per dtype name.
+_EPS = {
+    "float16": 2.0**-10,
+    "bfloat16": 2.0**-7,
+    "float32": 2.0**-23,
+    "float64": 2.0**-52,
+}
+
+#: Defaults for exact elements: (atol, rtol) per dtype. rtol is about 1e3 eps (float32), 5e5 eps
+#: (float64: float64 checks often involve bases computed numerically, e.g. emlp's, to ~1e-12).
+EXACT: dict[str, tuple[float, float]] = {
+    "float16": (1e-3, 2e-2),
+    "bfloat16": (1e-2, 1e-1),
+    "float32": (1e-6, 1e-4),
+    "float64": (1e-12, 1e-10),
+}
+
+#: Defaults for approximate elements (interpolated rotations): (atol, rtol), metric "norm".
+#: A correct C8 network shows 10-20 % norm-relative error at 45 degrees on a 33x33 grid
+#: (ENVIRONMENT.md); broken ones are far beyond 50 %. This only flags gross breakage: pass explicit
+#: ``approx_rtol`` when you know your network's interpolation floor.
+APPROXIMATE: dict[str, tuple[float, float]] = {
+    "float16": (1e-3, 0.5),
+    "bfloat16": (1e-2, 0.5),
+    "float32": (1e-6, 0.5),
+    "float64": (1e-12, 0.5),
+}
+
+
+def dtype_name(dtype: Any) -> str:
+    """``torch.float32`` / ``"float32"`` / ``numpy.float32`` -> ``"float32"``."""
+    s = str(dtype)
+    for prefix in ("torch.", "<class 'numpy.", "numpy."):
+        if s.startswith(prefix):
+            s = s[len(prefix):]
+    s = s.rstrip("'>")
+    aliases = {"float": "float32", "double": "float64", "half": "float16"}
+    return aliases.get(s, s)
+
+
+def machine_epsilon(dtype: Any) -> float:
+    """The spacing of floating-point numbers at 1.0 for ``dtype`` (``2**-23`` for float32)."""
+    name = dtype_name(dtype)
+    if name not in _EPS:
+        raise InvalidArgument(
+            f"dtype must be a floating-point dtype ({', '.join(_EPS)}), got dtype={dtype!r}"
+        )
+    return _EPS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class Tolerance:
+    """A tolerance and the reason it was chosen.
+
+    **Arguments:**
+
+    - ``atol``: absolute tolerance (in the output's units).
+    - ``rtol``: relative tolerance (a fraction of the reference output's scale).
+    - ``why``: human text, e.g. ``"float32, exact element (pixel permutation): rounding only"``.
+    - ``metric``: ``"max"`` (worst entry vs ``max|b|``) or ``"norm"`` (``||a-b||`` vs ``||b||``).
+    """
+
+    atol: float
+    rtol: float
+    why: str
+    metric: str = "max"
+
+    def __post_init__(self) -> None:
+        for name in ("atol", "rtol"):
+            v = check_finite_float(getattr(self, name), name)
+            if v < 0:
+                raise InvalidArgument(f"{name} must be >= 0, got {name}={v}")
+        check_one_of(self.metric, ("max", "norm"), "metric")
+
+    def bound(self, scale: float, n: int = 1) -> float:
+        """The largest allowed error for an output of scale ``scale`` (``max|b|`` or ``||b||``).
+
+        ``n`` is the number of output entries (the norm metric scales ``atol`` by ``sqrt(n)``).
+        """
+        if self.metric == "max":
+            return self.atol + self.rtol * scale
+        return self.atol * math.sqrt(max(n, 1)) + self.rtol * scale
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"atol", "rtol", "why", "metric"}`` (docs/RESULTS_SCHEMA.md)."""
+        return {"atol": self.atol, "rtol": self.rtol, "why": self.why, "metric": self.metric}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "Tolerance":
+        return cls(atol=d["atol"], rtol=d["rtol"], why=d["why"], metric=d.get("metric", "max"))
+
+
+def tolerance_for(
+    dtype: Any,
+    exact: bool,
+    *,
+    atol: float | None = None,
+    rtol: float | None = None,
+    how: str = "",
+    built_in: Any = None,
+) -> Tolerance:
+    """The tolerance for one group element.
+
+    **Arguments:**
+
+    - ``dtype``: the dtype the check ran in.
+    - ``exact``: whether the element acts exactly on input and output.
+    - ``atol`` / ``rtol``: overrides (either may be given alone); the ``why`` text says so.
+    - ``how``: optional words on why the element is exact or not (e.g. ``"pixel permutation"``).
+    - ``built_in``: the dtype the module's parameters were made in, when the check cast a deep copy
+      up (e.g. float32 -> float64). Its parameters, and cached bases (escnn samples its kernel bases
+      in float32), then hold that dtype's rounding, which no float64 arithmetic removes, so an exact
+      element gets the tolerance of ``built_in``.
+
+    >>> tolerance_for("float32", True).why
+    'float32, exact element: rounding only (default atol=1e-06, rtol=0.0001, about 839 eps)'
+    """
+    name = dtype_name(dtype)
+    eps = machine_epsilon(name)
+    table = EXACT if exact else APPROXIMATE
+    d_atol, d_rtol = table[name]
+    upcast = ""
+    if built_in is not None and machine_epsilon(built_in) > eps:
+        built = dtype_name(built_in)
+        if exact:
+            d_atol, d_rtol = EXACT[built]
+            eps = machine_epsilon(built)
+        upcast = (f"; a {name} copy of a module built in {built}: its parameters and cached bases hold "
+                  f"{built} rounding, so the {built} tolerance applies")
+    kind = "exact element" if exact else "approximate element"
+    if how:
+        kind += f" ({how})"
+    if exact:
+        reason = "rounding only"
+    else:
+        reason = "the action interpolates, loose bound for gross breakage only"
+    overridden = [k for k, v in (("atol", atol), ("rtol", rtol)) if v is not None]
+    a = d_atol if atol is None else check_finite_float(atol, "atol")
+    r = d_rtol if rtol is None else check_finite_float(rtol, "rtol")
+    source = "user override of " + " and ".join(overridden) if overridden else "default"
+    in_eps = f", about {r / eps:.0f} eps" if exact else ""
+    why = f"{name}, {kind}: {reason} ({source} atol={a:g}, rtol={r:g}{in_eps}){upcast if exact else ''}"
+    return Tolerance(atol=a, rtol=r, why=why, metric="max" if exact else "norm")
