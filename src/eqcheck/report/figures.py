@@ -192,10 +192,15 @@ def blame_figure(trace: dict, index: int) -> Figure:
     ys = list(range(len(layers)))[::-1]
     vals, any_zero = _floored(layer.get("rel_error") for layer in layers)
     first = trace.get("first_failure")
+    local, _ = _floored(layer.get("local_rel_error") for layer in layers)
     colours = [STATUS_COLOURS.get(layer.get("status"), STATUS_COLOURS[None]) for layer in layers]
-    finite = [v for v in vals if is_finite(v)]
+    finite = [v for v in vals + local if is_finite(v)]
     left = min(finite + [1.0]) / 10
-    ax.barh(ys, [v - left if is_finite(v) else 0 for v in vals], left=left, color=colours, height=0.62)
+    ax.barh(ys, [v - left if is_finite(v) else 0 for v in vals], left=left, color=colours, height=0.62,
+            label="accumulated error (whole run up to this module)")
+    has_local = any(is_finite(v) for v in local)
+    if has_local:
+        ax.scatter(local, ys, marker="D", s=18, color="#1f2328", zorder=3)
     ax.set_xscale("log")
     ax.set_yticks(ys, [_plain(_short(layer["module"])) for layer in layers], fontsize=8)
     for y, layer, v in zip(ys, layers, vals):
@@ -208,9 +213,13 @@ def blame_figure(trace: dict, index: int) -> Figure:
     caption = (
         f"Per-layer blame for {title}"
         + (f" at {trace['element']}" if trace.get("element") and trace["element"] not in title else "")
-        + ": the relative equivariance error of each module's output, in forward order "
-        "(green passed, red failed, amber untested, purple error). "
+        + ": bars give the relative equivariance error of each module's output in the whole run "
+        "(accumulated up to that module), in forward order (green passed, red failed, amber "
+        "untested, purple error). "
     )
+    if has_local:
+        caption += ("Black diamonds: the module alone on its own recorded input, which tells a module "
+                    "that breaks equivariance from one that only carries an earlier error. ")
     caption += (f"The error first exceeds its tolerance in {first}." if first
                 else "No module exceeded its tolerance.")
     if any_zero:
@@ -234,7 +243,7 @@ def lie_figure(lie: list[dict]) -> Figure:
     for m, model in enumerate(models):
         xs, vs = [], []
         for e in lie:
-            if str(e.get("model") or "model") == model:
+            if str(e.get("model") or "model") == model and is_finite(e.get("value")):
                 xs.append(layers.index(str(e.get("layer") or "model")) + (m - (len(models) - 1) / 2) * width)
                 vs.append(e.get("value"))
         vals, z = _floored(vs)

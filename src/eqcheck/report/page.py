@@ -12,6 +12,7 @@ renders what the results hold and says which keys are absent.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tempfile
@@ -23,7 +24,7 @@ import jinja2
 
 from eqcheck.report import figures as F
 from eqcheck.report.paper import PAPER_TABLES
-from eqcheck.report.schema import STATUSES, is_finite, validate_results
+from eqcheck.report.schema import NONFINITE, STATUSES, is_finite, validate_results
 
 __all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes"]
 
@@ -35,6 +36,8 @@ def fmt_num(x: Any, digits: int = 3) -> str:
     """Numbers for tables: ``None`` as an em dash, NaN / inf spelled out, small or large in e-notation."""
     if x is None or isinstance(x, jinja2.Undefined):
         return "—"
+    if isinstance(x, str) and x in NONFINITE:
+        x = NONFINITE[x]
     if isinstance(x, bool):
         return "yes" if x else "no"
     if not isinstance(x, (int, float)):
@@ -68,7 +71,7 @@ def _worst(statuses) -> str | None:
 
 def _environment(results: dict) -> list[tuple[str, Any]]:
     env = results.get("environment") or {}
-    return [(k, env[k]) for k in env]
+    return [(k, v if v is None or isinstance(v, (str, int, float)) else json.dumps(v)) for k, v in env.items()]
 
 
 def _summary(checks: list[dict]) -> dict:
@@ -105,13 +108,14 @@ def _element_rows(check: dict) -> list[dict]:
         rad = el.get("radians")
         tol = el.get("tolerance") or check.get("tolerance") or {}
         passed = el.get("passed")
+        status = el.get("status") or (None if passed is None else ("passed" if passed else "failed"))
         rows.append({
             **el,
             "degrees": math.degrees(rad) if is_finite(rad) else None,
             "eps_units": eps_units,
             "eps_derived": derived,
             "tol": tol,
-            "status": None if passed is None else ("passed" if passed else "failed"),
+            "status": status,
             "worst_index": ", ".join(str(i) for i in el.get("worst_index") or []) or None,
         })
     return rows
@@ -173,6 +177,8 @@ def build_context(results: dict) -> dict:
     training = results.get("training") or {}
     tcurves = training.get("curves") or {}
     ttables = training.get("tables") or {}
+    if not (tcurves or ttables):
+        training = {}  # e.g. {"tables": {}, "curves": {}} before any training: shown as absent
 
     curve_figs = F.curve_figures(curves) if curves else []
     lie_fig = F.lie_figure(lie) if lie else None

@@ -30,12 +30,16 @@ __all__ = [
     "ResultsNotFound",
     "load_results",
     "validate_results",
+    "is_finite",
+    "as_float",
 ]
 
 SCHEMA_ID = "eqcheck.results/1"
 #: Check statuses, from best to worst (the summary colours a cell by its worst status).
 STATUSES = ("passed", "untested", "failed", "error")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+#: Strict JSON cannot hold NaN or infinities: writers spell them as these strings (eqcheck.result).
+NONFINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 
 _HOW_TO_FIX = (
     "Fix the writer of this file (the eqcheck pytest plugin, or the tool that produced it) so "
@@ -86,8 +90,11 @@ class _Validator:
     def num(self, value: Any, path: str, optional: bool = True) -> None:
         if value is None and optional:
             return
+        if isinstance(value, str) and value in NONFINITE:
+            return
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            self.fail(path, "a number" + (" or null" if optional else ""), value)
+            self.fail(path, "a number" + (" or null" if optional else "")
+                      + ' (NaN and infinities as "nan", "inf", "-inf")', value)
 
     def bool(self, value: Any, path: str) -> None:
         if value is not None and not isinstance(value, bool):
@@ -233,11 +240,8 @@ def validate_results(results: Any, source: str = "results") -> dict:
                "This renderer reads version 1 of the results format; regenerate the file with "
                "this version of eqcheck (`make verify` writes reports/results.json).")
     v.str(results.get("created"), "created")
-    env = results.get("environment")
-    if env is not None:
-        for key, value in v.dict(env, "environment").items():
-            if isinstance(value, (dict, list)):
-                v.fail(f"environment.{key}", "a string, number, boolean or null", value)
+    if results.get("environment") is not None:
+        v.dict(results["environment"], "environment")
     for key, check in (("checks", v.check), ("curves", v.curve), ("traces", v.trace),
                        ("lie", v.lie), ("meshes", v.mesh)):
         section = results.get(key)
@@ -275,5 +279,12 @@ def load_results(path: str | Path) -> dict:
 
 
 def is_finite(x: Any) -> bool:
-    """True for a real, finite number (not None, not NaN, not infinite)."""
+    """True for a real, finite number (not None, not NaN, not infinite, not "nan" / "inf")."""
     return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def as_float(x: Any) -> float | None:
+    """A schema number as a float: "nan" / "inf" / "-inf" decoded, None kept."""
+    if isinstance(x, str):
+        return NONFINITE.get(x)
+    return None if x is None else float(x)

@@ -134,7 +134,7 @@ def test_checks_catch_unescaped_markup(browser, tmp_path, monkeypatch, sample_re
 
     monkeypatch.setattr(page_module, "_environment_jinja", unsafe)
     results = copy.deepcopy(sample_results)
-    results.update(curves=[], lie=[], meshes=[], training=None)
+    results.update(curves=[], traces=[], lie=[], meshes=[], training=None)  # a check name holds the markup
     report = inspect_page(render(results, tmp_path), browser)
     problems = "\n".join(page_problems(report))
     assert "injected from text" in problems, problems

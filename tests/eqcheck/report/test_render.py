@@ -141,7 +141,7 @@ def test_escaping_check_fails_without_autoescape(monkeypatch, sample_results):
 
     monkeypatch.setattr(page_module, "_environment_jinja", unsafe)
     results = copy.deepcopy(sample_results)
-    results.update(curves=[], lie=[], meshes=[], training=None)  # skip the slow figures
+    results.update(curves=[], traces=[], lie=[], meshes=[], training=None)  # a check name holds the markup
     assert raw_markup(render_html(results))
 
 
@@ -268,7 +268,8 @@ def _mutate(results: dict, path: str, value) -> dict:
     ("meshes.0.png_base64", base64.b64encode(b"GIF89a....").decode(), ["meshes[0].png_base64", "PNG"]),
     ("training.curves.EMLP.epoch", [1, 2], ["training.curves.EMLP", "equal length"]),
     ("training.tables.table2.MLP.fixed_mm", [1], ["training.tables.table2.MLP.fixed_mm", "a number"]),
-    ("environment", {"torch": {"v": 1}}, ["environment.torch", "a string, number"]),
+    ("environment", ["x"], ["environment", "a JSON object"]),
+    ("lie.0.value", "NaN!", ["lie[0].value", "\"nan\""]),
     ("checks", {"a": 1}, ["checks", "a JSON array"]),
 ])
 def test_schema_errors_name_path_expected_and_found(sample_results, path, value, needles):
