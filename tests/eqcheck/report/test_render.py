@@ -349,3 +349,9 @@ def test_cli_report_fails_clearly(tmp_path, capsys):
 def test_source_files_are_package_data():
     root = Path(page_module.__file__).parent / "templates"
     assert (root / "index.html").is_file() and (root / "report.css").is_file()
+
+
+def test_environment_note_is_shown_under_the_title(rendered_sample, sample_results):
+    html = rendered_sample.read_text(encoding="utf-8")
+    header = html.split('<header class="top">', 1)[1].split("</header>", 1)[0]
+    assert f'<div class="note">{sample_results["environment"]["note"].replace(chr(39), "&#39;")}</div>' in header
