@@ -1,0 +1,258 @@
+"""The ``eqhand`` command line: data, train, eval, compare, predict, params.
+
+``main(argv=None) -> int``; ``eqhand SUBCOMMAND --help`` explains every option. Distributed
+training: ``torchrun --nproc-per-node=N -m eqhand.cli train ...`` (gloo on CPU, nccl on CUDA).
+Errors the user can fix (a missing file, a mismatched checkpoint, a file that is not an image)
+print one ``eqhand: error: ...`` line and exit with status 2 (``EQHAND_DEBUG=1`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from eqhand import __version__
+
+__all__ = ["main", "build_parser"]
+
+MODEL_CHOICES = ("emlp", "mlp", "gnn")
+PRESET_CHOICES = ("cpu", "paper")
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    o: dict[str, Any] = {}
+    for opt in ("epochs", "lr", "batch_size", "image_size", "seed", "laplacian_from_epoch", "max_steps",
+                "max_train_samples", "num_workers", "model_preset", "val_every"):
+        v = getattr(args, opt, None)
+        if v is not None:
+            o[opt] = v
+    if getattr(args, "authors_code", False):
+        from eqhand.presets import AUTHORS_CODE
+
+        for k, v in AUTHORS_CODE.items():
+            o.setdefault(k, v)
+    for item in getattr(args, "set", None) or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects KEY=VALUE (e.g. --set lr_gamma=0.7), got {item!r}")
+        k, v = item.split("=", 1)
+        o[k.strip()] = _parse_value(v)
+    return o
+
+
+def _add_schedule_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("schedule overrides (default: the preset's value)")
+    g.add_argument("--epochs", type=int, help="number of epochs")
+    g.add_argument("--lr", type=float, help="Adam's initial learning rate (halved every lr_step_epochs)")
+    g.add_argument("--batch-size", type=int, help="global batch size (split over DDP ranks)")
+    g.add_argument("--image-size", type=int, help="square input size; data of another size is resized")
+    g.add_argument("--seed", type=int, help="random seed (runs are deterministic on CPU for a seed)")
+    g.add_argument("--laplacian-from-epoch", type=int,
+                   help="train with the vertex loss only for this many epochs first (the authors' code: 50)")
+    g.add_argument("--authors-code", action="store_true",
+                   help="use the authors' public code's settings: lr 1e-3 and the Laplacian loss from epoch 50")
+    g.add_argument("--max-steps", type=int, help="stop after this many optimiser steps in total")
+    g.add_argument("--max-train-samples", type=int, help="train on the first N training samples only")
+    g.add_argument("--num-workers", type=int, help="DataLoader worker processes (seeded)")
+    g.add_argument("--val-every", type=int, help="evaluate on the validation split every N epochs")
+    g.add_argument("--model-preset", choices=("small", "paper"), help="the model's size preset")
+    g.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="any other TrainConfig field (JSON value), e.g. --set lr_gamma=0.7; repeatable")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="eqhand",
+        description="Rotation-equivariant 3D hand meshes from RGB images: data, training, evaluation on fixed "
+                    "and rotated validation sets, the paper's comparison tables, and prediction.",
+    )
+    parser.add_argument("--version", action="version", version=f"eqhand {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    # data (engineer B's commands)
+    try:
+        from eqhand.data.commands import register
+    except ImportError as exc:
+        p = sub.add_parser("data", help="generate or inspect datasets (unavailable: eqhand.data is not installed)")
+        p.set_defaults(func=lambda a, _exc=exc: _fail(f"eqhand.data is not available ({_exc})"))
+    else:
+        register(sub)
+
+    # train
+    p = sub.add_parser("train", help="train one model with a preset",
+                       description="Train EMLP, MLP or GNN on a dataset directory. Writes OUT/log.jsonl, "
+                                   "OUT/curves.png, OUT/latest.pt and OUT/best.pt. Under torchrun it trains "
+                                   "data-parallel.")
+    p.add_argument("--model", choices=MODEL_CHOICES, required=True, help="which model to train")
+    p.add_argument("--preset", choices=PRESET_CHOICES, default="cpu",
+                   help="training preset: 'paper' (Adam 1e-5 halved every 100 epochs, 1000 epochs, batch 8, 256 px) "
+                        "or 'cpu' (minutes on 2 cores, 64 px); default cpu")
+    p.add_argument("--data", required=True, type=Path, help="dataset directory with train/ and val/ (eqhand data synth)")
+    p.add_argument("--out", type=Path, help="run directory (default runs/PRESET/MODEL)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt exactly where it stopped")
+    p.add_argument("--overwrite", action="store_true", help="start again even if OUT holds a run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or per-epoch lines")
+    _add_schedule_options(p)
+    p.set_defaults(func=_cmd_train)
+
+    # eval
+    p = sub.add_parser("eval", help="evaluate a checkpoint on the fixed and rotated validation sets",
+                       description="MPVPE, PA-MPVPE, F@5mm and F@15mm on val, val_rot90/180/270 and val_rot45 "
+                                   "(those present).")
+    p.add_argument("checkpoint", type=Path, help="a .pt file written by eqhand train, or its run directory")
+    p.add_argument("--data", required=True, type=Path, help="dataset directory")
+    p.add_argument("--splits", nargs="+", help="splits to evaluate (default all present)")
+    p.add_argument("--batch-size", type=int, default=32, help="evaluation batch size (default 32)")
+    p.add_argument("--limit", type=int, help="evaluate the first N samples of each split only")
+    p.add_argument("--json", type=Path, help="also write the results to this JSON file")
+    p.set_defaults(func=_cmd_eval)
+
+    # compare
+    p = sub.add_parser("compare", help="train/load EMLP, MLP, GNN and write the paper's Tables 1-3",
+                       description="Trains (or loads finished runs of) each model with one preset, evaluates fixed "
+                                   "and rotated, and writes Tables 1-3 as Markdown, CSV and JSON beside the paper's.")
+    p.add_argument("--preset", choices=PRESET_CHOICES, default="cpu", help="training preset for all models")
+    p.add_argument("--data", type=Path, default=Path("data/synth"), help="dataset directory (default data/synth)")
+    p.add_argument("--out", type=Path, default=Path("reports"), help="where the tables go (default reports/)")
+    p.add_argument("--runs", type=Path, default=Path("runs"), help="run directories RUNS/PRESET/MODEL (default runs/)")
+    p.add_argument("--models", nargs="+", choices=MODEL_CHOICES, default=list(MODEL_CHOICES),
+                   help="models to compare (default all three)")
+    p.add_argument("--no-train", action="store_true", help="only load finished runs; fail if one is missing")
+    p.add_argument("--limit", type=int, help="evaluate the first N samples of each split only")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars or per-epoch lines")
+    _add_schedule_options(p)
+    p.set_defaults(func=_cmd_compare)
+
+    # predict
+    p = sub.add_parser("predict", help="predict meshes for images (PLY/OBJ/GLB + overlay PNG)",
+                       description="Any common image file and size; RGBA, greyscale and non-square images are "
+                                   "converted with a notice.")
+    p.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="image files")
+    p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
+    p.add_argument("--checkpoint", type=Path, default=Path("runs/cpu/emlp"),
+                   help="checkpoint file or run directory (default runs/cpu/emlp, the demo's EMLP)")
+    p.add_argument("--formats", nargs="+", default=["ply", "obj", "glb"], choices=("ply", "obj", "glb"),
+                   help="mesh formats to write (default all three)")
+    p.add_argument("--no-overlay", action="store_true", help="do not write the overlay PNG")
+    p.add_argument("--device", help="torch device (default cuda when present, else cpu)")
+    p.set_defaults(func=_cmd_predict)
+
+    # params (engineer D's table)
+    p = sub.add_parser("params", help="the parameter table per component, model and preset (Table 3)",
+                       add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the parameter table (see eqhand params --help)")
+    p.set_defaults(func=_cmd_params)
+    return parser
+
+
+class _UserError(Exception):
+    pass
+
+
+def _fail(msg: str) -> int:
+    raise _UserError(msg)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from eqhand.presets import get_preset
+    from eqhand.train import train
+
+    from eqhand.distributed import init_from_env, shutdown
+
+    cfg = get_preset(args.preset, args.model, **_overrides(args))
+    out = args.out or Path("runs") / args.preset / args.model
+    ctx = init_from_env()
+    try:
+        res = train(cfg, out_dir=out, data=args.data, resume=args.resume, overwrite=args.overwrite,
+                    progress=not args.no_progress, ctx=ctx)
+    finally:
+        shutdown(ctx)
+    if res.history:
+        last = res.history[-1]
+        print(f"eqhand train: {args.model} finished epoch {last['epoch']}: loss {last['loss']:.4g}; "
+              f"checkpoints in {out}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
+    from eqhand.train import model_from_checkpoint, template_info
+
+    info = template_info()
+    model, ck = model_from_checkpoint(args.checkpoint, topology_hash=info["topology_hash"])
+    res = evaluate_splits(model, args.data, splits=args.splits or SPLITS, image_size=ck["train_config"]["image_size"],
+                          batch_size=args.batch_size, neighbours=info["neighbours"], limit=args.limit)
+    print(f"{ck['model_config']['name']} (epoch {ck['epoch']}), {ck['path']}")
+    print(f"{'split':<12}{'n':>6}{'MPVPE mm':>11}{'PA-MPVPE':>11}{'F@5mm':>8}{'F@15mm':>8}")
+    for split, r in res.items():
+        print(f"{split:<12}{r['count']:>6}{r['mpvpe']:>11.2f}{r['pa_mpvpe']:>11.2f}{r['f@5mm']:>8.3f}{r['f@15mm']:>8.3f}")
+    s = summarise(res)
+    if s["fixed"] is not None and s["rotated"] is not None:
+        print(f"fixed {s['fixed']:.2f} mm, rotated (90/180/270) {s['rotated']:.2f} mm, ratio {s['ratio']:.2f}")
+    if args.json:
+        write_json({"checkpoint": ck["path"], "epoch": ck["epoch"], "model_config": ck["model_config"],
+                    "results": res, "summary": s}, args.json)
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from eqhand.compare import compare
+
+    res = compare(args.preset, data=args.data, out=args.out, runs_dir=args.runs, models=args.models,
+                  train_missing=not args.no_train, overrides=_overrides(args), progress=not args.no_progress,
+                  eval_limit=args.limit)
+    print(Path(res["paths"]["markdown"]).read_text())
+    print("written: " + ", ".join(str(p) for p in res["paths"].values()))
+    return 0
+
+
+def _cmd_predict(args: argparse.Namespace) -> int:
+    from eqhand.predict import predict_files
+
+    predict_files(args.checkpoint, args.images, args.out, formats=args.formats, with_overlay=not args.no_overlay,
+                  device=args.device)
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    try:
+        from eqhand.parameters import main as params_main
+    except ImportError as exc:
+        return _fail(f"eqhand.parameters is not available ({exc})")
+    rc = params_main(list(args.rest))
+    return int(rc or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    from eqhand.checkpoint import CheckpointError
+    from eqhand.predict import NotAnImage
+
+    parser = build_parser()
+    args = parser.parse_args(list(argv) if argv is not None else None)
+    try:
+        return int(args.func(args) or 0)
+    except (_UserError, FileNotFoundError, FileExistsError, CheckpointError, NotAnImage, ValueError) as exc:
+        if os.environ.get("EQHAND_DEBUG"):
+            raise
+        print(f"eqhand: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("eqhand: interrupted (a run resumes with --resume)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

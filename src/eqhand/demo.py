@@ -1,0 +1,231 @@
+"""``python -m eqhand.demo`` (what ``make demo`` runs): the paper's comparison on synthetic data.
+
+1. Synthetic data at the ``cpu`` preset's image size under ``data/synth-cpu`` (``eqhand data synth``;
+   resumes an interrupted generation).
+2. EMLP and MLP trained with the ``cpu`` preset (resuming from ``runs/cpu/<model>/latest.pt``), and
+   the GNN when the time budget allows.
+3. Each evaluated on the fixed and rotated validation sets (cached per checkpoint).
+4. Tables 1-3 under ``reports/`` (Markdown, CSV, JSON), the end-to-end equivariance check of each
+   trained model, overlays of the models' meshes on a rotated validation image, all merged into
+   ``reports/results.json`` (the ``training``, ``meshes`` and the demo's ``checks``) and rendered to
+   ``reports/index.html`` by ``eqcheck.report.render`` when it is installed.
+
+The expected outcome (the paper's effect): the EMLP's rotated error close to its fixed error (ratio
+near 1), the baselines' rotated error many times their fixed error. Every step resumes, so an
+interrupted demo continues where it stopped when run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import io
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "run_demo"]
+
+DEFAULT_BUDGET_S = 15 * 60
+
+
+def _log(msg: str) -> None:
+    print(f"[demo {time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def ensure_data(data_dir: Path, size: int, n_train: int | None, n_val: int | None, seed: int) -> None:
+    """Generate the synthetic dataset with ``eqhand data synth`` (it resumes; a finished set is kept)."""
+    from eqhand.cli import main as cli_main
+
+    argv = ["data", "synth", "--out", str(data_dir), "--size", str(size), "--seed", str(seed)]
+    if n_train is not None:
+        argv += ["--n-train", str(n_train)]
+    if n_val is not None:
+        argv += ["--n-val", str(n_val)]
+    rc = cli_main(argv)
+    if rc:
+        raise RuntimeError(f"`eqhand {' '.join(argv)}` failed with status {rc}")
+
+
+def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]:
+    """End-to-end check of each trained model on 4 validation images, through eqcheck.
+
+    C4 (multiples of 90 degrees: exact pixel permutations, the pass/fail verdict) and C8 (adds the
+    45-degree elements, which interpolate: measured against eqcheck's approximate tolerance).
+    """
+    try:
+        from eqcheck.actions import ImageToMesh
+        from eqcheck.check import check_equivariance
+        from eqcheck.groups import C
+    except ImportError as exc:
+        _log(f"eqcheck's check is not available ({exc}); skipping the equivariance checks")
+        return []
+    import torch
+
+    from eqhand.evaluate import open_split, resize_images
+    from eqhand.train import model_from_checkpoint
+
+    val = open_split(data_dir, "val")
+    checks = []
+    for r in runs.values():
+        model, ck = model_from_checkpoint(Path(r["run_dir"]) / "latest.pt", device="cpu")
+        x = resize_images(torch.stack([torch.as_tensor(val[i]["image"]).float() for i in range(min(4, len(val)))]),
+                          ck["train_config"]["image_size"])
+        for n in (4, 8):
+            law = ImageToMesh(C(n))
+            res = check_equivariance(model, x, law.image, law.points, record=False, model=r["label"],
+                                     stage="end to end",
+                                     name=f"{r['label']} trained ({ck['train_config']['preset']} preset): "
+                                          f"image -> mesh, C{n}")
+            d = res.to_json()
+            d["test"] = "eqhand.demo"
+            checks.append(d)
+            worst = d.get("worst") or {}
+            _log(f"{r['label']}: end-to-end check C{n}: {d.get('status')} (worst {worst.get('label')}: "
+                 f"rel_max {worst.get('rel_max')})")
+    return checks
+
+
+def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]:
+    """For each model: its mesh over a validation image rotated by 90 degrees, next to the truth."""
+    import torch
+    from PIL import Image
+
+    from eqhand.evaluate import open_split, resize_images
+    from eqhand.predict import overlay
+    from eqhand.train import model_from_checkpoint, template_info
+
+    faces = template_info()["faces"]
+    ds = open_split(data_dir, "val_rot90")
+    sample = ds[0]
+    img_t = torch.as_tensor(sample["image"]).float()
+    pil = Image.fromarray((img_t.permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype("uint8")).resize((256, 256))
+    out = []
+    truth = overlay(pil, sample["vertices"], faces, None)
+    for name, r in runs.items():
+        model, ck = model_from_checkpoint(Path(r["run_dir"]) / "latest.pt", device="cpu")
+        with torch.no_grad():
+            pred = model(resize_images(img_t[None], ck["train_config"]["image_size"]))[0]
+        cam = ck.get("extra", {}).get("camera") or None
+        pic = Image.new("RGB", (512, 256))
+        pic.paste(overlay(pil, sample["vertices"], faces, cam), (0, 0))
+        pic.paste(overlay(pil, pred, faces, cam), (256, 0))
+        buf = io.BytesIO()
+        pic.save(buf, format="PNG")
+        err = float((pred - torch.as_tensor(sample["vertices"])).norm(dim=-1).mean())
+        out.append({"model": r["label"],
+                    "caption": f"{r['label']} on a validation hand rotated by 90°: truth (left), prediction (right); "
+                               f"mesh error {err:.1f} mm.",
+                    "png_base64": base64.b64encode(buf.getvalue()).decode("ascii")})
+    del truth
+    return out
+
+
+def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[dict]) -> dict:
+    results: dict[str, Any] = {}
+    if path.is_file():
+        try:
+            results = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            results = {}
+    if results.get("schema") != "eqcheck.results/1":
+        results = {"schema": "eqcheck.results/1", "checks": []}
+    results["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    results["checks"] = [c for c in results.get("checks", []) if c.get("test") != "eqhand.demo"] + checks
+    results["meshes"] = meshes
+    results["training"] = training
+    return results
+
+
+def run_demo(*, data_dir: Path = Path("data/synth-cpu"), runs_dir: Path = Path("runs"), out: Path = Path("reports"),
+             budget_s: float = DEFAULT_BUDGET_S, models: Sequence[str] | None = None, overrides: dict | None = None,
+             n_train: int | None = None, n_val: int | None = None, seed: int = 0, progress: bool = True) -> dict:
+    """The demo (see the module docstring); returns the comparison's result and the timings."""
+    from eqhand.compare import compare
+    from eqhand.evaluate import write_json
+    from eqhand.presets import get_preset
+
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    size = get_preset("cpu", "emlp", **(overrides or {})).image_size
+    _log(f"1/4 synthetic data ({size}x{size}) in {data_dir}")
+    ensure_data(data_dir, size, n_train, n_val, seed)
+    timings["data_s"] = time.perf_counter() - t0
+
+    wanted = list(models) if models else ["emlp", "mlp", "gnn"]
+    done: dict[str, Any] = {}
+    result: dict[str, Any] = {}
+    for name in wanted:
+        elapsed = time.perf_counter() - t0
+        if name == "gnn" and models is None and "mlp" in done:
+            est = 1.5 * done["mlp"]["seconds"]
+            if elapsed + est > 0.85 * budget_s:
+                _log(f"skipping the GNN: {elapsed:.0f} s used, about {est:.0f} s more needed, budget {budget_s:.0f} s")
+                continue
+        _log(f"2/4 {name}: train (cpu preset) and evaluate")
+        t1 = time.perf_counter()
+        result = compare("cpu", data=data_dir, out=out, runs_dir=runs_dir, models=[*done, name],
+                         overrides=overrides, progress=progress)
+        done[name] = {"seconds": time.perf_counter() - t1}
+        timings[f"{name}_s"] = done[name]["seconds"]
+
+    _log("3/4 equivariance checks and mesh pictures")
+    t2 = time.perf_counter()
+    checks = _equivariance_checks(result["runs"], data_dir)
+    try:
+        meshes = _mesh_pictures(result["runs"], data_dir)
+    except Exception as exc:  # noqa: BLE001 - a picture must not sink the demo's tables
+        _log(f"mesh pictures failed ({type(exc).__name__}: {exc}); continuing without them")
+        meshes = []
+    timings["checks_s"] = time.perf_counter() - t2
+
+    _log("4/4 report")
+    training = {"tables": result["tables"], "curves": result["curves"]}
+    results = _merge_results(out / "results.json", training, checks, meshes)
+    write_json(results, out / "results.json")
+    html = None
+    try:
+        from eqcheck.report import render
+    except ImportError:
+        _log("eqcheck.report is not installed: wrote the tables and results.json only")
+    else:
+        html = render(results, out)
+    timings["total_s"] = time.perf_counter() - t0
+    summary = {"timings": timings, "tables": result["tables"], "html": str(html) if html else None,
+               "paths": {k: str(v) for k, v in result["paths"].items()}}
+    write_json(summary, out / "demo.json")
+    print(Path(result["paths"]["markdown"]).read_text())
+    t2tab = result["tables"]["table2"]
+    for lab, row in t2tab.items():
+        if row["fixed_mm"] is not None and row["rotated_mm"] is not None:
+            _log(f"{lab}: fixed {row['fixed_mm']:.2f} mm, rotated {row['rotated_mm']:.2f} mm "
+                 f"(ratio {row['ratio']:.2f})")
+    _log(f"done in {timings['total_s']:.0f} s; report: {html or out}")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m eqhand.demo", description=__doc__.split("\n\n")[0])
+    p.add_argument("--data", type=Path, default=Path("data/synth-cpu"), help="dataset directory (default data/synth-cpu)")
+    p.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (default runs/)")
+    p.add_argument("--out", type=Path, default=Path("reports"), help="report directory (default reports/)")
+    p.add_argument("--budget-min", type=float, default=DEFAULT_BUDGET_S / 60,
+                   help="time budget in minutes; the GNN is skipped when it would not fit (default 15)")
+    p.add_argument("--models", nargs="+", choices=("emlp", "mlp", "gnn"),
+                   help="models to train (default emlp, mlp, and gnn if the budget allows)")
+    p.add_argument("--epochs", type=int, help="override the cpu preset's epochs")
+    p.add_argument("--n-train", type=int, help="training samples to generate (default: the data command's)")
+    p.add_argument("--n-val", type=int, help="validation samples to generate (default: the data command's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    a = p.parse_args(argv)
+    overrides = {"epochs": a.epochs} if a.epochs else None
+    run_demo(data_dir=a.data, runs_dir=a.runs, out=a.out, budget_s=a.budget_min * 60, models=a.models,
+             overrides=overrides, n_train=a.n_train, n_val=a.n_val, progress=not a.no_progress)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""The eqhand command line: help for every subcommand, train/eval/compare/predict plumbing, clear errors.
+
+The model registry, the template and the on-disk loader are replaced by the stand-ins of
+training_standins (fast); the code paths from argv to files are the real ones.
+"""
+
+import json
+
+import pytest
+import torch
+from PIL import Image
+
+import eqhand.evaluate as evaluate_mod
+import eqhand.train as train_mod
+from eqhand.cli import build_parser, main
+from eqhand.compare import compare, count_parameters
+from training_standins import TOPOLOGY_HASH, BarData, PlainNet, SymmetrisedNet, faces, neighbours
+from eqhand.evaluate import Rotated90
+
+SUBCOMMANDS = ("train", "eval", "compare", "predict")
+
+
+@pytest.fixture
+def standins(monkeypatch, tmp_path):
+    """emlp -> SymmetrisedNet, mlp/gnn -> PlainNet; the data directory holds train/val from BarData."""
+
+    def build(cfg):
+        kind = SymmetrisedNet if cfg["name"] == "emlp" else PlainNet
+        return kind(width=4)
+
+    def open_split(data_dir, split):
+        base = {"train": BarData(8, seed=0), "val": BarData(4, seed=1)}
+        if split in base:
+            return base[split]
+        if split in ("val_rot90", "val_rot180", "val_rot270"):
+            return Rotated90(base["val"], {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split])
+        raise FileNotFoundError(f"split {split!r} not found under {data_dir}")
+
+    info = {"neighbours": neighbours(), "faces": faces(), "topology_hash": TOPOLOGY_HASH}
+    monkeypatch.setattr(train_mod, "build_model_from_config", build)
+    monkeypatch.setattr(train_mod, "template_info", lambda: info)
+    monkeypatch.setattr(train_mod, "open_split", open_split)
+    monkeypatch.setattr(evaluate_mod, "open_split", open_split)
+    data = tmp_path / "data"
+    for s in ("train", "val"):
+        (data / s).mkdir(parents=True)
+    return data
+
+
+TINY = ["--epochs", "1", "--image-size", "16", "--batch-size", "4", "--lr", "0.01", "--no-progress"]
+
+
+def test_every_subcommand_has_help(capsys):
+    parser = build_parser()
+    for cmd in SUBCOMMANDS:
+        with pytest.raises(SystemExit) as e:
+            parser.parse_args([cmd, "--help"])
+        assert e.value.code == 0
+        text = capsys.readouterr().out
+        assert f"usage: eqhand {cmd}" in text
+        for line in text.splitlines():
+            if line.strip().startswith("--") and "  " in line.strip():
+                assert len(line.split("  ", 1)[1].strip()) > 0  # every option has a description
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--help"])
+    top = capsys.readouterr().out
+    for cmd in (*SUBCOMMANDS, "data", "params"):
+        assert cmd in top
+
+
+def test_train_then_eval(standins, tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["train", "--model", "emlp", "--preset", "cpu", "--data", str(standins), "--out", str(out), *TINY])
+    assert rc == 0, capsys.readouterr().err
+    assert (out / "latest.pt").is_file() and (out / "log.jsonl").is_file() and (out / "curves.png").is_file()
+    ck = torch.load(out / "latest.pt", weights_only=True)
+    assert ck["train_config"]["preset"] == "cpu" and ck["train_config"]["image_size"] == 16
+    # again without --resume: refused with a hint
+    rc = main(["train", "--model", "emlp", "--data", str(standins), "--out", str(out), *TINY])
+    assert rc == 2 and "--resume" in capsys.readouterr().err
+    # resume with more epochs continues
+    assert main(["train", "--model", "emlp", "--data", str(standins), "--out", str(out), "--resume",
+                 *TINY, "--epochs", "2"]) == 0  # the last --epochs wins
+    assert len((out / "log.jsonl").read_text().splitlines()) == 2
+    capsys.readouterr()
+    js = tmp_path / "eval.json"
+    assert main(["eval", str(out), "--data", str(standins), "--json", str(js)]) == 0
+    text = capsys.readouterr().out
+    assert "val_rot90" in text and "ratio" in text
+    res = json.loads(js.read_text())
+    assert res["summary"]["ratio"] == pytest.approx(1.0, abs=1e-3)  # the symmetrised stand-in
+
+
+def test_authors_code_and_set_options(standins, tmp_path):
+    out = tmp_path / "run"
+    assert main(["train", "--model", "mlp", "--data", str(standins), "--out", str(out), "--authors-code",
+                 "--set", "lr_gamma=0.25", "--max-steps", "1", *TINY[2:]]) == 0
+    cfg = torch.load(out / "latest.pt", weights_only=True)["train_config"]
+    assert (cfg["lr"], cfg["laplacian_from_epoch"], cfg["lr_gamma"]) == (0.01, 50, 0.25)  # --lr wins over --authors-code
+
+
+def test_clear_errors(standins, tmp_path, capsys):
+    assert main(["eval", str(tmp_path / "missing.pt"), "--data", str(standins)]) == 2
+    assert "checkpoint not found" in capsys.readouterr().err
+    assert main(["train", "--model", "emlp", "--data", str(standins), "--set", "nonsense", *TINY]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
+    assert main(["train", "--model", "emlp", "--data", str(standins), "--out", str(tmp_path / "r"),
+                 "--set", "no_such_field=1", *TINY]) == 2
+    assert "unknown training settings ['no_such_field']" in capsys.readouterr().err
+    txt = tmp_path / "a.txt"
+    txt.write_text("not an image")
+    run = tmp_path / "run"
+    main(["train", "--model", "emlp", "--data", str(standins), "--out", str(run), "--max-steps", "1", *TINY])
+    capsys.readouterr()
+    assert main(["predict", str(txt), "-o", str(tmp_path / "pred"), "--checkpoint", str(run)]) == 2
+    assert "is not an image file" in capsys.readouterr().err
+
+
+def test_predict_from_the_command_line(standins, tmp_path, capsys):
+    run = tmp_path / "run"
+    main(["train", "--model", "emlp", "--data", str(standins), "--out", str(run), "--max-steps", "1", *TINY])
+    img = tmp_path / "grey.png"
+    Image.new("L", (40, 30), 128).save(img)
+    capsys.readouterr()
+    assert main(["predict", str(img), "-o", str(tmp_path / "pred"), "--checkpoint", str(run), "--formats", "obj"]) == 0
+    out = capsys.readouterr().out
+    assert "converted to RGB" in out and "centre-cropped" in out
+    assert sorted(p.name for p in (tmp_path / "pred").iterdir()) == ["grey.obj", "grey_overlay.png"]
+
+
+def test_compare_writes_tables_in_three_formats(standins, tmp_path):
+    res = compare("cpu", data=standins, out=tmp_path / "reports", runs_dir=tmp_path / "runs", models=["emlp", "mlp"],
+                  overrides={"epochs": 2, "image_size": 16, "batch_size": 4, "lr": 0.01, "val_every": 1},
+                  progress=False, splits=["val", "val_rot90", "val_rot180", "val_rot270"])
+    t = res["tables"]
+    assert set(t["table2"]) == {"EMLP", "MLP"}
+    assert t["table2"]["EMLP"]["ratio"] == pytest.approx(1.0, abs=1e-3)
+    assert t["table1"]["MLP"]["vertex_loss"] > 0 and t["table1"]["MLP"]["epochs"] == 2
+    assert t["table3"]["EMLP"]["total"] == pytest.approx(sum(p.numel() for p in SymmetrisedNet(4).parameters()) / 1e6)
+    names = sorted(p.name for p in (tmp_path / "reports").iterdir())
+    assert names == ["table1-cpu.csv", "table2-cpu.csv", "table3-cpu.csv", "tables-cpu.json", "tables-cpu.md"]
+    md = (tmp_path / "reports" / "tables-cpu.md").read_text()
+    assert "143.10" in md and "| EMLP |" in md and "Table 3" in md
+    csv2 = (tmp_path / "reports" / "table2-cpu.csv").read_text().splitlines()
+    assert csv2[0].startswith("method,fixed_mm,rotated_mm") and "paper_fixed_mm" in csv2[0]
+    js = json.loads((tmp_path / "reports" / "tables-cpu.json").read_text())
+    assert js["paper"]["table2"]["EMLP"]["rotated_mm"] == 10.41
+    assert len(res["curves"]["EMLP"]["epoch"]) == 2
+    # a second call trains nothing: the finished runs and their evaluation are reused
+    again = compare("cpu", data=standins, out=tmp_path / "reports", runs_dir=tmp_path / "runs", models=["emlp"],
+                    overrides={"epochs": 2, "image_size": 16, "batch_size": 4, "lr": 0.01}, progress=False,
+                    splits=["val", "val_rot90", "val_rot180", "val_rot270"], train_missing=False)
+    assert again["runs"]["emlp"]["trained_now"] is False
+    assert again["tables"]["table2"]["EMLP"] == t["table2"]["EMLP"]
+
+
+def test_count_parameters_by_component():
+    class M(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.encoder = torch.nn.Linear(2, 3)       # 9
+            self.vector_map = torch.nn.Linear(1, 1)    # 2 -> reshaper
+            self.projection = torch.nn.Linear(2, 2)    # 6 -> reshaper
+            self.decoder = torch.nn.Linear(3, 1)       # 4
+            self.extra = torch.nn.Parameter(torch.zeros(5))
+
+    c = count_parameters(M())
+    assert c == {"encoder": 9, "reshaper": 8, "decoder": 4, "other": 5, "total": 26}
