@@ -88,13 +88,18 @@ def exact_elements(action: Action) -> SearchStrategy[Element]:
     return st.sampled_from(exact)
 
 
-def _ints(value: Any, name: str, minimum: int = 1) -> SearchStrategy[int]:
+def _ints(value: Any, name: str, minimum: int = 1, allow_none: bool = False) -> SearchStrategy[Any]:
+    def one(v: Any) -> Any:
+        return None if (allow_none and v is None) else check_positive_int(v, name, minimum)
+
     if isinstance(value, SearchStrategy):
         return value
+    if value is None and allow_none:
+        return st.none()
     if isinstance(value, int) and not isinstance(value, bool):
         return st.just(check_positive_int(value, name, minimum))
-    if isinstance(value, Sequence) and value:
-        return st.sampled_from([check_positive_int(v, name, minimum) for v in value])
+    if isinstance(value, Sequence) and not isinstance(value, str) and value:
+        return st.sampled_from([one(v) for v in value])
     raise InvalidArgument(f"{name} must be an int, a non-empty sequence of ints or a strategy, got {value!r}")
 
 
@@ -146,14 +151,14 @@ def point_clouds(
 ) -> SearchStrategy[torch.Tensor]:
     """Point sets ``(n, 3)`` (or ``(B, n, 3)`` with ``batch_size``) of standard normals times ``scale``.
 
-    ``n``, ``batch_size``: int, sequence or strategy. Shrinks toward fewer points and seed 0.
+    ``n``, ``batch_size``: int, sequence or strategy (``None`` in ``batch_size``: unbatched).
+    Shrinks toward fewer points, the first batch choice and seed 0.
     """
     def build(b: int | None, k: int, seed: int) -> torch.Tensor:
         shape = (k, 3) if b is None else (b, k, 3)
         return (scale * torch.randn(shape, generator=_generator(seed), dtype=torch.float64)).to(dtype)
 
-    b = st.none() if batch_size is None else _ints(batch_size, "batch_size")
-    return st.builds(build, b, _ints(n, "n"), _SEEDS)
+    return st.builds(build, _ints(batch_size, "batch_size", allow_none=True), _ints(n, "n"), _SEEDS)
 
 
 def field_tensors(
@@ -166,12 +171,17 @@ def field_tensors(
     """Random feature maps of an escnn ``FieldType``: ``(B, field_type.size, S, S)`` standard normals
     (``size=None``: ``(B, field_type.size)``); ``geometric=True`` wraps them in a GeometricTensor.
 
-    ``size``, ``batch_size``: int, sequence or strategy. Shrinks toward the first size, batch 1
-    and seed 0.
+    ``size``, ``batch_size``: int, sequence or strategy (``None`` in ``size``: no spatial axes).
+    Shrinks toward the first size, batch 1 and seed 0.
     """
     C_ = getattr(field_type, "size", None)
     if not isinstance(C_, int):
         raise InvalidArgument(f"field_tensors expects an escnn FieldType, got {field_type!r}")
+    if geometric and size is None:
+        raise InvalidArgument(
+            "field_tensors(geometric=True) needs spatial axes (escnn's GeometricTensor of a 2D gspace "
+            "is (B, C, H, W)); pass a size, or geometric=False for (B, C) tensors"
+        )
 
     def build(b: int, s: int | None, seed: int) -> Any:
         shape = (b, C_) if s is None else (b, C_, s, s)
@@ -182,5 +192,4 @@ def field_tensors(
             return GeometricTensor(x, field_type)
         return x
 
-    s = st.none() if size is None else _ints(size, "size")
-    return st.builds(build, _ints(batch_size, "batch_size"), s, _SEEDS)
+    return st.builds(build, _ints(batch_size, "batch_size"), _ints(size, "size", allow_none=True), _SEEDS)

@@ -14,9 +14,13 @@ of emlp's cyclic shift for ``Z(n)``. Elements of C_N and SO(2) reach SO(3) reps 
 canonical embedding ``theta -> Rz(theta)``. emlp's ``SO(2)`` Lie algebra generator is
 ``[[0, -1], [1, 0]]``, so ``expm(theta A) = R(theta)``: the same counter-clockwise matrices.
 
-emlp returns float32 matrices unless jax's x64 mode is on (importing escnn turns it on); the
-adapter asks jax for float64 inside ``jax.experimental.enable_x64()`` either way and caches every
-matrix per element (building dense emlp matrices is slow).
+Precision: emlp builds its matrices in float32 (its ``LazyDirectSum`` casts every block to
+float32, and without jax's x64 mode everything is float32; importing escnn turns x64 on). The
+adapter therefore evaluates emlp's structure itself in float64 numpy, the same formulas as emlp
+(scalars ``[[1]]``, ``V``: ``M``, duals ``M^{-T}``, sums: block-diagonal, products: Kronecker,
+each followed by emlp's canonical permutation), and cross-checks the first matrix of every action
+against emlp's own ``rho_dense`` (to 1e-4, float32's reach). Other emlp rep classes fall back to
+``rho_dense`` inside ``jax.experimental.enable_x64()``. Every matrix is cached per element.
 
 >>> import torch
 >>> from eqcheck.groups import SO2
@@ -37,7 +41,7 @@ import numpy as np
 import torch
 
 from eqcheck.actions.base import Action
-from eqcheck.errors import InvalidArgument, ShapeMismatch
+from eqcheck.errors import EqcheckError, InvalidArgument, ShapeMismatch
 from eqcheck.groups import SO2, SO3, C, Element, Group
 from eqcheck.representations import Representation
 
@@ -82,6 +86,42 @@ def _eqcheck_group_of_emlp(G: Any) -> Group:
         f"RepAction reads emlp reps of SO(2), O(2), SO(3), O(3) (rotations only) and Z(n); got a rep of "
         f"{G}. Wrap other groups in an eqcheck Representation instead"
     )
+
+
+def _rho64(rep: Any, M: np.ndarray) -> np.ndarray:
+    """emlp's ``rep.rho(M)`` evaluated densely in float64 (see the module docstring)."""
+    from emlp.reps import product_sum_reps as ps
+    from emlp.reps import representation as rr
+
+    if isinstance(rep, rr.ScalarRep):
+        return np.eye(1)
+    if isinstance(rep, rr.Base):
+        return np.asarray(M, dtype=np.float64)
+    if isinstance(rep, rr.Dual):
+        return np.linalg.inv(_rho64(rep.rep, M)).T
+    if isinstance(rep, (ps.SumRep, ps.ProductRep)) and not isinstance(rep, ps.DirectProduct):
+        blocks = [_rho64(r, M) for r, c in rep.reps.items() for _ in range(c)]
+        if isinstance(rep, ps.SumRep):
+            canonical = _block_diag(blocks)
+        else:
+            canonical = blocks[0]
+            for b in blocks[1:]:
+                canonical = np.kron(canonical, b)
+        inv = np.asarray(rep.invperm)
+        return canonical[np.ix_(inv, inv)]
+    with _x64():
+        return np.asarray(rep.rho_dense(M), dtype=np.float64)
+
+
+def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
+    n = sum(b.shape[0] for b in blocks)
+    out = np.zeros((n, n))
+    i = 0
+    for b in blocks:
+        k = b.shape[0]
+        out[i:i + k, i:i + k] = b
+        i += k
+    return out
 
 
 def _x64():
@@ -147,6 +187,7 @@ class RepAction(Action):
         self.shape = self._check_shape(shape, dim, rep_name)
         self.name = f"RepAction({rep_name}, dim {dim})"
         self._cache: OrderedDict = OrderedDict()
+        self._cross_checked = False
 
     @staticmethod
     def _check_shape(shape: Any, dim: int, rep_name: str) -> tuple[int, ...]:
@@ -204,9 +245,19 @@ class RepAction(Action):
             M = np.linalg.matrix_power(gen, h.index)
         else:
             M = h.matrix.numpy()
-        with _x64():
-            out = np.asarray(self.rep.rho_dense(M), dtype=np.float64)
-        return torch.from_numpy(out.copy())
+        out = _rho64(self.rep, M)
+        if not self._cross_checked:
+            with _x64():
+                theirs = np.asarray(self.rep.rho_dense(M), dtype=np.float64)
+            err = float(np.abs(out - theirs).max()) if out.shape == theirs.shape else math.inf
+            if err > 1e-4:
+                raise EqcheckError(
+                    f"{self.name}: eqcheck's float64 evaluation of the emlp rep disagrees with emlp's "
+                    f"rho_dense at {g.label} (max difference {err:.3g}); this is a bug in eqcheck's emlp "
+                    f"adapter, please report it"
+                )
+            self._cross_checked = True
+        return torch.from_numpy(np.ascontiguousarray(out, dtype=np.float64))
 
     def apply(self, g: Element, x: torch.Tensor) -> torch.Tensor:
         rho = self.matrix(g).to(dtype=x.dtype, device=x.device)
