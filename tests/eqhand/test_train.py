@@ -5,6 +5,9 @@ import json
 
 import pytest
 import torch
+from eqcheck.actions import ImageToMesh
+from eqcheck.check import check_equivariance
+from eqcheck.groups import C
 
 from eqhand.evaluate import Rotated90, evaluate_model, rz_camera
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
@@ -86,9 +89,17 @@ def test_resume_continues_identically(uninterrupted, tmp_path):
         torch.testing.assert_close(a, b, rtol=0, atol=0, msg=k)
 
 
-def test_trained_model_is_still_equivariant(uninterrupted):
+def end_to_end_check(model, x):
+    """eqcheck's end-to-end law (image CCW by theta, camera-frame mesh by Rz(-theta)) over C4: exact elements."""
+    law = ImageToMesh(C(4))
+    return check_equivariance(model, x, law.image, law.points, record=False, name="smoke test, end to end")
+
+
+def test_trained_model_still_passes_the_end_to_end_check(uninterrupted):
     x = torch.stack([BarData(3, seed=7)[i]["image"] for i in range(3)])
-    assert equivariance_error(uninterrupted.model, x) < 1e-5
+    res = end_to_end_check(uninterrupted.model, x)
+    assert res.status == "passed", res
+    assert equivariance_error(uninterrupted.model, x) < 1e-5  # the same law, measured directly
     # its rotated validation error equals its fixed one
     val = BarData(8, seed=1)
     fixed = evaluate_model(uninterrupted.model, val)["mpvpe"]
@@ -96,9 +107,10 @@ def test_trained_model_is_still_equivariant(uninterrupted):
     assert rotated == pytest.approx(fixed, rel=1e-4)
 
 
-def test_negative_control_plain_model_is_not_equivariant(tmp_path):
+def test_negative_control_plain_model_fails_the_check(tmp_path):
     res = run(tiny_config(model="standin_plain", epochs=2), tmp_path)
     x = torch.stack([BarData(3, seed=7)[i]["image"] for i in range(3)])
+    assert end_to_end_check(res.model, x).status == "failed"
     assert equivariance_error(res.model, x) > 1e-2
 
 
