@@ -74,12 +74,20 @@ def _environment(results: dict) -> list[tuple[str, Any]]:
     return [(k, v if v is None or isinstance(v, (str, int, float)) else json.dumps(v)) for k, v in env.items()]
 
 
+def _stage_label(check: dict) -> str:
+    """The stage, or for a check that names none the test file it came from (``test_x.py``)."""
+    if check.get("stage"):
+        return check["stage"]
+    test = check.get("test") or ""
+    return test.split("::", 1)[0].rsplit("/", 1)[-1] or "—"
+
+
 def _summary(checks: list[dict]) -> dict:
     """Rows (model, stage) x columns (group): the status counts of the checks in each cell."""
     rows: dict[tuple[str, str], dict[str, Counter]] = {}
     groups: list[str] = []
     for c in checks:
-        model, stage, group = c.get("model") or "—", c.get("stage") or "—", c.get("group") or "—"
+        model, stage, group = c.get("model") or "—", _stage_label(c), c.get("group") or "—"
         if group not in groups:
             groups.append(group)
         rows.setdefault((model, stage), {}).setdefault(group, Counter())[c["status"]] += 1

@@ -355,3 +355,13 @@ def test_environment_note_is_shown_under_the_title(rendered_sample, sample_resul
     html = rendered_sample.read_text(encoding="utf-8")
     header = html.split('<header class="top">', 1)[1].split("</header>", 1)[0]
     assert f'<div class="note">{sample_results["environment"]["note"].replace(chr(39), "&#39;")}</div>' in header
+
+
+def test_checks_without_model_or_stage_are_grouped_by_test_file():
+    checks = [{"name": n, "status": st, "group": "C4", "test": t} for n, st, t in (
+        ("a", "passed", "tests/eqcheck/test_check.py::test_a"),
+        ("b", "failed", "tests/eqcheck/test_controls.py::test_b"),
+        ("c", "passed", None))]
+    rows = [r for r in Page(render_html({"schema": SCHEMA_ID, "checks": checks})).summary if r]
+    assert [(r[0][1], r[1][1], r[2][0]) for r in rows] == [
+        ("—", "test_check.py", "cell passed"), ("—", "test_controls.py", "cell failed"), ("—", "—", "cell passed")]
