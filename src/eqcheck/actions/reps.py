@@ -257,7 +257,7 @@ class RepAction(Action):
                     f"adapter, please report it"
                 )
             self._cross_checked = True
-        return torch.from_numpy(np.ascontiguousarray(out, dtype=np.float64))
+        return torch.from_numpy(np.array(out, dtype=np.float64, copy=True))
 
     def apply(self, g: Element, x: torch.Tensor) -> torch.Tensor:
         rho = self.matrix(g).to(dtype=x.dtype, device=x.device)

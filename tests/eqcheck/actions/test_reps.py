@@ -35,12 +35,11 @@ def test_trailing_shape_matches_points_rotation():
 
 def test_emlp_so2_matrices_are_the_standard_rotation():
     """emlp's SO(2) generator exponentiates to R(theta): the same counter-clockwise convention."""
-    import jax.scipy.linalg
+    import scipy.linalg
 
     A = np.asarray(emlp_groups.SO(2).lie_algebra[0], dtype=np.float64)
     for t in (0.3, math.pi / 2, 2.0):
-        expm = np.asarray(jax.scipy.linalg.expm(t * A), dtype=np.float64)
-        assert np.allclose(expm, SO2().element(radians=t).matrix.numpy(), atol=1e-6)
+        assert np.allclose(scipy.linalg.expm(t * A), SO2().element(radians=t).matrix.numpy(), atol=1e-12)
     act = RepAction(V(emlp_groups.SO(2)))
     g = SO2().element(radians=0.3)
     assert torch.allclose(act.matrix(g), g.matrix, atol=1e-12)
