@@ -52,6 +52,7 @@ class _EqcheckState:
         self.written: Path | None = None
         self.html: Path | None = None
         self.problem: str | None = None
+        self.saved_defaults = {k: collect.get_default(k) for k in ("seed", "dtype")}
 
 
 def _register_hypothesis_profiles() -> None:
@@ -113,13 +114,14 @@ def pytest_configure(config: pytest.Config) -> None:
         report_dir = Path(config.rootpath) / "reports"
     else:
         report_dir = Path(config.invocation_params.dir) / report_dir_opt
-    collect.set_defaults(seed=seed, dtype=dtype)
     config.stash[_STATE] = _EqcheckState(report_dir, seed, dtype)
+    collect.set_defaults(seed=seed, dtype=dtype)
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    if _STATE in config.stash:
-        collect.set_defaults(seed=0, dtype=None)
+    state = config.stash.get(_STATE, None)
+    if state is not None:  # an in-process inner session (pytester) must not leak its defaults
+        collect.set_defaults(**state.saved_defaults)
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -444,6 +444,7 @@ class LieResult:
     ``kind`` names the norm: ``"mean |Lf|"`` (the released code of Gruver et al.) or
     ``"||Lf||^2 / n"`` (the paper's normalised squared norm). ``status`` is ``"measured"`` or
     ``"untested"`` (with ``reason``, e.g. a fibre representation with no continuous-angle action).
+    ``region``: ``"disc"`` (image outputs measured on the inscribed disc) or ``"all"``.
     """
 
     model: str
@@ -453,6 +454,7 @@ class LieResult:
     status: str = "measured"
     reason: str = ""
     step: float | None = None
+    region: str = "all"
     test: str | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -464,6 +466,7 @@ class LieResult:
             "status": self.status,
             "reason": self.reason,
             "step": self.step,
+            "region": self.region,
             "test": self.test,
         }
 
@@ -477,5 +480,6 @@ class LieResult:
             status=d.get("status", "measured"),
             reason=d.get("reason", ""),
             step=d.get("step"),
+            region=d.get("region", "all"),
             test=d.get("test"),
         )

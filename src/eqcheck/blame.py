@@ -1,0 +1,277 @@
+"""Per-layer blame: which module of a model is the first to break equivariance?
+
+:func:`trace_equivariance` runs the model on ``x`` and on ``g.x`` with forward hooks on every
+submodule. For each module ``m`` whose output representation is known it compares, at ``m``'s
+output,
+
+.. math::  m_{\\le}(\\rho_\\mathrm{in}(g)\\, x) \\quad\\text{against}\\quad \\rho_m(g)\\, m_{\\le}(x),
+
+where ``m_<=`` is the model up to and including ``m`` (the error accumulated so far: ``rel_error``),
+and, when the module's input representation is known too, the module alone on its own recorded
+input ``h``: ``m(rho_in_m(g) h)`` against ``rho_m(g) m(h)`` (``local_rel_error``). Layers are listed
+in the order they finished; ``first_failure`` is the first whose accumulated error is beyond its
+tolerance (or that raised / returned NaN). Since an equivariant prefix followed by an equivariant
+module stays equivariant, that module is the first to break.
+
+A module's representations are read from escnn's ``in_type`` / ``out_type`` (any
+``EquivariantModule``, so ``SequentialModule`` stacks need no declaration) or from ``in_rep`` /
+``out_rep`` attributes (an eqcheck Action, an eqcheck Representation or an emlp Rep: the
+declaration of eqhand's stages, docs/EQCHECK_API.md). Elements of C_N reach SO(2)/SO(3) stages by
+the canonical embedding. Modules without a declaration are run but not compared (``skipped``).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import torch
+
+from eqcheck import collect
+from eqcheck.check import (
+    _caller,
+    _cast,
+    _exception_text,
+    _first_float_dtype,
+    _is_escnn_module,
+    _module_device,
+    _module_dtype,
+    _name_of,
+    _nonfinite,
+    _parts,
+    _unwrap,
+    as_action,
+    check_one_of,
+    measure_error,
+    module_mode,
+)
+from eqcheck.errors import EqcheckError, InvalidArgument
+from eqcheck.result import LayerError, TraceResult
+from eqcheck.tolerance import dtype_name, tolerance_for
+
+__all__ = ["trace_equivariance", "declared_actions"]
+
+
+def declared_actions(module: torch.nn.Module) -> tuple[Any, Any, str]:
+    """``(in_action or None, out_action or None, kind)`` read from a module's declarations.
+
+    ``kind`` is ``"escnn"``, ``"declared"`` or ``""`` (nothing known). Raises
+    :class:`~eqcheck.errors.InvalidArgument` when a declaration exists but is not understood.
+    """
+    if _is_escnn_module(module):
+        return as_action(module.in_type, "in_type"), as_action(module.out_type, "out_type"), "escnn"
+    out_rep = getattr(module, "out_rep", None)
+    if out_rep is None:
+        return None, None, ""
+    in_rep = getattr(module, "in_rep", None)
+    return (None if in_rep is None else as_action(in_rep, "in_rep"), as_action(out_rep, "out_rep"), "declared")
+
+
+class _Recorder:
+    """Forward hooks that keep, per module name, the (input, output) of each call, in finish order."""
+
+    def __init__(self, names: dict[torch.nn.Module, str], keep: set[str]):
+        self.names, self.keep = names, keep
+        self.calls: dict[str, list[tuple[Any, Any]]] = {}
+        self.order: list[str] = []
+        self.ran: list[str] = []
+        self.stack: list[str] = []
+        self.handles: list[Any] = []
+
+    def attach(self) -> None:
+        for m, n in self.names.items():
+            self.handles.append(m.register_forward_pre_hook(self._pre))
+            self.handles.append(m.register_forward_hook(self._post))
+
+    def detach(self) -> None:
+        for h in self.handles:
+            h.remove()
+        self.handles.clear()
+
+    def _pre(self, module: torch.nn.Module, args: tuple[Any, ...]) -> None:
+        self.stack.append(self.names[module])
+
+    def _post(self, module: torch.nn.Module, args: tuple[Any, ...], output: Any) -> None:
+        name = self.names[module]
+        if self.stack and self.stack[-1] == name:
+            self.stack.pop()
+        if name not in self.ran:
+            self.ran.append(name)
+        if name in self.keep:
+            inp = _unwrap(args[0]) if args else None
+            self.calls.setdefault(name, []).append((inp, _unwrap(output)))
+            if name not in self.order:
+                self.order.append(name)
+
+
+def trace_equivariance(
+    model: torch.nn.Module,
+    x: Any,
+    g: Any,
+    *,
+    in_action: Any = None,
+    dtype: Any = None,
+    mode: str = "eval",
+    atol: float | None = None,
+    rtol: float | None = None,
+    approx_atol: float | None = None,
+    approx_rtol: float | None = None,
+    local: bool = True,
+    name: str | None = None,
+    model_name: str | None = None,
+    record: bool = True,
+) -> TraceResult:
+    """Compare every declared module's output on ``g.x`` with ``g`` applied to its output on ``x``.
+
+    **Arguments:**
+
+    - ``model``: an ``nn.Module`` (an escnn stack, or a plain module whose stages declare
+      ``in_rep`` / ``out_rep``).
+    - ``x``: the input, a tensor ``(B, ...)`` (or a ``GeometricTensor``).
+    - ``g``: one group element (of the input action's group, or one that embeds into it).
+    - ``in_action``: the action on ``x``; default from the model's ``in_type`` / ``in_rep``.
+    - ``dtype``: run a deep copy of the model in this dtype (never cast in place).
+    - ``mode``: ``"eval"`` (default), ``"train"`` or ``"as_is"``; restored afterwards.
+    - ``atol`` ... ``approx_rtol``: tolerance overrides, as in :func:`eqcheck.check_equivariance`.
+      An element that acts approximately on the model's input or on a module's output gets the
+      approximate tolerance at that module.
+    - ``local``: also check each module alone on its recorded input (needs its input action).
+
+    Returns a :class:`~eqcheck.result.TraceResult`: layers in the order they finished, with
+    ``rel_error`` (``rel_max`` of the accumulated error), ``rel_norm``, ``local_rel_error``, status,
+    tolerance, and ``first_failure``.
+    """
+    check_one_of(mode, ("eval", "train", "as_is"), "mode")
+    if not isinstance(model, torch.nn.Module):
+        raise InvalidArgument(f"model must be a torch.nn.Module, got {type(model).__name__}")
+    in_action = _input_action(model, in_action)
+    try:
+        g = in_action.group.coerce(g)
+    except EqcheckError as e:
+        raise InvalidArgument(f"g: {e}") from None
+    x = _unwrap(x)
+    tdtype = _first_float_dtype(x) if dtype is None else getattr(torch, dtype_name(dtype))
+    run = model
+    if _module_dtype(model) not in (None, tdtype) or mode == "train":
+        run = copy.deepcopy(model)
+        if _module_dtype(run) not in (None, tdtype):
+            run = run.to(tdtype)
+    x = _cast(x, tdtype, _module_device(run))
+    in_action.validate(x)
+    x = in_action.mask(x)
+    dname = dtype_name(tdtype)
+    input_exact = bool(in_action.is_exact(g))
+
+    names: dict[torch.nn.Module, str] = {}
+    modules: dict[str, torch.nn.Module] = {}
+    declared: dict[str, tuple[Any, Any, str]] = {}
+    problems: dict[str, str] = {}
+    for n, m in run.named_modules():
+        n = n or "(model)"
+        names[m] = n
+        modules[n] = m
+        try:
+            ia, oa, kind = declared_actions(m)
+        except EqcheckError as e:
+            problems[n] = f"declaration not understood: {e}"
+            continue
+        if oa is not None:
+            declared[n] = (ia, oa, kind)
+
+    res = TraceResult(name=name or f"{type(model).__name__}, {g.label}", element=g.label, dtype=dname,
+                      model=model_name)
+    call = _caller(run)
+    runs: dict[str, _Recorder] = {}
+    failed_run: dict[str, str] = {}
+    with module_mode(run, mode), torch.no_grad():
+        for which, inp in (("x", x), ("gx", None)):
+            rec = _Recorder(names, set(declared))
+            rec.attach()
+            try:
+                if inp is None:
+                    inp = in_action(g, x)
+                call(inp)
+            except Exception as e:  # noqa: BLE001 - a failing model is a result
+                culprit = rec.stack[-1] if rec.stack else "(model)"
+                failed_run[which] = culprit
+                failed_run[which + "_reason"] = f"the run on {'g.x' if which == 'gx' else 'x'} raised in {culprit}: {_exception_text(e)}"
+            finally:
+                rec.detach()
+            runs[which] = rec
+        rx, rgx = runs["x"], runs["gx"]
+        for n in rx.order:
+            ia, oa, kind = declared[n]
+            layer = LayerError(module=n, kind=kind, status="passed", out_action=_name_of(oa))
+            res.layers.append(layer)
+            exact = input_exact and bool(oa.is_exact(g))
+            layer.exact = exact
+            over = dict(atol=atol, rtol=rtol) if exact else dict(atol=approx_atol, rtol=approx_rtol)
+            how = "exact on the input and at this output" if exact else "interpolated on the input or at this output"
+            tol = tolerance_for(dname, exact, how=how, **over)
+            layer.tolerance = tol
+            out_x = rx.calls[n][0][1]
+            if n not in rgx.calls:
+                layer.status = "error"
+                layer.reason = failed_run.get("gx_reason", "the module did not run on g.x")
+                continue
+            out_gx = rgx.calls[n][0][1]
+            try:
+                bad = _nonfinite(_parts(out_gx)) or _nonfinite(_parts(out_x))
+                if bad:
+                    layer.status, layer.reason = "error", f"output not finite: {bad}"
+                    continue
+                b = oa(g, out_x)
+                a = oa.mask(out_gx)
+                figs = measure_error(_parts(a), _parts(b), dname, tol)
+            except Exception as e:  # noqa: BLE001
+                layer.status, layer.reason = "error", f"comparing at this output failed: {_exception_text(e)}"
+                continue
+            layer.rel_error, layer.rel_norm, layer.abs_error = figs["rel_max"], figs["rel_norm"], figs["abs_max"]
+            layer.status = "passed" if figs["passed"] else "failed"
+            if local and ia is not None:
+                _local(modules[n], rx.calls[n][0], ia, oa, g, dname, dict(atol=atol, rtol=rtol),
+                       dict(atol=approx_atol, rtol=approx_rtol), layer)
+        for n, why in problems.items():
+            res.layers.append(LayerError(module=n, kind="declared", status="error", reason=why))
+    for which in ("x", "gx"):
+        culprit = failed_run.get(which)
+        if culprit is not None and all(l.module != culprit for l in res.layers):
+            res.layers.append(LayerError(module=culprit, kind="", status="error",
+                                         reason=failed_run[which + "_reason"]))
+    res.skipped = [n for n in rx.ran if n not in declared and n not in problems]
+    res.first_failure = next((l.module for l in res.layers if l.status in ("failed", "error")), None)
+    if record:
+        collect.record(res)
+    return res
+
+
+def _input_action(model: torch.nn.Module, in_action: Any) -> Any:
+    if in_action is not None:
+        return as_action(in_action, "in_action")
+    for a in ("in_type", "in_rep"):
+        decl = getattr(model, a, None)
+        if decl is not None:
+            return as_action(decl, a)
+    raise InvalidArgument(
+        f"in_action is missing: pass in_action=... (an eqcheck Action), or give {type(model).__name__} "
+        "an escnn `in_type` or an `in_rep` attribute"
+    )
+
+
+def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: Any, dname: str,
+           exact_over: dict[str, Any], approx_over: dict[str, Any], layer: LayerError) -> None:
+    """The module alone: ``module(ia(g, h))`` against ``oa(g, module(h))`` for its recorded
+    ``(h, module(h))``; sets ``layer.local_rel_error`` and ``layer.local_status``."""
+    h, y = io
+    try:
+        exact = bool(ia.is_exact(g)) and bool(oa.is_exact(g))
+        tol = tolerance_for(dname, exact, **(exact_over if exact else approx_over))
+        a = oa.mask(_caller(module)(ia(g, h)))
+        b = oa(g, y)
+        figs = measure_error(_parts(a), _parts(b), dname, tol)
+    except Exception as e:  # noqa: BLE001 - the local figure is extra; the accumulated one stands
+        layer.local_status = "error"
+        layer.reason = (layer.reason + "; " if layer.reason else "") + f"local check: {_exception_text(e)}"
+        return
+    layer.local_rel_error = figs["rel_max"]
+    layer.local_status = "passed" if figs["passed"] else "failed"

@@ -1,0 +1,105 @@
+"""The eqcheck pytest plugin, run in a subprocess with pytester: options, recording, results.json."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+CHECKS = """
+import torch
+import eqcheck
+from eqcheck import C, ImageRotation, check_equivariance
+
+ROT = ImageRotation(C(4))
+
+
+def test_good():
+    r = check_equivariance(lambda x: x * 2, torch.rand(1, 1, 5, 5), ROT, ROT, name="double")
+    assert r.passed
+
+
+def test_bad_and_traced():
+    r = check_equivariance(lambda x: x[..., 0:1, :].expand_as(x).clone(), torch.rand(1, 1, 5, 5), ROT, ROT,
+                           name="first row")
+    assert r.status == "failed"
+    eqcheck.trace_equivariance(torch.nn.Identity(), torch.rand(1, 1, 5, 5), C(4).element(index=1),
+                               in_action=ROT)
+
+
+def test_defaults_reach_the_checks(eqcheck_seed):
+    from eqcheck import SO2, RepAction, irrep
+    act = RepAction(irrep(SO2(), 1))
+    r = check_equivariance(lambda v: v, torch.randn(2, 2), act, act, name="seeded", n_samples=2)
+    assert r.seed == eqcheck_seed
+"""
+
+
+def _results(pytester, where="out"):
+    return json.loads((pytester.path / where / "results.json").read_text())
+
+
+def test_results_json_is_written_with_every_check(pytester):
+    pytester.makepyfile(test_checks=CHECKS)
+    res = pytester.runpytest_subprocess("--eqcheck-report-dir", "out", "--eqcheck-seed", "7",
+                                        "--eqcheck-dtype", "float64", "-p", "no:cacheprovider")
+    res.assert_outcomes(passed=3)
+    doc = _results(pytester)
+    assert doc["schema"] == "eqcheck.results/1"
+    env = doc["environment"]
+    for key in ("python", "torch", "numpy", "platform", "cpu", "git_commit", "seed", "hypothesis_profile"):
+        assert key in env
+    assert env["seed"] == 7
+    by_name = {c["name"]: c for c in doc["checks"]}
+    assert set(by_name) == {"double", "first row", "seeded"}
+    assert by_name["double"]["status"] == "passed" and by_name["first row"]["status"] == "failed"
+    assert by_name["double"]["test"] == "test_checks.py::test_good"
+    assert by_name["double"]["dtype"] == "float64"  # --eqcheck-dtype
+    assert by_name["seeded"]["seed"] == 7  # --eqcheck-seed, also the fixture
+    assert len(doc["traces"]) == 1 and doc["traces"][0]["test"] == "test_checks.py::test_bad_and_traced"
+    for section in ("curves", "lie", "meshes", "training"):
+        assert section in doc
+    res.stdout.fnmatch_lines(["eqcheck: 3 checks (1 failed, 2 passed), 1 traces -> *results.json"])
+    assert not list((pytester.path / "out").glob(".results.json.*"))  # no temp file left behind
+
+
+def test_conflicting_flags_are_a_usage_error(pytester):
+    res = pytester.runpytest_inprocess("--eqcheck-no-report", "--eqcheck-report-dir", "x")
+    assert res.ret == pytest.ExitCode.USAGE_ERROR
+    res.stderr.fnmatch_lines(["*--eqcheck-no-report and --eqcheck-report-dir=x conflict*"])
+    res = pytester.runpytest_inprocess("--eqcheck-seed", "-1")
+    assert res.ret == pytest.ExitCode.USAGE_ERROR
+
+
+def test_inner_sessions_do_not_leak_their_defaults(pytester):
+    from eqcheck import collect
+
+    before = (collect.get_default("seed"), collect.get_default("dtype"))
+    pytester.makepyfile(test_plain="def test_nothing():\n    assert True\n")
+    pytester.runpytest_inprocess("--eqcheck-seed", "123", "--eqcheck-dtype", "float64").assert_outcomes(passed=1)
+    assert (collect.get_default("seed"), collect.get_default("dtype")) == before
+
+
+def test_no_report_writes_nothing(pytester):
+    pytester.makepyfile(test_checks=CHECKS)
+    res = pytester.runpytest_inprocess("--eqcheck-no-report", "-k", "good")
+    res.assert_outcomes(passed=1, deselected=2)
+    assert not (pytester.path / "reports").exists()
+
+
+def test_a_run_without_checks_leaves_results_alone(pytester):
+    pytester.makepyfile(test_plain="def test_nothing():\n    assert True\n")
+    (pytester.path / "reports").mkdir()
+    (pytester.path / "reports" / "results.json").write_text('{"keep": true}')
+    res = pytester.runpytest_inprocess()
+    res.assert_outcomes(passed=1)
+    assert json.loads((pytester.path / "reports" / "results.json").read_text()) == {"keep": True}
+
+
+def test_options_are_in_one_group(pytester):
+    res = pytester.runpytest_inprocess("--help")
+    res.stdout.fnmatch_lines(["eqcheck: equivariance checks and their results JSON:",
+                              "*--eqcheck-report-dir=DIR*", "*--eqcheck-dtype*", "*--eqcheck-seed=N*",
+                              "*--eqcheck-no-report*"])
+    res = pytester.runpytest_inprocess("--markers")
+    res.stdout.fnmatch_lines(["@pytest.mark.equivariance:*"])
