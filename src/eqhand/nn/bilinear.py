@@ -1,0 +1,143 @@
+r"""EMLP's cheap bilinear layer: a weight matrix built equivariantly from the input itself.
+
+EMLP (Finzi et al. 2021, ``emlp.reps.bilinear_weights``) forms ``y = scale * W(x) x`` where every
+block ``W_{ba}(x): V^{(x) a} -> V^{(x) b}`` of the weight transforms like ``V^{(x)(a+b)}`` (the
+groups here are orthogonal, so ``V* = V``) and is filled *linearly* from those copies of the input
+that have that very type:
+
+.. math::
+
+    W_{ba}(x)[o, c] = \sum_{s=1}^{S} P^{ba}[o, c, s]\; \mathrm{mat}\big(x_{a+b}[\sigma_s]\big),
+    \qquad S = \min(m_{a+b}, d^{a+b}),
+
+with ``sigma`` a fixed random choice of ``S`` copies among the ``m_{a+b}`` input copies of rank
+``a+b``, and ``mat`` the reshape ``d^{a+b} -> (d^b, d^a)``. Since ``mat(x_{a+b})`` transforms as
+``rho_b(g) M rho_a(g)^T``, the product ``W(x) x`` is equivariant:
+
+.. math::
+
+    f(\rho_{in}(g) x) = \rho_{out}(g) f(x) .
+
+Blocks whose type ``a+b`` is absent from the input (or is the scalar type, ``a = b = 0``) are zero,
+exactly as in emlp, so the free parameter count equals emlp's ``bilinear_weights(out, in)[0]``.
+Differences from emlp: ``sigma`` is drawn without replacement (emlp draws with replacement) and
+stored as a buffer (saved in checkpoints), and ``P`` starts with variance ``1 / sum_a m_a S_ba d^a``
+instead of 1 so that wide layers stay O(1) at initialisation; the forward scale 0.1 is emlp's.
+
+Shapes: ``(..., rep_in.size()) -> (..., rep_out.size())``. Computation per block: one batched
+matmul ``(N, m, d^a) x (N, d^a, S d^b) -> (N, m, S d^b)`` and one GEMM with ``P`` of shape
+``(n, m S)`` against all ``N d^b`` columns at once: no dense ``W(x)`` is formed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import torch
+from torch import nn
+
+from ._checks import check_features
+from .layout import RepError, TensorLayout, as_layout
+
+__all__ = ["EquivariantBilinear"]
+
+
+class EquivariantBilinear(nn.Module):
+    """EMLP's bilinear layer ``x -> scale * W(x) x`` (see the module docstring).
+
+    **Arguments:**
+
+    - ``rep_in``: emlp ``Rep`` or layout of the input ``x``.
+    - ``rep_out``: the output rep; defaults to ``rep_in`` (as in EMLP's blocks).
+    - ``scale``: constant factor of the output (EMLP uses 0.1).
+    - ``group``: the emlp group, when the reps are abstract.
+    - ``generator``: optional ``torch.Generator`` for the copy selection and initialisation.
+    """
+
+    def __init__(
+        self,
+        rep_in: Any,
+        rep_out: Any = None,
+        *,
+        scale: float = 0.1,
+        group: Any = None,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        self.layout_in: TensorLayout = as_layout(rep_in, group)
+        self.layout_out: TensorLayout = self.layout_in if rep_out is None else as_layout(rep_out, group)
+        if self.layout_in.group != self.layout_out.group:
+            raise RepError(f"expected one group, found {self.layout_in.group} and {self.layout_out.group}")
+        if not (isinstance(scale, (int, float)) and math.isfinite(scale)):
+            raise ValueError(f"expected a finite scale, found {scale!r}")
+        self.scale = float(scale)
+        self.in_rep = self.layout_in.to_emlp()
+        self.out_rep = self.layout_out.to_emlp()
+        self.weights = nn.ParameterDict()
+        self._blocks: list[tuple[int, int, int]] = []  # (rank_in, rank_out, S)
+        counts_in = self.layout_in.counts
+        for r_out, n in self.layout_out.counts.items():
+            for r_in, m in counts_in.items():
+                tau = r_in + r_out
+                if tau == 0 or tau not in counts_in:
+                    continue
+                s = min(counts_in[tau], self.layout_in.dim(tau))
+                chosen = torch.randperm(counts_in[tau], generator=generator)[:s].sort().values
+                self.register_buffer(f"select_{r_in}to{r_out}", chosen)
+                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(n, m, s))
+                self._blocks.append((r_in, r_out, s))
+        self.reset_parameters(generator=generator)
+
+    def fan_in(self, rank_out: int) -> int:
+        """``sum_a m_a S_ba d^a`` over the blocks into rank ``rank_out``."""
+        lin = self.layout_in
+        return sum(lin.counts[a] * s * lin.dim(a) for a, b, s in self._blocks if b == rank_out)
+
+    @torch.no_grad()
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        for r_in, r_out, _ in self._blocks:
+            self.weights[f"{r_in}to{r_out}"].normal_(0.0, 1.0 / math.sqrt(self.fan_in(r_out)), generator=generator)
+
+    @property
+    def free_dim(self) -> int:
+        """Number of bilinear coefficients (emlp's ``bilinear_weights`` dimension)."""
+        return sum(self.layout_out.counts[b] * self.layout_in.counts[a] * s for a, b, s in self._blocks)
+
+    def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
+        """``{rank: (N, m, d**r)}`` -> ``{rank: (N, n, d**r)}`` in the grouped layouts."""
+        ref = next(iter(groups.values()))
+        n_batch = ref.shape[0]
+        d = self.layout_in.d
+        out: dict[int, torch.Tensor] = {}
+        for r_in, r_out, s in self._blocks:
+            tau, d_in, d_out = r_in + r_out, d**r_in, d**r_out
+            sel = getattr(self, f"select_{r_in}to{r_out}")
+            mats = groups[tau].index_select(1, sel).reshape(n_batch, s, d_out, d_in)
+            x = groups[r_in]  # (N, m, d_in)
+            m = x.shape[1]
+            # u[(c, s), (N, p)] = sum_q mat_s[N, p, q] x[N, c, q]; then y = P @ u (one GEMM)
+            u = torch.bmm(x, mats.permute(0, 3, 1, 2).reshape(n_batch, d_in, s * d_out))  # (N, m, s*d_out)
+            u = u.reshape(n_batch, m, s, d_out).permute(1, 2, 0, 3).reshape(m * s, n_batch * d_out)
+            coef = self.weights[f"{r_in}to{r_out}"]
+            y = torch.mm(coef.reshape(coef.shape[0], m * s), u)  # (n, N*d_out)
+            out[r_out] = y if r_out not in out else out[r_out] + y
+        result = {}
+        for r_out, n in self.layout_out.counts.items():
+            y = out.get(r_out)
+            if y is None:
+                result[r_out] = ref.new_zeros(n_batch, n, d**r_out)
+            else:
+                result[r_out] = (self.scale * y).reshape(n, n_batch, d**r_out).transpose(0, 1)
+        return result
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(..., rep_in.size())`` -> ``(..., rep_out.size())``."""
+        ref = next(iter(self.parameters()), None)
+        check_features(x, self.layout_in.size, x if ref is None else ref, type(self).__name__)
+        lead = x.shape[:-1]
+        y = self.layout_out.merge(self.forward_groups(self.layout_in.split(x.reshape(-1, x.shape[-1]))))
+        return y.reshape(*lead, -1)
+
+    def extra_repr(self) -> str:
+        return f"{self.layout_in} -> {self.layout_out}, scale={self.scale}, free_dim={self.free_dim}"

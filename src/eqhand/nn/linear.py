@@ -1,0 +1,225 @@
+r"""EquivariantLinear: a G-equivariant affine map between sums of tensor powers, run in torch.
+
+For ``rho_in = ⊕_a m_a V^{(x) a}`` and ``rho_out = ⊕_b n_b V^{(x) b}``, every equivariant weight is
+
+.. math::
+
+    W = \bigoplus_{a, b} \sum_{k} C^{ab}_k \otimes B^{ab}_k ,
+    \qquad C^{ab}_k \in \mathbb{R}^{n_b \times m_a},\;
+    B^{ab}_k \in \mathrm{Hom}_G(V^{(x) a}, V^{(x) b})
+
+with the small bases ``B`` from :func:`eqhand.nn.basis.hom_basis` (solved once by emlp) and free
+coefficients ``C``. The layer satisfies
+
+.. math::
+
+    f(\rho_{in}(g)\, x) = \rho_{out}(g)\, f(x) \quad \forall g \in G .
+
+It never forms ``W``: on one block, with ``x_a`` of shape ``(N, m_a, d^a)``,
+``y_b[n, o] = sum_{k,c} C_k[o, c] B_k x_a[n, c]`` is one small matmul with the bases and one
+GEMM of ``C`` (``n x k m``) against all ``N d^b`` columns (``(C (x) B) vec(X) = vec(C X B^T)``),
+so a step costs ``O(N n m k d^2)`` and runs on any torch device. The bias lives in the invariant part of ``rho_out`` only (``sum_k c_k u_k`` with ``u_k`` the
+invariant vectors of ``V^{(x) b}``: the scalars, and e.g. the identity matrix in ``V (x) V``).
+
+Shapes: ``forward`` maps ``(..., rho_in.size())`` to ``(..., rho_out.size())`` in the order the emlp
+reps were written.
+
+Initialisation: ``C^{ab}`` is normal with variance ``gain**2 * d^b / F_b`` where
+``F_b = sum_a m_a k_ab`` is the number of coefficients feeding one output copy; with orthonormal
+bases this keeps the per-component second moment of the output at ``gain**2`` times the input's.
+
+Example::
+
+    >>> from emlp.reps import V, Scalar
+    >>> from emlp.groups import SO
+    >>> layer = EquivariantLinear((3 * V + 2 * Scalar)(SO(3)), (2 * V + Scalar)(SO(3)))
+    >>> layer(torch.randn(5, 11)).shape
+    torch.Size([5, 7])
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from torch import nn
+
+from ._checks import check_features
+from ._constants import ConstantTable
+from .basis import hom_basis, invariant_basis
+from .layout import RepError, TensorLayout, as_layout
+
+__all__ = ["EquivariantLinear"]
+
+
+class EquivariantLinear(nn.Module):
+    """G-equivariant linear (affine) layer ``rho_in -> rho_out``; see the module docstring.
+
+    **Arguments:**
+
+    - ``rep_in``, ``rep_out``: emlp ``Rep`` objects (concrete, or abstract with ``group=``) or
+      :class:`~eqhand.nn.layout.TensorLayout` s over the same group.
+    - ``bias``: add the equivariant bias (invariant part of ``rep_out``).
+    - ``gain``: initialisation gain (output second moment / input second moment per component).
+    - ``group``: the emlp group, when the reps are abstract.
+    - ``generator``: optional ``torch.Generator`` for a reproducible initialisation.
+
+    Attributes ``in_rep`` / ``out_rep`` hold the emlp reps (read by eqcheck).
+    """
+
+    def __init__(
+        self,
+        rep_in: Any,
+        rep_out: Any,
+        *,
+        bias: bool = True,
+        gain: float = 1.0,
+        group: Any = None,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        self.layout_in: TensorLayout = as_layout(rep_in, group)
+        self.layout_out: TensorLayout = as_layout(rep_out, group)
+        if self.layout_in.group != self.layout_out.group:
+            raise RepError(
+                f"expected rep_in and rep_out over the same group, found {self.layout_in.group} "
+                f"and {self.layout_out.group}"
+            )
+        self.group = self.layout_in.group
+        self.in_rep = self.layout_in.to_emlp()
+        self.out_rep = self.layout_out.to_emlp()
+        self._bases = ConstantTable()
+        self.weights = nn.ParameterDict()
+        self.biases = nn.ParameterDict()
+        self._pairs: list[tuple[int, int, int]] = []  # (rank_in, rank_out, k)
+        for r_out, n in self.layout_out.counts.items():
+            for r_in, m in self.layout_in.counts.items():
+                basis = hom_basis(self.group, r_in, r_out)
+                k = basis.shape[0]
+                if k == 0:
+                    continue
+                self._bases.add(f"{r_in}>{r_out}", basis)
+                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(n, k, m))
+                self._pairs.append((r_in, r_out, k))
+        if bias:
+            for r_out, n in self.layout_out.counts.items():
+                inv = invariant_basis(self.group, r_out)
+                if inv.shape[0]:
+                    self._bases.add(f"bias{r_out}", inv)
+                    self.biases[str(r_out)] = nn.Parameter(torch.zeros(n, inv.shape[0]))
+        if not self._pairs and not len(self.biases):
+            raise RepError(
+                f"the only equivariant linear map {self.layout_in} -> {self.layout_out} is zero "
+                f"(emlp's basis is empty); add scalars or matching tensor types to one side"
+            )
+        self.reset_parameters(gain=gain, generator=generator)
+
+    # --- parameters -------------------------------------------------------------------------
+    def fan_in(self, rank_out: int) -> int:
+        """Free coefficients feeding one output copy of rank ``rank_out``: ``sum_a m_a k_ab``."""
+        return sum(k * self.layout_in.counts[a] for a, b, k in self._pairs if b == rank_out)
+
+    @torch.no_grad()
+    def reset_parameters(self, gain: float = 1.0, generator: torch.Generator | None = None) -> None:
+        """Variance-preserving normal init of the coefficients (see module docstring); zero bias."""
+        if not (isinstance(gain, (int, float)) and math.isfinite(gain) and gain > 0):
+            raise ValueError(f"expected a positive finite gain, found {gain!r}")
+        for r_in, r_out, _ in self._pairs:
+            std = gain * math.sqrt(self.layout_out.dim(r_out) / self.fan_in(r_out))
+            self.weights[f"{r_in}to{r_out}"].normal_(0.0, std, generator=generator)
+        for p in self.biases.values():
+            p.zero_()
+
+    @property
+    def free_dim(self) -> int:
+        """Dimension of the space of equivariant weights and biases (what the constraint leaves)."""
+        weights = sum(self.layout_out.counts[b] * self.layout_in.counts[a] * k for a, b, k in self._pairs)
+        biases = sum(
+            self.layout_out.counts[r] * invariant_basis(self.group, r).shape[0]
+            for r in self.layout_out.counts
+            if str(r) in self.biases
+        )
+        return weights + biases
+
+    # --- forward ----------------------------------------------------------------------------
+    def _ref(self) -> torch.Tensor:
+        for p in self.parameters():
+            return p
+        raise AssertionError("unreachable: __init__ rejects layers without parameters")
+
+    def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
+        """``{rank: (N, m_a, d**a)}`` -> ``{rank: (N, n_b, d**b)}`` in the grouped layouts."""
+        ref = next(iter(groups.values()))
+        n_batch, dtype, device = ref.shape[0], ref.dtype, ref.device
+        out: dict[int, torch.Tensor] = {}
+        for r_in, r_out, k in self._pairs:
+            basis = self._bases.get(f"{r_in}>{r_out}", dtype, device)  # (k, d_out, d_in)
+            coef = self.weights[f"{r_in}to{r_out}"]  # (n, k, m)
+            n, _, m = coef.shape
+            d_out = basis.shape[1]
+            x = groups[r_in]  # (N, m, d_in)
+            # t[(k, c), (N, p)] = sum_q B_k[p, q] x[N, c, q]; then y = C @ t (one GEMM)
+            t = torch.matmul(x, basis.reshape(k * d_out, -1).T)  # (N, m, k*d_out)
+            t = t.reshape(n_batch, m, k, d_out).permute(2, 1, 0, 3).reshape(k * m, n_batch * d_out)
+            y = torch.mm(coef.reshape(n, k * m), t)  # (n, N*d_out)
+            out[r_out] = y if r_out not in out else out[r_out] + y
+        result = {}
+        for r_out, n in self.layout_out.counts.items():
+            d_out = self.layout_out.dim(r_out)
+            y = out.get(r_out)
+            y = ref.new_zeros(n_batch, n, d_out) if y is None else y.reshape(n, n_batch, d_out).transpose(0, 1)
+            if str(r_out) in self.biases:
+                inv = self._bases.get(f"bias{r_out}", dtype, device)  # (k_b, d_out)
+                y = y + self.biases[str(r_out)] @ inv
+            result[r_out] = y
+        return result
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(..., in_rep.size())`` -> ``(..., out_rep.size())`` (leading axes flattened internally)."""
+        check_features(x, self.layout_in.size, self._ref(), type(self).__name__)
+        lead = x.shape[:-1]
+        y = self.layout_out.merge(self.forward_groups(self.layout_in.split(x.reshape(-1, x.shape[-1]))))
+        return y.reshape(*lead, -1)
+
+    # --- dense views (tests, counting, debugging) ---------------------------------------------
+    @torch.no_grad()
+    def dense_weight(self) -> torch.Tensor:
+        """The full ``(out.size(), in.size())`` weight in the source orders (never used in forward)."""
+        ref = self._ref()
+        lin, lout = self.layout_in, self.layout_out
+        w = ref.new_zeros(lout.size, lin.size)
+        for r_in, r_out, _ in self._pairs:
+            basis = self._bases.get(f"{r_in}>{r_out}", ref.dtype, ref.device)
+            block = torch.einsum("okc,kpq->opcq", self.weights[f"{r_in}to{r_out}"], basis)
+            (a0, a1), (b0, b1) = lout.offsets[r_out], lin.offsets[r_in]
+            w[a0:a1, b0:b1] = block.reshape(a1 - a0, b1 - b0)
+        return _unpermute(w, lout.perm, lin.perm)
+
+    @torch.no_grad()
+    def dense_bias(self) -> torch.Tensor:
+        """The full ``(out.size(),)`` bias in the source order."""
+        ref = self._ref()
+        b = ref.new_zeros(self.layout_out.size)
+        for r_out, (a0, a1) in self.layout_out.offsets.items():
+            if str(r_out) in self.biases:
+                inv = self._bases.get(f"bias{r_out}", ref.dtype, ref.device)
+                b[a0:a1] = (self.biases[str(r_out)] @ inv).reshape(-1)
+        return _unpermute(b[:, None], self.layout_out.perm, None)[:, 0]
+
+    def extra_repr(self) -> str:
+        return f"{self.layout_in} -> {self.layout_out}, free_dim={self.free_dim}"
+
+
+def _unpermute(w: torch.Tensor, perm_rows: np.ndarray | None, perm_cols: np.ndarray | None) -> torch.Tensor:
+    """Grouped-order matrix -> source order (``W_src[perm[a], perm[b]] = W_grp[a, b]``)."""
+    if perm_rows is not None:
+        out = torch.empty_like(w)
+        out[torch.as_tensor(perm_rows, device=w.device)] = w
+        w = out
+    if perm_cols is not None:
+        out = torch.empty_like(w)
+        out[:, torch.as_tensor(perm_cols, device=w.device)] = w
+        w = out
+    return w
