@@ -200,7 +200,9 @@ def irrep(group: Group, k: int) -> Representation:
     check_type(group, Group, "group")
     k = check_int(k, "k")
     if k < 0:
-        raise InvalidArgument(f"irrep frequency must be >= 0, got k={k} (R(-k theta) is R(k theta) conjugated by a flip)")
+        raise InvalidArgument(
+            f"irrep frequency must be >= 0, got k={k} (R(-k theta) is R(k theta) conjugated by a flip)"
+        )
     if isinstance(group, SO3Group):
         if k == 0:
             return _renamed(trivial(group), "irrep(0)")

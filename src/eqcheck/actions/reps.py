@@ -208,7 +208,9 @@ class RepAction(Action):
 
     def validate(self, x: Any) -> None:
         if not isinstance(x, torch.Tensor):
-            raise InvalidArgument(f"{self.name}: expected a torch.Tensor (..., {self._layout()}), got {type(x).__name__}")
+            raise InvalidArgument(
+                f"{self.name}: expected a torch.Tensor (..., {self._layout()}), got {type(x).__name__}"
+            )
         k = len(self.shape)
         if x.dim() < k or tuple(x.shape[x.dim() - k:]) != self.shape:
             raise ShapeMismatch(
@@ -228,7 +230,9 @@ class RepAction(Action):
         if m is None:
             m = self._compute(g)
             if m.shape != (self.dim, self.dim):
-                raise ShapeMismatch(f"{self.name}: rho({g.label}) has shape {tuple(m.shape)}, expected ({self.dim}, {self.dim})")
+                raise ShapeMismatch(
+                    f"{self.name}: rho({g.label}) has shape {tuple(m.shape)}, expected ({self.dim}, {self.dim})"
+                )
             self._cache[g] = m
             if len(self._cache) > _CACHE_SIZE:
                 self._cache.popitem(last=False)

@@ -294,7 +294,9 @@ def angle_from_matrix_2d(group_name: str, matrix: Any, atol: float = 1e-6) -> fl
     """The angle of a 2x2 rotation matrix (validated: orthogonal, det +1, within ``atol``)."""
     m = torch.as_tensor(matrix, dtype=torch.float64).detach().cpu()
     if m.shape != (2, 2):
-        raise InvalidArgument(f"{group_name}.element(matrix=...) expects a 2x2 rotation matrix, got shape {tuple(m.shape)}")
+        raise InvalidArgument(
+            f"{group_name}.element(matrix=...) expects a 2x2 rotation matrix, got shape {tuple(m.shape)}"
+        )
     err = float((m.T @ m - torch.eye(2, dtype=torch.float64)).abs().max())
     det = float(torch.linalg.det(m))
     if err > atol or abs(det - 1) > atol:

@@ -67,7 +67,8 @@ class SO2Group(Group):
     def element(self, *, radians: Any = None, degrees: Any = None, matrix: Any = None, **unknown: Any) -> Element:
         """The rotation by ``radians=`` or ``degrees=``, or given by a 2x2 rotation ``matrix=``."""
         kind, value = one_parametrisation(
-            self.name, ("radians", "degrees", "matrix"), dict(radians=radians, degrees=degrees, matrix=matrix, **unknown)
+            self.name, ("radians", "degrees", "matrix"),
+            dict(radians=radians, degrees=degrees, matrix=matrix, **unknown),
         )
         if kind == "radians":
             theta = check_finite_float(value, "radians")
