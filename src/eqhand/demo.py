@@ -183,7 +183,10 @@ def run_demo(*, data_dir: Path = Path("data/synth-cpu"), runs_dir: Path = Path("
     timings["checks_s"] = time.perf_counter() - t2
 
     _log("4/4 report")
-    training = {"tables": result["tables"], "curves": result["curves"]}
+    # the report adds rotated / fixed itself
+    tables = {k: {m: {c: v for c, v in row.items() if c != "ratio"} for m, row in t.items()}
+              for k, t in result["tables"].items()}
+    training = {"preset": "cpu", "dataset": f"synthetic ({data_dir})", "tables": tables, "curves": result["curves"]}
     results = _merge_results(out / "results.json", training, checks, meshes)
     write_json(results, out / "results.json")
     html = None

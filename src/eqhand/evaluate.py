@@ -135,8 +135,9 @@ def collate(samples: Sequence[Mapping[str, Any]]) -> dict[str, torch.Tensor]:
     out = {"image": images, "vertices": verts}
     if all("index" in s for s in samples):
         out["index"] = torch.as_tensor([int(s["index"]) for s in samples])
-    if all("rotation_deg" in s for s in samples):
-        out["rotation_deg"] = torch.as_tensor([float(s["rotation_deg"]) for s in samples], dtype=torch.float64)
+    for key in ("rotation_deg", "extra_rotation_deg"):
+        if all(key in s for s in samples):
+            out[key] = torch.as_tensor([float(s[key]) for s in samples], dtype=torch.float64)
     return out
 
 
@@ -196,7 +197,7 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
             limit: int | None = None) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
     """Run ``model`` (in eval mode) over ``dataset``: ``(pred, target, extras)`` with meshes ``(n, 954, 3)``.
 
-    ``extras`` holds ``index`` and ``rotation_deg`` when the samples have them.
+    ``extras`` holds ``index``, ``rotation_deg`` and ``extra_rotation_deg`` when the samples have them.
     """
     if limit is not None:
         dataset = Subset(dataset, range(min(limit, len(dataset))))  # type: ignore[arg-type]
@@ -215,7 +216,7 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
                 images = resize_images(images, image_size)
             preds.append(model(images).float().cpu())
             targets.append(batch["vertices"])
-            for k in ("index", "rotation_deg"):
+            for k in ("index", "rotation_deg", "extra_rotation_deg"):
                 if k in batch:
                     extras.setdefault(k, []).append(batch[k])
     finally:
@@ -229,7 +230,9 @@ def evaluate_model(model: torch.nn.Module, dataset: Dataset, *, image_size: int 
     """Metrics of ``model`` on ``dataset``: mpvpe, pa_mpvpe, f@5mm, f@15mm (means) and count.
 
     With ``neighbours`` also the losses ``vertex`` (Eq. 1) and ``laplacian`` (Eq. 2) in mm^2. With
-    ``per_angle`` the metrics are also broken down by the samples' ``rotation_deg`` (rounded to 1 deg).
+    ``per_angle`` the metrics are also broken down by the rotation the split applied to each sample
+    (``extra_rotation_deg`` when the samples carry it, as in ``val_rot45``, else ``rotation_deg``;
+    rounded to 1 degree).
     """
     pred, target, extras = predict(model, dataset, image_size=image_size, batch_size=batch_size, limit=limit)
     acc = MetricAccumulator()
@@ -239,9 +242,10 @@ def evaluate_model(model: torch.nn.Module, dataset: Dataset, *, image_size: int 
         lap = laplacian_matrix(neighbours, pred.shape[1], dtype=torch.float64)
         out["vertex"] = float(vertex_loss(pred.double(), target.double()))
         out["laplacian"] = float(laplacian_loss(pred.double(), target.double(), lap))
-    if per_angle and "rotation_deg" in extras:
+    key = "extra_rotation_deg" if "extra_rotation_deg" in extras else "rotation_deg"
+    if per_angle and key in extras:
         per = acc.per_sample()
-        angles = torch.round(extras["rotation_deg"]) % 360
+        angles = torch.round(extras[key]) % 360
         out["per_angle"] = {
             f"{int(a)}": {k: float(v[angles == a].mean()) for k, v in per.items()} | {"count": int((angles == a).sum())}
             for a in torch.unique(angles).tolist()
