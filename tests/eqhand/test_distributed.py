@@ -73,3 +73,38 @@ def test_sampler_deals_the_single_process_batches():
     assert dealt[0] == order[0::2] and dealt[1] == order[1::2]
     with pytest.raises(ValueError, match="not divisible by the 3 DDP ranks"):
         local_batch_size(8, DistContext(world_size=3))
+
+
+TORCHRUN_SCRIPT = """
+import os, sys
+sys.path.insert(0, {testdir!r})
+import torch
+from eqhand.distributed import init_from_env, shutdown
+from test_distributed import _run
+torch.set_num_threads(1)
+ctx = init_from_env(device="cpu")
+assert ctx.world_size == 2 and ctx.backend == "gloo", ctx
+try:
+    res = _run(os.path.join({tmp!r}, "ddp"), ctx)
+    torch.save({{"state": res.model.state_dict()}}, os.path.join({tmp!r}, f"rank{{ctx.rank}}.pt"))
+finally:
+    shutdown(ctx)
+"""
+
+
+@pytest.mark.slow
+def test_torchrun_launch_matches_one_process(tmp_path):
+    """The torchrun path (env:// rendezvous from RANK/WORLD_SIZE/MASTER_*), in a subprocess."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "worker.py"
+    script.write_text(TORCHRUN_SCRIPT.format(testdir=os.path.dirname(__file__), tmp=str(tmp_path)))
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node=2",
+                           str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    single = _run(tmp_path / "single", DistContext())
+    r0 = torch.load(tmp_path / "rank0.pt", weights_only=True)["state"]
+    for k, v in single.model.state_dict().items():
+        torch.testing.assert_close(r0[k], v, rtol=1e-5, atol=1e-6)
