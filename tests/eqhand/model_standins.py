@@ -1,4 +1,4 @@
-"""Exactly equivariant stand-ins for the 3D projection and the decoder (tests only).
+"""Exactly equivariant stand-ins for the 3D projection and the decoder, and test images (tests only).
 
 They have the interfaces of ``eqhand.stages.Projection3D`` / ``Decoder`` so that the model's
 assembly, the camera frame and the end-to-end law can be tested on their own:
@@ -38,3 +38,22 @@ class StandinDecoder(nn.Module):
     def forward(self, p: torch.Tensor) -> torch.Tensor:
         y = torch.einsum("nk,bki->bni", self.mix, p)
         return y * (1 + torch.tanh(self.gate(p.norm(dim=-1))))[..., None]
+
+
+def blob_images(n: int, size: int, seed: int = 0) -> torch.Tensor:
+    """``(n, 3, size, size)`` smooth test images in [0, 1]: three coloured Gaussian blobs each.
+
+    Structured, anisotropic images: unlike i.i.d. noise (statistically isotropic, so nearly no
+    frequency-1 content), their orientation is visible, so a 45-degree error is meaningful.
+    """
+    g = torch.Generator().manual_seed(seed)
+    t = torch.arange(size, dtype=torch.float64) - (size - 1) / 2
+    v, u = torch.meshgrid(t, t, indexing="ij")
+    out = torch.zeros(n, 3, size, size, dtype=torch.float64)
+    for i in range(n):
+        for _ in range(3):
+            c = (torch.rand(2, generator=g, dtype=torch.float64) - 0.5) * size * 0.5
+            s = size * (0.05 + 0.1 * torch.rand(1, generator=g, dtype=torch.float64))
+            colour = torch.rand(3, 1, 1, generator=g, dtype=torch.float64)
+            out[i] += colour * torch.exp(-((u - c[0]) ** 2 + (v - c[1]) ** 2) / (2 * s**2))
+    return out.clamp(0, 1).float()

@@ -8,6 +8,7 @@ import copy
 import pytest
 import torch
 from escnn import gspaces
+from model_standins import blob_images
 from escnn import nn as enn
 
 from eqcheck.actions import FieldTypeAction, ImageRotation
@@ -65,7 +66,7 @@ def test_exact_at_c4_elements(encoder, dtype, mode):
 def test_45_degree_error_is_measured_and_not_exact(encoder, record_property):
     # Odd multiples of 45 degrees interpolate the image and the latent: approximate, not exact.
     # On the pooled latent (what the vector map reads) the field's own spatial part drops out.
-    x = torch.rand(4, 3, 64, 64, generator=torch.Generator().manual_seed(2))
+    x = blob_images(4, 64, seed=2)
     image = ImageRotation(G, interpolation="bilinear", mask="circle")
     field = FieldTypeAction(encoder.out_type)
     g = G.element(index=1)
@@ -75,7 +76,7 @@ def test_45_degree_error_is_measured_and_not_exact(encoder, record_property):
     err = rel(pooled, expected)
     record_property("encoder_45deg_pooled_rel_error", err)
     print(f"encoder 45-degree relative error on the pooled latent (64 px, bilinear, disc mask): {err:.3g}")
-    assert 1e-3 < err < 0.5, err
+    assert 1e-3 < err < 0.2, err  # measured about 0.05 (untrained, smooth images)
 
 
 def test_stride_two_downsampling_breaks_exactness():

@@ -1,0 +1,215 @@
+r"""EqHandModel: the paper's rotation-equivariant model, its four stages assembled (Figure 4).
+
+``image -> Encoder -> VectorMap -> Projection3D -> Decoder -> CameraFrame``:
+
+==============  =================================  ============================================
+stage           representation in -> out           shapes
+==============  =================================  ============================================
+encoder         image (C8 on Z^2) -> regular       ``(B, 3, H, W) -> (B, 8 c, H/32, W/32)``
+vector_map      regular fields -> ``v * V(SO(2))`` ``-> (B, v, 2)``
+projection      ``v V(SO(2)) -> k (V + 1)``        ``-> (B, k, 3)`` (x, y from V; z a scalar)
+decoder         ``k V(SO(3)) -> 954 V(SO(3))``     ``-> (B, 954, 3)`` (math frame, O(1) units)
+camera_frame    ``v -> s v P``, P = diag(1,-1,-1)  ``-> (B, 954, 3)`` (camera frame, mm)
+==============  =================================  ============================================
+
+End-to-end identity (camera frame, docs/CONVENTIONS.md), exact for the C4 elements on the pixel
+grid:
+
+.. math::
+
+    M(\mathrm{rot}_{ccw}(x, k \cdot 90^\circ)) = M(x)\, R_z(-k \cdot 90^\circ)^\top .
+
+Inside, the C8 element of angle theta acts by ``R(theta)`` on the vector map's output and by
+``Rz(theta)`` in the 3D stages (the canonical embedding); ``P Rz(theta) P = Rz(-theta)``.
+
+Why the output needs no offset: every stage rotates about the origin and an SO(3)-equivariant map
+``V -> V`` has no bias, so the decoder cannot add a fixed template. That is what we want here:
+the targets are root-relative (the wrist at the origin, which lies on the rotation axis), so the
+origin of the output is the rotation centre. The mesh's shape comes from the 3D points the
+projection infers (their z is an invariant scalar) through the decoder's nonlinear layers, and the
+network works in O(1) units (``output_scale_mm``, 100 mm by default). An offset added to the output
+(e.g. the authors' ``(x + 16.87) / 67.14 - 0.5`` normalisation undone about another origin) would
+break the identity: the tests check that the end-to-end check flags such a model.
+
+Per-layer blame: the stages are attributes (``model.encoder``, ``model.vector_map``, ...; in order in
+``model.stages``) and each declares ``in_type``/``out_type`` (escnn) or ``in_rep``/``out_rep``.
+
+dtype and device: ``model.to(device)`` and ``model.to(torch.float64)`` both work; the encoder holds
+private copies of its escnn tensors, so an in-place cast does not poison escnn's shared cache
+(``copy.deepcopy(model).to(torch.float64)`` also works, in train and eval mode).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from eqhand.stages.encoder import Encoder
+from eqhand.stages.frame import CameraFrame
+from eqhand.stages.vector_map import VectorMap
+
+__all__ = ["EqHandConfig", "EqHandModel", "MODEL_PRESETS", "model_config"]
+
+
+@dataclass(frozen=True)
+class EqHandConfig:
+    """Sizes of :class:`EqHandModel`.
+
+    **Arguments:**
+
+    - ``image_size``: the size the preset is meant for (the encoder accepts any ``H = W``
+      divisible by ``2**num_blocks``; the latent grid is pooled away by the vector map).
+    - ``order``: C_N of the encoder (8). ``encoder_fields``: regular fields per layer (8 = 64
+      channels); ``latent_fields``: out of the final convolution; ``num_blocks``, ``kernel_size``.
+    - ``vector_pool``: the vector map's permutation-invariant pooling (``"mean"``, ``"max"``,
+      ``"mean+max"``); ``vectors``: the vector map's outputs (``None`` = one per field and pooling).
+    - ``projection_points``: k 3D points out of the projection; ``projection_hidden`` (V copies per
+      hidden layer), ``projection_layers``.
+    - ``decoder_hidden_vectors``, ``decoder_hidden_tensors`` (V and V(x)V copies per hidden layer),
+      ``decoder_layers``; ``out_points`` (954 mesh vertices).
+    - ``output_scale_mm``: millimetres per model unit.
+    """
+
+    image_size: int = 256
+    order: int = 8
+    encoder_fields: int = 8
+    latent_fields: int = 8
+    num_blocks: int = 5
+    kernel_size: int = 5
+    vector_pool: str = "mean"
+    vectors: int | None = 256
+    projection_points: int = 318
+    projection_hidden: int = 512
+    projection_layers: int = 2
+    decoder_hidden_vectors: int = 318
+    decoder_hidden_tensors: int = 10
+    decoder_layers: int = 3
+    out_points: int = 954
+    output_scale_mm: float = 100.0
+
+
+_SMALL = EqHandConfig(
+    image_size=64, encoder_fields=4, latent_fields=8, vectors=None, projection_points=32,
+    projection_hidden=32, decoder_hidden_vectors=32, decoder_hidden_tensors=2,
+)
+#: Size presets: ``paper`` (the authors' sizes: 8 fields, 256 vectors, EMLP(256 V -> 318 V + 318,
+#: 512 V hidden), decoder 318 V + 10 V^2 hidden) and ``small`` = ``cpu`` (trains on 2 CPU cores at 64 px).
+MODEL_PRESETS: dict[str, EqHandConfig] = {"paper": EqHandConfig(), "small": _SMALL, "cpu": _SMALL}
+
+
+def model_config(preset: str = "small", **overrides) -> EqHandConfig:
+    """The preset's :class:`EqHandConfig` with ``overrides`` (field name -> value) applied."""
+    if preset not in MODEL_PRESETS:
+        raise ValueError(f"unknown model preset {preset!r}; choose one of {sorted(MODEL_PRESETS)}")
+    names = {f.name for f in dataclasses.fields(EqHandConfig)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise ValueError(f"unknown EqHandModel settings {bad}; known settings are {sorted(names)}")
+    return dataclasses.replace(MODEL_PRESETS[preset], **overrides)
+
+
+class EqHandModel(nn.Module):
+    """Image ``(B, 3, H, W)`` in [0, 1] -> root-relative camera-frame mesh ``(B, out_points, 3)`` in mm.
+
+    **Arguments:**
+
+    - ``config``: an :class:`EqHandConfig` (default: the ``paper`` preset).
+    - ``projection``, ``decoder``: optional prebuilt stage modules with the same interfaces as
+      :class:`eqhand.stages.Projection3D` / :class:`eqhand.stages.Decoder` (``(B, v, 2) -> (B, k, 3)``
+      and ``(B, k, 3) -> (B, out_points, 3)``, equivariant, declaring ``in_rep``/``out_rep``); by
+      default they are built from ``config``.
+    """
+
+    def __init__(
+        self,
+        config: EqHandConfig | None = None,
+        *,
+        projection: nn.Module | None = None,
+        decoder: nn.Module | None = None,
+    ) -> None:
+        super().__init__()
+        config = config or EqHandConfig()
+        self.config = config
+        encoder = Encoder(
+            config.encoder_fields, config.latent_fields, num_blocks=config.num_blocks,
+            kernel_size=config.kernel_size, order=config.order,
+        )
+        vector_map = VectorMap(encoder.out_type, config.vectors, pool=config.vector_pool)
+        if projection is None:
+            from eqhand.stages.projection import Projection3D
+
+            projection = Projection3D(
+                vector_map.out_vectors, config.projection_points,
+                hidden=config.projection_hidden, num_layers=config.projection_layers,
+            )
+        if decoder is None:
+            from eqhand.stages.decoder import Decoder
+
+            decoder = Decoder(
+                config.projection_points, config.out_points, hidden_vectors=config.decoder_hidden_vectors,
+                hidden_tensors=config.decoder_hidden_tensors, num_layers=config.decoder_layers,
+            )
+        camera_frame = CameraFrame(config.out_points, scale=config.output_scale_mm)
+        self.stages = nn.ModuleDict(
+            dict(encoder=encoder, vector_map=vector_map, projection=projection, decoder=decoder, camera_frame=camera_frame)
+        )
+
+    # The stages by name (per-layer blame, parameter table).
+    @property
+    def encoder(self) -> Encoder:
+        return self.stages["encoder"]
+
+    @property
+    def vector_map(self) -> VectorMap:
+        return self.stages["vector_map"]
+
+    @property
+    def projection(self) -> nn.Module:
+        return self.stages["projection"]
+
+    @property
+    def decoder(self) -> nn.Module:
+        return self.stages["decoder"]
+
+    @property
+    def camera_frame(self) -> CameraFrame:
+        return self.stages["camera_frame"]
+
+    @property
+    def in_type(self):
+        """The encoder's input field type (3 trivial fields on Z^2): what the image is."""
+        return self.encoder.in_type
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, H, W)`` images in [0, 1] -> ``(B, out_points, 3)`` camera-frame vertices in mm."""
+        latent = self.encoder(x)
+        vectors = self.vector_map(latent)
+        points = self.projection(vectors)
+        mesh = self.decoder(points)
+        return self.camera_frame(mesh)
+
+    def export(self) -> nn.Module:
+        """An inference copy (eval mode) whose encoder is escnn's plain-torch export; this model is unchanged."""
+        was_training = self.training
+        self.eval()
+        stages = copy.deepcopy(self.stages)
+        stages["encoder"] = self.encoder.export()
+        self.train(was_training)
+        return _Exported(stages).eval()
+
+
+class _Exported(nn.Module):
+    """The exported model: the same stages run in order on plain tensors."""
+
+    def __init__(self, stages: nn.ModuleDict) -> None:
+        super().__init__()
+        self.stages = stages
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for stage in self.stages.values():
+            x = stage(x)
+        return x

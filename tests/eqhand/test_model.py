@@ -1,0 +1,171 @@
+"""EqHandModel end to end: M(rot_ccw(x, k 90deg)) == M(x) @ Rz(-k 90deg)^T (camera frame) in float32
+and float64, the shifted-origin negative control, the 45-degree error measured, per-stage declared
+representations, export, dtype handling and bad input."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+from model_standins import StandinDecoder, StandinProjection, blob_images
+
+from eqcheck.actions import FieldTypeAction, ImageRotation, ImageToMesh, PointsRotation, RepAction
+from eqcheck.groups import C
+from eqhand.model import MODEL_PRESETS, EqHandModel, model_config
+
+G = C(8)
+LAW = ImageToMesh(G)
+TINY = dict(
+    encoder_fields=2, latent_fields=2, projection_points=4, projection_hidden=4,
+    decoder_hidden_vectors=4, decoder_hidden_tensors=1, decoder_layers=1,
+)
+TOL = {torch.float32: 1e-4, torch.float64: 1e-11}
+
+
+def rel(a: torch.Tensor, b: torch.Tensor) -> float:
+    return ((a - b).norm() / b.norm()).item()
+
+
+def end_to_end_errors(model, x: torch.Tensor, elements, law=LAW) -> dict[int, float]:
+    with torch.no_grad():
+        y = model(law.image.mask(x))
+        return {g.index: rel(model(law.image(g, x)), law.points(g, y)) for g in elements}
+
+
+@pytest.fixture(scope="module")
+def model() -> EqHandModel:
+    torch.manual_seed(0)
+    return EqHandModel(model_config("cpu", **TINY)).eval()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_end_to_end_exact_at_c4_elements(model, dtype):
+    m = copy.deepcopy(model).to(dtype)
+    x = torch.rand(3, 3, 32, 32, dtype=dtype, generator=torch.Generator().manual_seed(1))
+    errors = end_to_end_errors(m, x, [G.element(index=k) for k in (0, 2, 4, 6)])
+    assert max(errors.values()) < TOL[dtype], errors
+
+
+def test_negative_control_shifted_output_origin_fails(model):
+    # The authors' normalisation n = (x + 16.87) / 67.14 - 0.5, undone as x = (n + 0.5) * 67.14 - 16.87
+    # on an output that rotates about the origin, puts the rotation axis about 17 mm off: caught.
+    class ShiftedOrigin(torch.nn.Module):
+        def __init__(self, inner):
+            super().__init__()
+            self.inner = inner
+
+        def forward(self, x):
+            n = self.inner(x) / self.inner.camera_frame.scale
+            return (n + 0.5) * 67.14 - 16.87
+
+    x = torch.rand(3, 3, 32, 32, generator=torch.Generator().manual_seed(2))
+    errors = end_to_end_errors(ShiftedOrigin(model), x, [G.element(index=k) for k in (0, 2, 4, 6)])
+    assert errors[0] < 1e-6 and min(errors[k] for k in (2, 4, 6)) > 0.05, errors
+
+
+def test_45_degree_error_is_measured(model, record_property):
+    x = blob_images(3, 64, seed=3)  # structured images: i.i.d. noise has almost no orientation to keep
+    law = ImageToMesh(G, mask="circle")
+    g = G.element(index=1)
+    err = end_to_end_errors(model, x, [g], law)[1]
+    with torch.no_grad():  # the same element read right after the vector map
+        v = model.vector_map(model.encoder(law.image(g, x)))
+        v_expected = RepAction(model.vector_map.out_rep, shape=v.shape[1:], group=G)(
+            g, model.vector_map(model.encoder(law.image.mask(x)))
+        )
+    err_vectors = rel(v, v_expected)
+    record_property("model_45deg_rel_error", err)
+    record_property("vector_map_45deg_rel_error", err_vectors)
+    print(f"45 degrees, 64 px, bilinear + disc mask: vector-map output {err_vectors:.3g}, mesh {err:.3g} (relative)")
+    # Interpolated, so not exact; the bound is the figure measured here (about 0.24 and 0.27, untrained).
+    assert 1e-3 < err_vectors < 0.5 and 1e-3 < err < 0.5, (err_vectors, err)
+
+
+def test_stages_declare_representations_that_chain(model):
+    assert list(model.stages) == ["encoder", "vector_map", "projection", "decoder", "camera_frame"]
+    e, v, p, d, f = (model.stages[k] for k in model.stages)
+    assert e.out_type == v.in_type
+    assert v.out_rep.size() == p.in_rep.size() == 2 * v.out_vectors
+    assert p.out_rep.size() == d.in_rep.size() == 3 * model.config.projection_points
+    assert d.out_rep.size() == f.in_rep.size() == 3 * 954 == f.out_rep.dim
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_each_stage_satisfies_its_declared_law(model, k):
+    # A hand-made per-layer check from the declared reps alone; k = 1 (45 deg) is exact from the
+    # vector map on (the encoder's latent action is a permutation of the fibre + any pixel map).
+    g = G.element(index=k)
+    m = copy.deepcopy(model).double()
+    x = torch.rand(2, 3, 32, 32, dtype=torch.float64, generator=torch.Generator().manual_seed(4))
+    with torch.no_grad():
+        z = m.encoder(x).tensor
+        v = m.vector_map(z)
+        p = m.projection(v)
+        d = m.decoder(p)
+        assert z.shape[-2:] == (1, 1)  # 32 px -> a 1x1 latent: the fibre action is the whole action
+        law = [
+            (m.vector_map, z, FieldTypeAction(m.vector_map.in_type, spatial=False), v,
+             RepAction(m.vector_map.out_rep, shape=v.shape[1:], group=G)),
+            (m.projection, v, RepAction(m.projection.in_rep, shape=v.shape[1:], group=G), p,
+             RepAction(m.projection.out_rep, shape=p.shape[1:], group=G)),
+            # 954 * V: emlp's dense rho would take minutes; the canonical embedding Rz(theta) is that rep.
+            (m.decoder, p, RepAction(m.decoder.in_rep, shape=p.shape[1:], group=G), d, PointsRotation(G)),
+            (m.camera_frame, d, PointsRotation(G), m.camera_frame(d),
+             RepAction(m.camera_frame.out_rep, shape=d.shape[1:], group=G)),
+        ]
+        for stage, inp, act_in, out, act_out in law:
+            gz = act_in(g, inp.reshape(inp.shape[0], -1) if inp.dim() == 4 else inp).reshape(inp.shape)
+            assert rel(stage(gz), act_out(g, out)) < 1e-11, type(stage).__name__
+        if k % 2 == 0:
+            image = ImageRotation(G)
+            assert rel(m.encoder(image(g, x)).tensor, FieldTypeAction(m.encoder.out_type)(g, z)) < 1e-12
+
+
+def test_still_equivariant_after_optimiser_steps():
+    torch.manual_seed(5)
+    m = EqHandModel(model_config("cpu", **TINY))
+    opt = torch.optim.Adam(m.parameters(), lr=1e-2)
+    x = torch.rand(4, 3, 32, 32)
+    for _ in range(3):
+        opt.zero_grad()
+        m(x).square().mean().backward()
+        opt.step()
+    errors = end_to_end_errors(m.eval(), x, [G.element(index=2), G.element(index=6)])
+    assert max(errors.values()) < TOL[torch.float32], errors
+
+
+def test_output_shape_units_and_export(model):
+    x = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        y = model(x)
+        assert y.shape == (2, 954, 3) and y.dtype == torch.float32
+        assert model.camera_frame.scale == model.config.output_scale_mm == 100.0
+        exported = model.export()
+        assert not exported.training and not any("escnn" in type(s).__module__ for s in exported.modules())
+        assert torch.allclose(exported(x), y, atol=1e-4, rtol=1e-4)
+
+
+def test_dtype_casts_and_injected_stages():
+    torch.manual_seed(6)
+    m = EqHandModel(model_config("cpu", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))
+    m.eval()
+    m.to(torch.float64)  # in place: the encoder's tensors are private, escnn's cache is untouched
+    x = torch.rand(2, 3, 32, 32, dtype=torch.float64)
+    errors = end_to_end_errors(m, x, [G.element(index=2)])
+    assert m(x).dtype == torch.float64 and errors[2] < 1e-12
+    assert EqHandModel(model_config("cpu", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))(
+        torch.rand(1, 3, 32, 32)
+    ).dtype == torch.float32
+
+
+def test_presets_and_bad_input(model):
+    assert MODEL_PRESETS["small"] == MODEL_PRESETS["cpu"] and MODEL_PRESETS["paper"].encoder_fields == 8
+    with pytest.raises(ValueError, match="unknown EqHandModel settings"):
+        model_config("cpu", fields=3)
+    with pytest.raises(ValueError, match="unknown model preset"):
+        model_config("huge")
+    with pytest.raises(ValueError, match=r"expected \(B, 3, H, W\)"):
+        model(torch.rand(1, 4, 32, 32))
+    with pytest.raises(ValueError, match="divisible by 32"):
+        model(torch.rand(1, 3, 40, 40))
