@@ -22,7 +22,6 @@ the canonical embedding. Modules without a declaration are run but not compared 
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import torch
@@ -41,6 +40,8 @@ from eqcheck.check import (
     _parts,
     _unwrap,
     as_action,
+    safe_deepcopy,
+    walk,
     check_one_of,
     measure_error,
     module_mode,
@@ -70,7 +71,7 @@ def declared_actions(module: torch.nn.Module) -> tuple[Any, Any, str]:
 class _Recorder:
     """Forward hooks that keep, per module name, the (input, output) of each call, in finish order."""
 
-    def __init__(self, names: dict[torch.nn.Module, str], keep: set[str]):
+    def __init__(self, names: dict[int, tuple[torch.nn.Module, str]], keep: set[str]):
         self.names, self.keep = names, keep
         self.calls: dict[str, list[tuple[Any, Any]]] = {}
         self.order: list[str] = []
@@ -79,7 +80,7 @@ class _Recorder:
         self.handles: list[Any] = []
 
     def attach(self) -> None:
-        for m, n in self.names.items():
+        for m, n in self.names.values():
             self.handles.append(m.register_forward_pre_hook(self._pre))
             self.handles.append(m.register_forward_hook(self._post))
 
@@ -89,10 +90,10 @@ class _Recorder:
         self.handles.clear()
 
     def _pre(self, module: torch.nn.Module, args: tuple[Any, ...]) -> None:
-        self.stack.append(self.names[module])
+        self.stack.append(self.names[id(module)][1])
 
     def _post(self, module: torch.nn.Module, args: tuple[Any, ...], output: Any) -> None:
-        name = self.names[module]
+        name = self.names[id(module)][1]
         if self.stack and self.stack[-1] == name:
             self.stack.pop()
         if name not in self.ran:
@@ -130,7 +131,8 @@ def trace_equivariance(
     - ``x``: the input, a tensor ``(B, ...)`` (or a ``GeometricTensor``).
     - ``g``: one group element (of the input action's group, or one that embeds into it).
     - ``in_action``: the action on ``x``; default from the model's ``in_type`` / ``in_rep``.
-    - ``dtype``: run a deep copy of the model in this dtype (never cast in place).
+    - ``dtype``: run a deep copy of the model in this dtype (never cast in place); default: the
+      plugin's ``--eqcheck-dtype`` if set, else the dtype of ``x``.
     - ``mode``: ``"eval"`` (default), ``"train"`` or ``"as_is"``; restored afterwards.
     - ``atol`` ... ``approx_rtol``: tolerance overrides, as in :func:`eqcheck.check_equivariance`.
       An element that acts approximately on the model's input or on a module's output gets the
@@ -150,10 +152,14 @@ def trace_equivariance(
     except EqcheckError as e:
         raise InvalidArgument(f"g: {e}") from None
     x = _unwrap(x)
+    if dtype is None:
+        dtype = collect.get_default("dtype")  # the plugin's --eqcheck-dtype, if set
     tdtype = _first_float_dtype(x) if dtype is None else getattr(torch, dtype_name(dtype))
+    if not isinstance(tdtype, torch.dtype) or not tdtype.is_floating_point:
+        raise InvalidArgument(f"dtype must be a floating-point torch dtype (or x floating), got dtype={dtype!r}")
     run = model
     if _module_dtype(model) not in (None, tdtype) or mode == "train":
-        run = copy.deepcopy(model)
+        run = safe_deepcopy(model)
         if _module_dtype(run) not in (None, tdtype):
             run = run.to(tdtype)
     x = _cast(x, tdtype, _module_device(run))
@@ -162,13 +168,13 @@ def trace_equivariance(
     dname = dtype_name(tdtype)
     input_exact = bool(in_action.is_exact(g))
 
-    names: dict[torch.nn.Module, str] = {}
+    names: dict[int, tuple[torch.nn.Module, str]] = {}  # by id: escnn's __hash__ is slow
     modules: dict[str, torch.nn.Module] = {}
     declared: dict[str, tuple[Any, Any, str]] = {}
     problems: dict[str, str] = {}
-    for n, m in run.named_modules():
+    for n, m in walk(run):
         n = n or "(model)"
-        names[m] = n
+        names[id(m)] = (m, n)
         modules[n] = m
         try:
             ia, oa, kind = declared_actions(m)

@@ -74,6 +74,9 @@ def _is_field_type(obj: Any) -> bool:
     return enn is not None and isinstance(obj, enn.FieldType)
 
 
+_FIELD_ACTIONS: dict[int, tuple[Any, Any]] = {}
+
+
 def as_action(decl: Any, what: str = "representation") -> Any:
     """An eqcheck Action from a declaration: an Action passes through; an escnn ``FieldType`` gives
     ``FieldTypeAction``; an eqcheck Representation or an emlp ``Rep`` gives ``RepAction``."""
@@ -82,7 +85,13 @@ def as_action(decl: Any, what: str = "representation") -> Any:
     if isinstance(decl, actions.Action):
         return decl
     if _is_field_type(decl):
-        return actions.FieldTypeAction(decl)
+        # One action per FieldType object: it caches the fibre matrices (escnn builds them slowly).
+        hit = _FIELD_ACTIONS.get(id(decl))
+        if hit is None or hit[0] is not decl:
+            hit = _FIELD_ACTIONS[id(decl)] = (decl, actions.FieldTypeAction(decl))
+            if len(_FIELD_ACTIONS) > 256:
+                _FIELD_ACTIONS.pop(next(iter(_FIELD_ACTIONS)))
+        return hit[1]
     if decl is not None and (hasattr(decl, "dim") or hasattr(decl, "rho") or hasattr(decl, "size")):
         return actions.RepAction(decl)
     raise InvalidArgument(
@@ -157,8 +166,31 @@ def _first_float_dtype(x: Any) -> torch.dtype | None:
     return None
 
 
+def walk(module: torch.nn.Module) -> Iterator[tuple[str, torch.nn.Module]]:
+    """``module.named_modules()``, deduplicated by identity: torch's own dedups with a set, which
+    calls escnn's ``__hash__``/``__eq__`` (comparing kernel bases with allclose: slow)."""
+    seen: set[int] = set()
+    stack: list[tuple[str, torch.nn.Module]] = [("", module)]
+    while stack:
+        name, m = stack.pop()
+        if id(m) in seen:
+            continue
+        seen.add(id(m))
+        yield name, m
+        children = [(f"{name}.{k}" if name else k, c) for k, c in m._modules.items() if c is not None]
+        stack.extend(reversed(children))
+
+
+def tensors_of(module: torch.nn.Module) -> Iterator[torch.Tensor]:
+    """Every parameter and buffer of ``module`` and its submodules (without escnn's slow hashing)."""
+    for _, m in walk(module):
+        for t in list(m._parameters.values()) + list(m._buffers.values()):
+            if t is not None:
+                yield t
+
+
 def _module_dtype(m: torch.nn.Module) -> torch.dtype | None:
-    for t in list(m.parameters()) + list(m.buffers()):
+    for t in tensors_of(m):
         if t.is_floating_point():
             return t.dtype
     return None
@@ -166,9 +198,22 @@ def _module_dtype(m: torch.nn.Module) -> torch.dtype | None:
 
 def _module_device(m: Any) -> torch.device | None:
     if isinstance(m, torch.nn.Module):
-        for t in list(m.parameters()) + list(m.buffers()):
+        for t in tensors_of(m):
             return t.device
     return None
+
+
+def safe_deepcopy(module: torch.nn.Module) -> torch.nn.Module:
+    """``copy.deepcopy(module)``, also for modules holding non-leaf tensors (an escnn R2Conv in eval
+    mode caches its expanded ``filter``, computed from the parameters with autograd history, which
+    ``deepcopy`` refuses): those are copied detached. The original is not touched."""
+    memo: dict[int, Any] = {}
+    for _, m in walk(module):
+        for store in (m._buffers, m.__dict__):
+            for v in list(store.values()):
+                if isinstance(v, torch.Tensor) and v.grad_fn is not None and id(v) not in memo:
+                    memo[id(v)] = v.detach().clone()
+    return copy.deepcopy(module, memo)
 
 
 def _caller(fn: Any) -> Callable[[Any], Any]:
@@ -191,15 +236,19 @@ def _kind_of(m: torch.nn.Module, word: str) -> bool:
     return any(word in c.__name__ for c in type(m).__mro__)
 
 
+def _uses_batch_stats(m: torch.nn.Module) -> bool:
+    if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+        # torch's BatchNorm uses batch statistics in train mode, and always without running stats.
+        return m.training or not m.track_running_stats
+    return m.training and _kind_of(m, "BatchNorm")  # escnn's InnerBatchNorm, IIDBatchNorm, ...
+
+
 def _train_mode_batch_stats(fn: Any) -> list[str]:
-    """Names of submodules in train mode that normalise with batch statistics."""
+    """Names of submodules that normalise with batch statistics now (train mode, or torch
+    BatchNorm without running statistics)."""
     if not isinstance(fn, torch.nn.Module):
         return []
-    return [
-        (n or type(m).__name__)
-        for n, m in fn.named_modules()
-        if m.training and (isinstance(m, torch.nn.modules.batchnorm._BatchNorm) or _kind_of(m, "BatchNorm"))
-    ]
+    return [(n or type(m).__name__) for n, m in walk(fn) if _uses_batch_stats(m)]
 
 
 def _train_mode_dropout(fn: Any) -> list[str]:
@@ -208,7 +257,7 @@ def _train_mode_dropout(fn: Any) -> list[str]:
         return []
     return [
         (n or type(m).__name__)
-        for n, m in fn.named_modules()
+        for n, m in walk(fn)
         if m.training
         and (isinstance(m, torch.nn.modules.dropout._DropoutNd) or _kind_of(m, "Dropout"))
         and float(getattr(m, "p", 1.0)) > 0
@@ -230,7 +279,7 @@ def module_mode(fn: Any, mode: str) -> Iterator[None]:
     if not isinstance(fn, torch.nn.Module) or mode == "as_is":
         yield
         return
-    saved = [(m, m.training) for m in fn.modules()]
+    saved = [(m, m.training) for _, m in walk(fn)]
     target = mode == "train"
     try:
         if any(m.training != target for m, _ in saved):
@@ -485,7 +534,14 @@ def check_equivariance(
         built_in = _module_dtype(fn)
         needs_cast = built_in not in (None, tdtype)
         if needs_cast or mode == "train":
-            run = copy.deepcopy(fn)
+            try:
+                run = safe_deepcopy(fn)
+            except Exception as e:  # noqa: BLE001 - say what to do instead
+                why = f"to run it in {dname}" if needs_cast else "to run it in train mode without touching it"
+                raise EqcheckError(
+                    f"cannot deep-copy {type(fn).__name__} {why}: {type(e).__name__}: {e}. Pass a module "
+                    f"already in {dname} (and dtype=None), or mode='eval'"
+                ) from e
             if needs_cast:
                 run = run.to(tdtype)
     device = _module_device(run)
@@ -535,13 +591,14 @@ def _run_check(run, x, in_action, out_action, els, res, mode, orbit_batch, stoch
                        f"{group.name} is infinite" if not group.is_finite else "the inputs are not one tensor")
                 res.status = "untested"
                 res.reason = (
-                    f"train-mode batch statistics in {', '.join(batch_stats)}: f(g.x) depends on the rest "
+                    f"batch statistics in {', '.join(batch_stats)}: f(g.x) depends on the rest "
                     f"of the batch, so a check on a non-orbit batch proves nothing ({why}). Check in "
                     "mode='eval', or on an orbit batch (orbit_batch=True with a finite group)"
                 )
                 return res
             x = _orbit(x, in_action, group)
-            res.reason = f"train mode, on an orbit batch of {x.shape[0]} (the inputs under all of {group.name})"
+            res.reason = (f"batch statistics in {', '.join(batch_stats)}: checked on an orbit batch of "
+                          f"{x.shape[0]} (the inputs under all of {group.name})")
         call = _caller(run)
 
         def forward(inp: Any) -> Any:
@@ -674,7 +731,10 @@ def format_result(result: CheckResult, max_elements: int = 12) -> str:
 def _hint(result: CheckResult) -> str:
     if result.status == "passed":
         return ""
-    ident = [e for e in result.elements if e.radians == 0.0 and e.exact]
+    if result.group_elements:
+        ident = [e for g, e in zip(result.group_elements, result.elements) if g.is_identity]
+    else:  # read back from JSON
+        ident = [e for e in result.elements if e.radians == 0.0 and e.exact]
     if any(e.status == "failed" for e in ident):
         return ("it fails even at the identity: f is not deterministic (dropout? batch statistics?) "
                 "or an action is not the identity at the identity element")

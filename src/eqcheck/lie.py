@@ -40,7 +40,6 @@ representation, which must exist at every angle: trivial fields, or fields of an
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable
 from typing import Any
@@ -49,7 +48,16 @@ import torch
 import torch.nn.functional as F
 
 from eqcheck import collect
-from eqcheck.check import _caller, _is_escnn_module, _is_field_type, _module_dtype, _unwrap, module_mode
+from eqcheck.check import (
+    _caller,
+    _is_escnn_module,
+    _is_field_type,
+    _module_dtype,
+    _unwrap,
+    module_mode,
+    safe_deepcopy,
+    walk,
+)
 from eqcheck.errors import InvalidArgument, check_finite_float, check_floating, check_one_of
 from eqcheck.result import LieResult
 
@@ -158,7 +166,7 @@ def _prepare(fn: Any, x: Any, dtype: Any) -> tuple[Any, torch.Tensor]:
         tdtype = getattr(torch, str(dtype).replace("torch.", ""))
         x = x.to(tdtype)
     if isinstance(fn, torch.nn.Module) and _module_dtype(fn) not in (None, x.dtype):
-        fn = copy.deepcopy(fn).to(x.dtype)  # never in place (escnn's shared cache)
+        fn = safe_deepcopy(fn).to(x.dtype)  # never in place (escnn's shared cache)
     return fn, x
 
 
@@ -286,7 +294,7 @@ def lie_derivative_layers(
     name = model_name or type(model).__name__
     calls: dict[str, tuple[torch.nn.Module, Any, Any]] = {}
     handles = []
-    for n, m in run.named_modules():
+    for n, m in walk(run):
         def hook(mod: torch.nn.Module, args: tuple[Any, ...], output: Any, n: str = n or "(model)") -> None:
             if n not in calls:
                 calls[n] = (mod, _unwrap(args[0]) if args else None, _unwrap(output))

@@ -111,8 +111,9 @@ def compare_precision(
     e32, e64, basis = _basis(runs["float32"], runs["float64"])
     import torch
 
+    from eqcheck.check import tensors_of
+
     upcast = isinstance(fn, torch.nn.Module) and any(
-        t.dtype in (torch.float32, torch.float16, torch.bfloat16)
-        for t in list(fn.parameters()) + list(fn.buffers()) if t.is_floating_point()
+        t.dtype in (torch.float32, torch.float16, torch.bfloat16) for t in tensors_of(fn) if t.is_floating_point()
     )
     return classify(e32, e64, basis, upcast=upcast)

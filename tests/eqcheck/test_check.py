@@ -282,6 +282,10 @@ def test_float64_check_of_an_escnn_module_does_not_poison_escnn_cache():
     assert r.passed, format_result(r)
     later = enn.R2Conv(t_in, t_out, 3, padding=1)  # shares escnn's cached basis
     later(enn.GeometricTensor(_img(s=9), t_in))  # would raise "expected Float but found Double"
+    # An escnn module in eval mode caches a filter with autograd history: still copied for float64.
+    conv.eval()
+    assert check_equivariance(conv, _img(s=9), dtype="float64").passed
+    assert not conv.training and conv.weights.dtype == torch.float32
     # GeometricTensor inputs and escnn declarations need nothing else.
     r = check_equivariance(conv, enn.GeometricTensor(_img(s=9), t_in))
     assert r.passed and r.in_action.startswith("FieldTypeAction")
@@ -363,3 +367,11 @@ def test_infinite_errors_survive_json():
     text = r.to_json_string()
     assert '"rel_max": "inf"' in text
     assert CheckResult.from_json(text).elements[1].rel_max == math.inf
+
+
+def test_batchnorm_without_running_stats_uses_batch_statistics_even_in_eval():
+    bn = nn.BatchNorm2d(1, track_running_stats=False)
+    r = check_equivariance(bn, _img(b=3), ROT4, ROT4, orbit_batch=False)
+    assert r.status == "untested" and "batch statistics" in r.reason
+    r = check_equivariance(bn, _img(b=3), ROT4, ROT4)  # an orbit batch is built automatically
+    assert r.passed and "orbit batch of 12" in r.reason
