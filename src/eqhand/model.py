@@ -70,7 +70,7 @@ class EqHandConfig:
     - ``projection_points``: k 3D points out of the projection; ``projection_hidden`` (V copies per
       hidden layer), ``projection_layers``.
     - ``decoder_hidden_vectors``, ``decoder_hidden_tensors`` (V and V(x)V copies per hidden layer),
-      ``decoder_layers``; ``out_points`` (954 mesh vertices).
+      ``decoder_layers`` (gated blocks before the final linear map); ``out_points`` (954 vertices).
     - ``output_scale_mm``: millimetres per model unit.
     """
 
@@ -87,7 +87,9 @@ class EqHandConfig:
     projection_layers: int = 2
     decoder_hidden_vectors: int = 318
     decoder_hidden_tensors: int = 10
-    decoder_layers: int = 3
+    # 2 gated blocks + the final linear map = the paper's "three layers", and the authors' code
+    # (EMLP(..., num_layers=2)): its free linear dimension is Table 3's 0.52 M.
+    decoder_layers: int = 2
     out_points: int = 954
     output_scale_mm: float = 100.0
 
