@@ -10,6 +10,7 @@ import pytest
 import torch
 from model_standins import StandinDecoder, StandinProjection, blob_images
 
+from eqcheck import check_equivariance, compare_precision
 from eqcheck.actions import FieldTypeAction, ImageRotation, ImageToMesh, PointsRotation, RepAction
 from eqcheck.groups import C
 from eqhand.model import MODEL_PRESETS, EqHandModel, model_config
@@ -47,6 +48,13 @@ def test_end_to_end_exact_at_c4_elements(model, dtype):
     assert max(errors.values()) < TOL[dtype], errors
 
 
+def test_eqcheck_end_to_end_passes_and_sees_rounding_only(model):
+    x = torch.rand(2, 3, 32, 32, generator=torch.Generator().manual_seed(7))
+    result = check_equivariance(model, x, LAW.image, LAW.points, elements=[0, 2, 4, 6], record=False)
+    assert result.passed, result
+    assert compare_precision(model, x, LAW.image, LAW.points, elements=[G.element(index=2)]).verdict == "rounding"
+
+
 def test_negative_control_shifted_output_origin_fails(model):
     # The authors' normalisation n = (x + 16.87) / 67.14 - 0.5, undone as x = (n + 0.5) * 67.14 - 16.87
     # on an output that rotates about the origin, puts the rotation axis about 17 mm off: caught.
@@ -60,8 +68,10 @@ def test_negative_control_shifted_output_origin_fails(model):
             return (n + 0.5) * 67.14 - 16.87
 
     x = torch.rand(3, 3, 32, 32, generator=torch.Generator().manual_seed(2))
-    errors = end_to_end_errors(ShiftedOrigin(model), x, [G.element(index=k) for k in (0, 2, 4, 6)])
+    shifted = ShiftedOrigin(model)
+    errors = end_to_end_errors(shifted, x, [G.element(index=k) for k in (0, 2, 4, 6)])
     assert errors[0] < 1e-6 and min(errors[k] for k in (2, 4, 6)) > 0.05, errors
+    assert not check_equivariance(shifted, x, LAW.image, LAW.points, elements=[0, 2, 4, 6], record=False).passed
 
 
 def test_45_degree_error_is_measured(model, record_property):

@@ -11,6 +11,7 @@ from escnn import gspaces
 from model_standins import blob_images
 from escnn import nn as enn
 
+from eqcheck import check_equivariance, compare_precision
 from eqcheck.actions import FieldTypeAction, ImageRotation
 from eqcheck.groups import C
 from eqhand.stages.encoder import Encoder, ExportedEncoder
@@ -61,6 +62,16 @@ def test_exact_at_c4_elements(encoder, dtype, mode):
     x = torch.rand(4, 3, 64, 64, dtype=dtype, generator=torch.Generator().manual_seed(1))
     errors = c4_errors(lambda t: enc(t).tensor, x, enc.out_type)
     assert max(errors) < TOL[dtype], f"{mode} {dtype}: errors {errors}"
+
+
+def test_eqcheck_reads_the_declared_types_and_finds_rounding_only(encoder):
+    # eqcheck infers the actions from in_type / out_type; the float32 -> float64 drop says rounding.
+    x = torch.rand(2, 3, 64, 64, generator=torch.Generator().manual_seed(5))
+    result = check_equivariance(encoder, x, elements=[0, 2, 4, 6], record=False)
+    assert result.passed and len(result.exact_elements) == 4
+    assert compare_precision(encoder, x, elements=[G.element(index=2)]).verdict == "rounding"
+    broken = Encoder(fields=2, downsample="stride").eval()
+    assert not check_equivariance(broken, x, elements=[0, 2, 4, 6], record=False).passed
 
 
 def test_45_degree_error_is_measured_and_not_exact(encoder, record_property):
