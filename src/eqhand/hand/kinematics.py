@@ -40,7 +40,7 @@ N_DOF: int = len(DOF_NAMES)
 
 _LIMITS = {
     "thumb_cmc_flex": (-20.0, 60.0),
-    "thumb_cmc_abd": (-15.0, 45.0),
+    "thumb_cmc_abd": (-15.0, 30.0),
     "thumb_mcp_flex": (-10.0, 65.0),
     "thumb_mcp_abd": (-10.0, 10.0),
     "thumb_ip_flex": (-15.0, 85.0),
@@ -65,7 +65,7 @@ _MCP_MM = {
     "little": (-28.0, -79.0, 0.0),
 }
 _PHALANGES_MM = {
-    "thumb": (44.0, 32.0, 27.0),
+    "thumb": (42.0, 30.0, 25.0),
     "index": (40.0, 23.0, 19.0),
     "middle": (43.0, 26.0, 19.0),
     "ring": (40.0, 25.0, 18.0),

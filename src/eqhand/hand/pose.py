@@ -35,7 +35,7 @@ PROTOTYPES_DEG: dict[str, dict[str, tuple[float, ...]]] = {
               **{f: (15, 5, 20, 10) for f in _FINGER_KEYS[1:]}},
     "pointing": {"thumb": (40, 5, 40, 0, 30), "index": (0, 0, 0, 0),
                  **{f: (80, 0, 95, 60) for f in _FINGER_KEYS[1:]}},
-    "spread": {"thumb": (-10, 40, 0, 0, 0), **{f: (0, 18, 0, 0) for f in _FINGER_KEYS}},
+    "spread": {"thumb": (-10, 30, 0, 0, 0), **{f: (0, 18, 0, 0) for f in _FINGER_KEYS}},
 }
 """The pose prototypes (degrees), by name."""
 

@@ -72,14 +72,14 @@ _THUMB_STATIONS_18 = (
 
 # Finger half-widths / half-thicknesses (mm, 180 mm hand) at MCP, PIP, DIP and the tip.
 _HALF_WIDTH = {
-    "thumb": (13.5, 10.8, 9.6, 8.8),
+    "thumb": (14.0, 11.5, 10.5, 9.5),
     "index": (9.5, 8.8, 7.8, 7.2),
     "middle": (10.0, 9.2, 8.2, 7.5),
     "ring": (9.2, 8.5, 7.5, 6.9),
     "little": (8.0, 7.3, 6.6, 6.0),
 }
 _HALF_THICK = {
-    "thumb": (12.0, 9.6, 8.5, 7.5),
+    "thumb": (12.0, 10.0, 9.0, 8.0),
     "index": (9.0, 8.3, 7.0, 6.2),
     "middle": (9.4, 8.6, 7.3, 6.5),
     "ring": (8.8, 8.0, 6.8, 6.0),
@@ -518,7 +518,7 @@ def _weights_and_regions(topo: _Topology, stations: dict) -> tuple[np.ndarray, n
 
 @functools.lru_cache(maxsize=8)
 def template(n_vertices: int = DEFAULT_N_VERTICES) -> Template:
-    """The template mesh with ``n_vertices`` vertices (954 by default; cached, read-only arrays)."""
+    """The template mesh with ``n_vertices`` vertices (954 by default; cached: do not modify its arrays)."""
     palm_rings, finger_rings, thumb_rings = _counts(int(n_vertices))
     topo = _build_topology(palm_rings, finger_rings, thumb_rings)
     if topo.n_vertices != n_vertices:
@@ -532,6 +532,4 @@ def template(n_vertices: int = DEFAULT_N_VERTICES) -> Template:
     vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0
     if vol < 0:
         object.__setattr__(tpl, "faces", tpl.faces[:, [0, 2, 1]].copy())
-    for arr in (tpl.faces, tpl.weights, tpl.regions):
-        arr.setflags(write=False)
     return tpl

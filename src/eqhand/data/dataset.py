@@ -1,0 +1,184 @@
+"""torch Datasets for the synthetic data (on disk or in memory) and a DataLoader helper.
+
+Every dataset yields the sample dict of docs/CONVENTIONS.md, as torch tensors::
+
+    image (3, H, W) float32 in [0, 1]   mask (H, W) bool
+    vertices (954, 3) float32 (mm, root-relative)   vertices_cam (954, 3) float32 (mm, camera)
+    joints3d (21, 3) float32   joints2d (21, 2) float32 (pixels, (u, v))   K (3, 3) float32
+    root (3,) float32   rotation_deg float   index int
+    extra_rotation_deg float (added: the turn on top of the upright range, 0 for train/val,
+                              90/180/270 in val_rotK, 45 k in val_rot45; per-angle evaluation)
+
+**Downsampling** (``size``, e.g. 64 for the CPU preset): images are reduced by exact ``k x k``
+block averaging of the stored 8-bit pixels (integer sums, so the result does not depend on the
+orientation and 90-degree rotations still commute exactly with it), the mask by majority over
+the block (``2 * count >= k * k``), and the intrinsics and 2D joints follow
+(:func:`eqhand.render.downsample_intrinsics`). ``size`` must divide the stored size.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ..render import downsample_intrinsics, downsample_pixels
+from .errors import DataError, DataFileError
+from .storage import read_sample, read_split_manifest
+from .synthetic import SynthConfig, generate_sample
+
+SAMPLE_KEYS = ("image", "mask", "vertices", "vertices_cam", "joints3d", "joints2d", "K", "root",
+               "rotation_deg", "index", "extra_rotation_deg")
+"""The keys of every sample dict: docs/CONVENTIONS.md's, plus ``extra_rotation_deg``."""
+
+
+def downsample_record(record: dict, size: int | None) -> dict:
+    """A record reduced to ``size x size`` by exact block averaging (module docstring)."""
+    h = record["image"].shape[0]
+    if size is None or size == h:
+        return record
+    if int(size) != size or size < 1 or h % size:
+        raise DataError(f"size={size} must divide the stored image size {h} (exact block averaging); "
+                        f"valid sizes are the divisors of {h}, e.g. {h // 4} or {h // 2}")
+    k = h // int(size)
+    img = record["image"]
+    blocks = img.reshape(size, k, size, k, -1).astype(np.int64).sum(axis=(1, 3))
+    out = dict(record)
+    if img.dtype == np.uint8:
+        out["image_float"] = (blocks / float(k * k * 255)).astype(np.float32)
+    else:
+        raise DataError(f"downsampling expects uint8 images, got {img.dtype}")
+    count = record["mask"].reshape(size, k, size, k).sum(axis=(1, 3))
+    out["mask"] = 2 * count >= k * k
+    out["K"] = downsample_intrinsics(record["K"], k).astype(np.float32)
+    out["joints2d"] = downsample_pixels(record["joints2d"], k).astype(np.float32)
+    out["image"] = None
+    return out
+
+
+def record_to_sample(record: dict, size: int | None = None) -> dict:
+    """Convert a numpy record (``image (H, W, 3) uint8``) to the torch sample dict."""
+    rec = downsample_record(record, size)
+    if rec.get("image") is not None:
+        image = rec["image"].astype(np.float32) / np.float32(255.0)
+    else:
+        image = rec["image_float"]
+    sample = {
+        "image": torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
+        "mask": torch.from_numpy(np.ascontiguousarray(rec["mask"], dtype=bool)),
+    }
+    for key in ("vertices", "vertices_cam", "joints3d", "joints2d", "K", "root"):
+        sample[key] = torch.from_numpy(np.ascontiguousarray(rec[key], dtype=np.float32))
+    sample["rotation_deg"] = float(rec["rotation_deg"])
+    sample["index"] = int(rec["index"])
+    sample["extra_rotation_deg"] = float(rec.get("extra_rotation_deg", 0.0))
+    return sample
+
+
+class SynthDataset(Dataset):
+    """A split folder written by ``eqhand data synth`` (e.g. ``data/synth/val``).
+
+    ``size``: optional output size (a divisor of the stored size). Only samples listed in the split
+    manifest are read, so an interrupted run is never half-loaded (the constructor raises
+    :class:`~eqhand.data.errors.IncompleteDatasetError` instead).
+    """
+
+    def __init__(self, folder: str | os.PathLike, size: int | None = None):
+        self.folder = Path(folder)
+        self.manifest = read_split_manifest(self.folder)
+        self.entries = self.manifest["samples"]
+        stored = int(self.manifest["size"])
+        if size is not None and (int(size) != size or size < 1 or stored % int(size)):
+            raise DataError(f"size={size} must divide the stored image size {stored} of {self.folder}")
+        self.size = int(size) if size is not None else stored
+        self.split = self.manifest["split"]
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def metadata(self, i: int) -> dict:
+        """Manifest entry of sample ``i``: stem, hand index, extra rotation, file hashes."""
+        return dict(self.entries[i])
+
+    def record(self, i: int) -> dict:
+        """The stored numpy record of sample ``i`` (full size)."""
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"sample {i} out of range for {len(self)} samples in {self.folder}")
+        return read_sample(self.folder, self.entries[i]["stem"])
+
+    def __getitem__(self, i: int) -> dict:
+        return record_to_sample(self.record(i), None if self.size == int(self.manifest["size"]) else self.size)
+
+
+HandMeshDataset = SynthDataset
+"""Alias used by :mod:`eqhand.evaluate` (``HandMeshDataset(data_dir / split)``)."""
+
+
+class InMemoryDataset(Dataset):
+    """Samples held in memory (a list of numpy records, e.g. from :func:`make_synthetic`)."""
+
+    def __init__(self, records: Sequence[dict], size: int | None = None):
+        self.records = list(records)
+        self.size = size
+        self._cache: dict[int, dict] = {}
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, i: int) -> dict:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"sample {i} out of range for {len(self)} in-memory samples")
+        i = i % len(self)
+        if i not in self._cache:
+            self._cache[i] = record_to_sample(self.records[i], self.size)
+        return {k: (v.clone() if isinstance(v, torch.Tensor) else v) for k, v in self._cache[i].items()}
+
+
+def make_synthetic(n: int, size: int = 64, seed: int = 0, rotation: float | tuple[float, float] = 30.0,
+                   extra_rotation_deg: float = 0.0, split: str = "train", render_size: int | None = None,
+                   config: SynthConfig | None = None) -> InMemoryDataset:
+    """An in-memory synthetic dataset of ``n`` hands (for tests and quick experiments).
+
+    ``rotation``: the in-plane range, ``r`` for ``U(-r, r)`` (0 gives upright hands);
+    ``extra_rotation_deg``: an exact extra turn of every sample (e.g. 90 for the rotated copies
+    of the same hands: same ``seed``/``split``/``rotation`` give the same hands);
+    ``render_size``: render at this size and block-average down to ``size`` (default: render at
+    ``size`` directly). Identical arguments give identical tensors.
+    """
+    if isinstance(rotation, tuple):
+        lo, hi = rotation
+        if lo != -hi:
+            raise DataError(f"rotation range must be symmetric (-r, r), got {rotation}")
+        rotation = float(hi)
+    base = config or SynthConfig()
+    cfg = SynthConfig(**{**base.__dict__, "size": int(render_size or size), "rotation_range_deg": float(rotation)})
+    records = [generate_sample(seed, i, cfg, split, extra_rotation_deg) for i in range(int(n))]
+    return InMemoryDataset(records, size=None if render_size is None else size)
+
+
+def make_loader(dataset: Dataset, batch_size: int = 8, shuffle: bool = False, seed: int = 0,
+                num_workers: int = 0, drop_last: bool = False) -> DataLoader:
+    """A DataLoader with a seeded shuffle (the same ``seed`` gives the same batches)."""
+    gen = torch.Generator()
+    gen.manual_seed(int(seed))
+    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=gen, num_workers=num_workers,
+                      drop_last=drop_last)
+
+
+def open_dataset(path: str | os.PathLike, size: int | None = None, **kwargs) -> Dataset:
+    """Open a synthetic split folder or a real-world dataset folder (auto-detected)."""
+    p = Path(path)
+    if (p / "manifest.json").is_file():
+        return SynthDataset(p, size=size)
+    if (p / "params.mat").is_file() or (p / "images").is_dir():
+        from .realworld import RealWorldDataset
+
+        return RealWorldDataset(p, size=size, **kwargs)
+    if (p / "dataset.json").is_file():
+        raise DataFileError(p, "is a synthetic dataset root: open one of its splits, e.g. "
+                               f"{p / 'train'} or {p / 'val_rot90'}")
+    return SynthDataset(p, size=size)  # raises the right error

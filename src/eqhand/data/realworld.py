@@ -1,0 +1,308 @@
+"""Loader for the real-world dataset of Ge et al. 2019 ("3D Hand Shape and Pose Estimation from a
+Single RGB Image"), in its original on-disk layout, yielding the sample dict of docs/CONVENTIONS.md.
+
+Layout (``root``, e.g. ``data/real_world_testset``)::
+
+    images/00000.jpg ... 00582.jpg   256 x 256 JPEG crops
+    params.mat     image_path (583 strings 'images/00000.jpg'), cam_param (583 x 4: fx, fy, u0, v0
+                   of the original frame), bbox (583 x 4 int32: x, y, w, h, square),
+                   pose_root (583 x 3), pose_scale (1 x 583)
+    pose_gt.mat    pose_gt (583 x 21 x 3 float32): joints in camera coordinates, cm; order wrist,
+                   thumb MCP..tip, index, middle, ring, little (eqhand.hand.skeleton's order)
+    real_hand_3D_mesh/00000.obj ...  (shipped separately; ``mesh_dir`` may point elsewhere):
+                   camera coordinates, cm, on a 1010-vertex template; the arm, vertices
+                   [473, 529), is removed here, leaving the 954 vertices (and 1892 faces) of the
+                   paper. OBJs that already have 954 vertices are taken as they are.
+
+Conversions: cm -> mm (x 10); ``root`` is the wrist joint; the crop's intrinsics are
+``[fx, fy, u0 - x, v0 - y] * S / w`` (``S`` the crop size, ``w`` the box width), as in the
+release's code. The data has no masks: ``mask`` is the silhouette of the ground-truth mesh,
+rasterised with the crop's camera (:mod:`eqhand.render.rasterizer`).
+
+**Re-centred crops** (``recentre=True``). The crops' principal points lie far from the image
+centre, so turning the camera about its optical axis is a rotation of the image about the
+principal point, not about the centre, and ``rot90`` of a crop is not a rotation of the scene. The
+loader then re-renders each crop through a *virtual camera*: rotate the camera by ``R`` so that
+its optical axis passes through the crop's centre pixel, with ``K' = [[f, 0, c], [0, f, c], [0, 0, 1]]``
+(``f = sqrt(fx fy)`` of the crop, ``c = (S - 1) / 2``); the image is warped by the homography
+``K_crop R^T K'^-1`` (bilinear, ``fill`` outside the crop) and all 3D quantities are rotated by
+``R``. In that frame the data obey the convention of the synthetic data exactly: rotating the image
+by ``rot90`` and the points by ``Rz(-90 k)`` gives another valid sample.
+
+Clear errors (:class:`~eqhand.data.errors.DataFileError`, naming the file) for a wrong path, a
+missing or corrupt file, a mesh with the wrong vertex count or NaNs.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from torch.utils.data import Dataset
+
+from ..render import project_with_K, rasterize
+from .errors import DataFileError
+
+ARM_RANGE = (473, 529)
+N_TEMPLATE_WITH_ARM = 1010
+N_VERTICES = 954
+TRAIN_INDICES = range(0, 500)
+VAL_INDICES = range(500, 583)
+"""The paper's split: 500 training and 83 validation pairs (here: the first 500 and the last 83)."""
+
+
+def _loadmat(path: Path) -> dict:
+    import scipy.io
+
+    if not path.is_file():
+        raise DataFileError(path, "is missing: expected it in Ge et al.'s real-world layout "
+                                  "(images/, params.mat, pose_gt.mat, real_hand_3D_mesh/)")
+    try:
+        return scipy.io.loadmat(str(path))
+    except Exception as exc:
+        raise DataFileError(path, f"is not a readable MATLAB .mat file ({type(exc).__name__}: {exc})") from None
+
+
+def _need(mat: dict, key: str, path: Path) -> np.ndarray:
+    if key not in mat:
+        found = sorted(k for k in mat if not k.startswith("__"))
+        raise DataFileError(path, f"has no variable {key!r} (found: {', '.join(found) or 'none'})")
+    return mat[key]
+
+
+def _strings(arr: np.ndarray) -> list[str]:
+    """MATLAB cell arrays of strings or char matrices -> list of str."""
+    a = np.asarray(arr)
+    if a.dtype.kind == "U":
+        return [str(s).strip() for s in a.reshape(-1)]
+    out = []
+    for e in a.reshape(-1):
+        e = np.asarray(e).reshape(-1)
+        out.append(str(e[0]).strip() if e.size else "")
+    return out
+
+
+def read_obj(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(V, 3)`` float64 and triangle faces ``(F, 3)`` int64 (0-based) of an OBJ file."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(path, "is missing: the meshes ship separately from the images; pass "
+                                  "mesh_dir= the folder that holds 00000.obj ...")
+    verts, faces = [], []
+    try:
+        with open(path, "r", encoding="utf-8", errors="strict") as fh:
+            for line in fh:
+                if line.startswith("v "):
+                    parts = line.split()
+                    verts.append([float(parts[1]), float(parts[2]), float(parts[3])])
+                elif line.startswith("f "):
+                    idx = [int(p.split("/")[0]) for p in line.split()[1:]]
+                    for k in range(1, len(idx) - 1):  # fan-triangulate polygons
+                        faces.append([idx[0], idx[k], idx[k + 1]])
+    except (ValueError, IndexError, UnicodeDecodeError) as exc:
+        raise DataFileError(path, f"is not a valid OBJ file ({exc})") from None
+    v = np.array(verts, dtype=np.float64).reshape(-1, 3)
+    f = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    if len(f) and (f.min() < 1 or f.max() > len(v)):
+        raise DataFileError(path, f"has face indices outside 1..{len(v)}")
+    return v, f - 1
+
+
+def remove_arm(vertices: np.ndarray, faces: np.ndarray, path: str | os.PathLike = "<mesh>") -> tuple[np.ndarray, np.ndarray]:
+    """Drop the arm vertices [473, 529) of the 1010-vertex template (and the faces that use them)."""
+    n = len(vertices)
+    if n == N_VERTICES:
+        return vertices, faces
+    if n != N_TEMPLATE_WITH_ARM:
+        raise DataFileError(path, f"has {n} vertices, expected {N_TEMPLATE_WITH_ARM} (the template with the "
+                                  f"arm) or {N_VERTICES} (without it)")
+    a, b = ARM_RANGE
+    keep = np.ones(n, dtype=bool)
+    keep[a:b] = False
+    remap = np.full(n, -1, dtype=np.int64)
+    remap[keep] = np.arange(int(keep.sum()))
+    fk = faces[np.all(keep[faces], axis=1)]
+    return vertices[keep], remap[fk]
+
+
+def virtual_camera(K_crop: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, K')``: the rotation that points the optical axis at the crop centre, and the centred K'."""
+    c = (size - 1) / 2.0
+    ray = np.linalg.solve(K_crop, np.array([c, c, 1.0]))
+    ray /= np.linalg.norm(ray)
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(ray, z)
+    s = np.linalg.norm(axis)
+    cth = float(ray @ z)
+    if s < 1e-12:
+        R = np.eye(3)
+    else:
+        k = axis / s
+        kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        R = np.eye(3) + s * kx + (1 - cth) * kx @ kx
+    f = float(np.sqrt(K_crop[0, 0] * K_crop[1, 1]))
+    Kv = np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
+    return R, Kv
+
+
+def warp_to_virtual(image: np.ndarray, K_crop: np.ndarray, R: np.ndarray, Kv: np.ndarray,
+                    fill: float = 0.0) -> np.ndarray:
+    """Resample ``image (S, S, 3)`` as seen by the virtual camera ``(R, Kv)``; float64 in [0, 255]."""
+    from scipy.ndimage import map_coordinates
+
+    s = image.shape[0]
+    H = K_crop @ R.T @ np.linalg.inv(Kv)
+    v, u = np.meshgrid(np.arange(s, dtype=np.float64), np.arange(s, dtype=np.float64), indexing="ij")
+    p = np.stack([u.ravel(), v.ravel(), np.ones(s * s)])
+    q = H @ p
+    su, sv = q[0] / q[2], q[1] / q[2]
+    out = np.stack([map_coordinates(image[..., ch].astype(np.float64), [sv, su], order=1, mode="constant", cval=fill)
+                    for ch in range(image.shape[2])], axis=-1)
+    return out.reshape(s, s, image.shape[2])
+
+
+@dataclass(frozen=True)
+class _Params:
+    image_paths: list
+    cam: np.ndarray
+    bbox: np.ndarray
+    joints_cm: np.ndarray
+
+
+class RealWorldDataset(Dataset):
+    """Ge et al. 2019's real-world set as a torch Dataset (see the module docstring).
+
+    ``indices``: a subset (``"train"``, ``"val"``, or a sequence of ints; default all);
+    ``size``: block-average the 256 px crops down (a divisor of the crop size);
+    ``recentre``: re-render through the virtual camera whose principal point is the image centre;
+    ``mesh_dir``: where the OBJ meshes are (default ``root/real_hand_3D_mesh``).
+    """
+
+    def __init__(self, root: str | os.PathLike, indices=None, size: int | None = None, recentre: bool = False,
+                 mesh_dir: str | os.PathLike | None = None, fill: float = 0.0):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise DataFileError(self.root, "does not exist or is not a folder: expected Ge et al.'s real-world "
+                                           "test set (e.g. data/real_world_testset with images/, params.mat, "
+                                           "pose_gt.mat)")
+        self.mesh_dir = Path(mesh_dir) if mesh_dir is not None else self.root / "real_hand_3D_mesh"
+        self.params = self._read_params()
+        n = len(self.params.image_paths)
+        if indices is None:
+            indices = range(n)
+        elif isinstance(indices, str):
+            indices = {"train": TRAIN_INDICES, "val": VAL_INDICES}.get(indices)
+            if indices is None:
+                raise ValueError("indices must be 'train', 'val', None or a sequence of ints")
+        self.indices = [int(i) for i in indices]
+        bad = [i for i in self.indices if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"indices {bad[:5]} out of range: {self.root / 'params.mat'} lists {n} samples")
+        self.size = size
+        self.recentre = bool(recentre)
+        self.fill = float(fill)
+        self._faces: np.ndarray | None = None
+
+    def _read_params(self) -> _Params:
+        pp = self.root / "params.mat"
+        params = _loadmat(pp)
+        paths = _strings(_need(params, "image_path", pp))
+        cam = np.asarray(_need(params, "cam_param", pp), dtype=np.float64)
+        bbox = np.asarray(_need(params, "bbox", pp), dtype=np.float64)
+        n = len(paths)
+        if cam.shape != (n, 4):
+            raise DataFileError(pp, f"cam_param has shape {cam.shape}, expected ({n}, 4) = [fx, fy, u0, v0] per image")
+        if bbox.shape != (n, 4):
+            raise DataFileError(pp, f"bbox has shape {bbox.shape}, expected ({n}, 4) = [x, y, w, h] per image")
+        for name, arr in (("cam_param", cam), ("bbox", bbox)):
+            if not np.all(np.isfinite(arr)):
+                rows = np.nonzero(~np.all(np.isfinite(arr), axis=1))[0]
+                raise DataFileError(pp, f"{name} has NaN/inf in rows {rows[:5].tolist()}")
+        if np.any(bbox[:, 2] <= 0):
+            raise DataFileError(pp, "bbox has a non-positive width")
+        gp = self.root / "pose_gt.mat"
+        joints = np.asarray(_need(_loadmat(gp), "pose_gt", gp), dtype=np.float64)
+        if joints.shape != (n, 21, 3):
+            raise DataFileError(gp, f"pose_gt has shape {joints.shape}, expected ({n}, 21, 3) (cm, camera frame)")
+        if not np.all(np.isfinite(joints)):
+            rows = np.nonzero(~np.all(np.isfinite(joints), axis=(1, 2)))[0]
+            raise DataFileError(gp, f"pose_gt has NaN/inf for samples {rows[:5].tolist()}")
+        return _Params(paths, cam, bbox, joints)
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    @property
+    def faces(self) -> np.ndarray:
+        """Faces ``(F, 3)`` of the 954-vertex mesh (read from the first sample's OBJ)."""
+        if self._faces is None:
+            self.record(0)
+        return self._faces
+
+    def crop_intrinsics(self, i: int, size: int) -> np.ndarray:
+        fx, fy, u0, v0 = self.params.cam[i]
+        x, y, w, _ = self.params.bbox[i]
+        s = size / w
+        return np.array([[fx * s, 0.0, (u0 - x) * s], [0.0, fy * s, (v0 - y) * s], [0.0, 0.0, 1.0]])
+
+    def record(self, k: int) -> dict:
+        """The numpy record of the ``k``-th selected sample (image ``(S, S, 3)`` uint8, full size)."""
+        from PIL import Image
+
+        if not -len(self) <= k < len(self):
+            raise IndexError(f"sample {k} out of range for {len(self)} samples")
+        i = self.indices[k]
+        img_path = self.root / self.params.image_paths[i]
+        if not img_path.is_file():
+            raise DataFileError(img_path, f"is missing (listed as image_path[{i}] in {self.root / 'params.mat'})")
+        try:
+            with Image.open(img_path) as im:
+                image = np.asarray(im.convert("RGB"))
+        except Exception as exc:
+            raise DataFileError(img_path, f"is not a readable image ({exc})") from None
+        if image.shape[0] != image.shape[1]:
+            raise DataFileError(img_path, f"is {image.shape[1]}x{image.shape[0]}, expected a square crop")
+        mesh_path = self.mesh_dir / f"{i:05d}.obj"
+        v, f = read_obj(mesh_path)
+        v, f = remove_arm(v, f, mesh_path)
+        if not np.all(np.isfinite(v)):
+            raise DataFileError(mesh_path, "contains NaN/inf vertex coordinates")
+        if self._faces is None:
+            self._faces = f
+        size = image.shape[0]
+        verts = v * 10.0
+        joints = self.params.joints_cm[i] * 10.0
+        K = self.crop_intrinsics(i, size)
+        if self.recentre:
+            R, Kv = virtual_camera(K, size)
+            image = np.clip(np.round(warp_to_virtual(image, K, R, Kv, fill=self.fill)), 0, 255).astype(np.uint8)
+            verts, joints, K = verts @ R.T, joints @ R.T, Kv
+        root = joints[0]
+        frags = rasterize(verts, f, K, size)
+        return {
+            "image": image,
+            "mask": frags.mask,
+            "vertices": (verts - root).astype(np.float32),
+            "vertices_cam": verts.astype(np.float32),
+            "joints3d": (joints - root).astype(np.float32),
+            "joints2d": project_with_K(joints, K).astype(np.float32),
+            "K": K.astype(np.float32),
+            "root": root.astype(np.float32),
+            "rotation_deg": 0.0,
+            "extra_rotation_deg": 0.0,
+            "index": i,
+        }
+
+    def __getitem__(self, k: int) -> dict:
+        from .dataset import record_to_sample
+
+        return record_to_sample(self.record(k), self.size)
+
+
+def looks_like_ge2019(path: str | os.PathLike) -> bool:
+    """True when ``path`` has the files of the real-world layout."""
+    p = Path(path)
+    return (p / "params.mat").is_file() and (p / "pose_gt.mat").is_file()
+
