@@ -5,6 +5,7 @@ representations, export, dtype handling and bad input."""
 from __future__ import annotations
 
 import copy
+import io
 
 import pytest
 import torch
@@ -159,8 +160,7 @@ def test_output_shape_units_and_export(model):
 def test_dtype_casts_and_injected_stages():
     torch.manual_seed(6)
     m = EqHandModel(model_config("cpu", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))
-    m.eval()
-    m.to(torch.float64)  # in place: the encoder's tensors are private, escnn's cache is untouched
+    m = copy.deepcopy(m.eval()).to(torch.float64)  # eval-mode deepcopy works (escnn's own would not)
     x = torch.rand(2, 3, 32, 32, dtype=torch.float64)
     errors = end_to_end_errors(m, x, [G.element(index=2)])
     assert m(x).dtype == torch.float64 and errors[2] < 1e-12
@@ -179,3 +179,22 @@ def test_presets_and_bad_input(model):
         model(torch.rand(1, 4, 32, 32))
     with pytest.raises(ValueError, match="divisible by 32"):
         model(torch.rand(1, 3, 40, 40))
+
+
+def test_checkpoint_round_trip_with_weights_only(model):
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    buf.seek(0)
+    state = torch.load(buf, weights_only=True)
+    fresh = EqHandModel(model_config("cpu", **TINY))  # train mode: escnn's buffers differ by mode
+    fresh.load_state_dict(state)
+    x = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        assert torch.allclose(fresh.eval()(x), model(x), atol=1e-5, rtol=1e-5)
+
+
+def test_stages_package_exports_the_five_stages():
+    import eqhand.stages as stages
+
+    assert sorted(stages.__all__) == ["CameraFrame", "Decoder", "Encoder", "Projection3D", "VectorMap"]
+    assert all(isinstance(getattr(stages, n), type) for n in stages.__all__)
