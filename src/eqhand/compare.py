@@ -82,17 +82,18 @@ _COMPONENTS = {
 def count_parameters(model: torch.nn.Module) -> dict[str, int]:
     """Trainable parameters per component: ``encoder``, ``reshaper``, ``decoder``, ``other``, ``total``.
 
-    Components are the model's top-level submodules of those names (the EMLP's ``vector_map`` and
-    ``projection`` count as its reshaper); shared parameters are counted once. Stored tensor sizes
-    (``numel``), which is what the paper's Table 3 reports for its PyTorch models.
+    Components are the model's submodules reachable as attributes of those names (``model.encoder``
+    and so on, also when they are held in a ``ModuleList`` and exposed as properties; the EMLP's
+    ``vector_map`` and ``projection`` count as its reshaper); shared parameters are counted once.
+    Stored tensor sizes (``numel``), which is what the paper's Table 3 reports for its PyTorch models.
     """
     seen: set[int] = set()
     out = {k: 0 for k in (*_COMPONENTS, "other")}
-    children = dict(model.named_children())
     for comp, names in _COMPONENTS.items():
         for n in names:
-            if n in children:
-                for p in children[n].parameters():
+            sub = getattr(model, n, None)
+            if isinstance(sub, torch.nn.Module):
+                for p in sub.parameters():
                     if p.requires_grad and id(p) not in seen:
                         seen.add(id(p))
                         out[comp] += p.numel()

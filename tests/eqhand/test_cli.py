@@ -166,3 +166,20 @@ def test_count_parameters_by_component():
 
     c = count_parameters(M())
     assert c == {"encoder": 9, "reshaper": 8, "decoder": 4, "other": 5, "total": 26}
+
+
+def test_count_parameters_reads_stages_exposed_as_properties():
+    class Staged(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.stages = torch.nn.ModuleList([torch.nn.Linear(2, 2), torch.nn.Linear(2, 1)])
+
+        @property
+        def encoder(self):
+            return self.stages[0]
+
+        @property
+        def decoder(self):
+            return self.stages[1]
+
+    assert count_parameters(Staged()) == {"encoder": 6, "reshaper": 0, "decoder": 3, "other": 0, "total": 9}
