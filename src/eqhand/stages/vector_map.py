@@ -25,7 +25,14 @@ How (the three steps of section 3.4):
    regular field, ``W = a B_1 + b B_2``; for C8 it is spanned by ``W e_j = R(2 pi j / 8) w`` for
    ``w`` in R^2 (``j`` the channel of the group element ``j``). ``(a, b)`` are learnable.
 3. Optionally mix: ``out_vectors`` outputs, each a learnable combination of all fields' maps
-   (``2 * fields * pools`` free parameters per output vector; still exactly equivariant).
+   (``2 * fields * pools`` free parameters per output vector; still exactly equivariant). Each
+   regular field holds one copy of ``rho_1``, so ``c`` fields and ``P`` poolings carry ``2 c P``
+   numbers of frequency 1: more output vectors than ``c P`` are linear combinations of those (the
+   ``paper`` preset's 256 vectors from 8 fields span a 16-dimensional space).
+
+The authors' code instead keeps one vector per latent pixel (256 = 8 x 8 pixels x 4 field pairs),
+rotating each group slice back with nearest interpolation: its output order then depends on the
+pixel permutation, and it is exact only at multiples of 90 degrees. Pooling avoids both.
 
 Shapes: input a ``GeometricTensor`` of ``in_type`` or a tensor ``(B, in_type.size, n, n)``;
 output ``(B, out_vectors, 2)`` (x right, y up). ``in_type`` (escnn ``FieldType``) and ``out_rep``
