@@ -423,15 +423,24 @@ def verify_dataset(root: str | os.PathLike, check_rotations: bool = True) -> tup
                     problems.append(f"{f}: SHA-256 differs from the manifest (modified or corrupt)")
                     bad += 1
         summary["splits"][split] = {"n": len(m["samples"]), "bad_files": bad}
-    if check_rotations and not problems and "val" in summary["splits"]:
+    rotated = [s for s in ("val_rot90", "val_rot180", "val_rot270", "val_rot45") if s in summary["splits"]]
+    if check_rotations and "val" in summary["splits"] and len(rotated) == 4:
         val = read_split_manifest(root / "val")["samples"]
         pairs = [(f"val_rot{90 * k}", k, lambda i: f"{i:05d}") for k in (1, 2, 3)]
         pairs += [("val_rot45", k // 2, (lambda kk: (lambda i: f"{8 * i + kk:05d}"))(k)) for k in (0, 2, 4, 6)]
         mismatches = 0
         for e in val:
-            base = read_sample(root / "val", e["stem"])
+            try:
+                base = read_sample(root / "val", e["stem"])
+            except DataError as exc:
+                problems.append(str(exc))
+                continue
             for split, k, stem_of in pairs:
-                other = read_sample(root / split, stem_of(e["index"]))
+                try:
+                    other = read_sample(root / split, stem_of(e["index"]))
+                except DataError as exc:
+                    problems.append(str(exc))
+                    continue
                 expect = rotate_record(base, k)
                 for key in ("image", "mask", "vertices", "vertices_cam", "joints3d", "root"):
                     if not np.array_equal(expect[key], other[key]):

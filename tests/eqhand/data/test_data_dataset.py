@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+import torch
+
+from eqhand.data.dataset import SAMPLE_KEYS, SynthDataset, make_loader, make_synthetic, open_dataset
+from eqhand.data.errors import DataError, DataFileError
+from eqhand.data.storage import generate_dataset
+from eqhand.data.synthetic import SynthConfig
+
+
+@pytest.fixture(scope="module")
+def synth_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ds") / "synth"
+    generate_dataset(root, n_train=2, n_val=2, seed=0, config=SynthConfig(size=32), workers=1, progress=False)
+    return root
+
+
+def test_sample_dict_matches_the_conventions(synth_root):
+    ds = SynthDataset(synth_root / "val")
+    assert len(ds) == 2
+    s = ds[1]
+    assert set(s) == set(SAMPLE_KEYS)
+    assert s["image"].shape == (3, 32, 32) and s["image"].dtype == torch.float32
+    assert 0 <= s["image"].min() and s["image"].max() <= 1
+    assert s["mask"].dtype == torch.bool and s["mask"].shape == (32, 32)
+    for key, shape in (("vertices", (954, 3)), ("vertices_cam", (954, 3)), ("joints3d", (21, 3)),
+                       ("joints2d", (21, 2)), ("K", (3, 3)), ("root", (3,))):
+        assert s[key].shape == shape and s[key].dtype == torch.float32
+    assert isinstance(s["rotation_deg"], float) and s["index"] == 1
+    assert ds.metadata(1)["stem"] == "00001"
+    with pytest.raises(IndexError):
+        ds[5]
+    assert isinstance(open_dataset(synth_root / "train"), SynthDataset)
+    with pytest.raises(DataFileError, match="dataset root"):
+        open_dataset(synth_root)
+
+
+def test_downsampling_is_exact_block_averaging_and_commutes_with_rot90(synth_root):
+    full = SynthDataset(synth_root / "val")[0]
+    small = SynthDataset(synth_root / "val", size=8)[0]
+    expect = full["image"].reshape(3, 8, 4, 8, 4).mean(dim=(2, 4))
+    assert torch.allclose(small["image"], expect, atol=1e-6)
+    assert small["mask"].shape == (8, 8)
+    K = small["K"].double()
+    assert K[0, 2] == K[1, 2] == 3.5 and torch.isclose(K[0, 0], full["K"][0, 0].double() / 4)
+    j = small["joints3d"].double() + small["root"].double()
+    assert torch.allclose(K[0, 0] * j[:, 0] / j[:, 2] + 3.5, small["joints2d"][:, 0].double(), atol=1e-3)
+    rot = SynthDataset(synth_root / "val_rot90", size=8)[0]
+    assert torch.equal(rot["image"], torch.rot90(small["image"], 1, dims=(-2, -1)))  # bit for bit
+    assert torch.equal(rot["mask"], torch.rot90(small["mask"], 1, dims=(-2, -1)))
+    with pytest.raises(DataError, match="divide"):
+        SynthDataset(synth_root / "val", size=7)
+
+
+def test_make_synthetic_and_loader():
+    a = make_synthetic(3, size=24, seed=1, rotation=0.0)
+    b = make_synthetic(3, size=24, seed=1, rotation=0.0)
+    assert all(torch.equal(a[i]["image"], b[i]["image"]) for i in range(3))
+    assert a[0]["rotation_deg"] == 0.0
+    turned = make_synthetic(3, size=24, seed=1, rotation=0.0, extra_rotation_deg=90.0)
+    assert torch.equal(turned[2]["image"], torch.rot90(a[2]["image"], 1, dims=(-2, -1)))
+    assert torch.allclose(turned[2]["vertices"][:, 0], a[2]["vertices"][:, 1])
+    ranged = make_synthetic(4, size=16, seed=0, rotation=(-20.0, 20.0))
+    assert all(abs(ranged[i]["rotation_deg"]) <= 20 for i in range(4))
+    down = make_synthetic(2, size=16, seed=0, render_size=32)
+    assert down[0]["image"].shape == (3, 16, 16)
+    batches = [b["index"].tolist() for b in make_loader(ranged, batch_size=2, shuffle=True, seed=3)]
+    again = [b["index"].tolist() for b in make_loader(ranged, batch_size=2, shuffle=True, seed=3)]
+    assert batches == again and sorted(sum(batches, [])) == [0, 1, 2, 3]
+    batch = next(iter(make_loader(ranged, batch_size=4)))
+    assert batch["image"].shape == (4, 3, 16, 16) and batch["vertices"].shape == (4, 954, 3)
