@@ -53,7 +53,7 @@ def draw_tile(sample: dict, faces: np.ndarray, tile: int = 256):
     verts = arr(sample["vertices_cam"]).astype(np.float64)
     uv = (project_with_K(verts, K) + 0.5) * scale  # pixel centres -> PIL coordinates
     for a, b in _front_edges(verts, np.asarray(faces)):
-        draw.line([tuple(uv[a]), tuple(uv[b])], fill=(255, 255, 255, 90), width=1)
+        draw.line([tuple(uv[a]), tuple(uv[b])], fill=(255, 255, 255, 70), width=1)
     joints = arr(sample["joints3d"]).astype(np.float64) + arr(sample["root"]).astype(np.float64)
     j2 = (project_with_K(joints, K) + 0.5) * scale
     for parent, child in BONES:

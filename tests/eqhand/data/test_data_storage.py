@@ -58,13 +58,13 @@ def test_interrupted_run_leaves_nothing_loadable_and_resumes_to_the_same_bytes(r
     real_write = storage.atomic_write_bytes
     calls = {"n": 0}
 
-    def crashing_write(path, data):
+    def crashing_write(path, data, durable=False):
         calls["n"] += 1
         if calls["n"] == 9:  # in the middle of a sample: its PNG is written, its NPZ is not
             tmp = path.with_name(f".{path.name}.tmp-999")
             tmp.write_bytes(data[: len(data) // 2])  # a half-written temporary file
             raise KeyboardInterrupt("simulated interruption")
-        real_write(path, data)
+        real_write(path, data, durable)
 
     monkeypatch.setattr(storage, "atomic_write_bytes", crashing_write)
     with pytest.raises(KeyboardInterrupt):

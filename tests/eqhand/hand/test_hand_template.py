@@ -28,7 +28,7 @@ def test_exactly_954_vertices_closed_consistent_outward(tpl):
     tri = v[f]
     volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
     assert volume > 0  # outward normals
-    assert 2.0e5 < volume < 6.0e5  # mm^3: an adult hand is about 350-450 cm^3
+    assert 2.0e5 < volume < 6.0e5  # mm^3: about 250 cm^3 here; real adult hands are 250-450 cm^3
 
 
 def test_winding_negative_control(tpl):
