@@ -82,13 +82,16 @@ def record_to_sample(record: dict, size: int | None = None) -> dict:
 class SynthDataset(Dataset):
     """A split folder written by ``eqhand data synth`` (e.g. ``data/synth/val``).
 
-    ``size``: optional output size (a divisor of the stored size). Only samples listed in the split
-    manifest are read, so an interrupted run is never half-loaded (the constructor raises
+    ``size``: optional output size (a divisor of the stored size). ``cache``: keep decoded samples
+    in memory after the first read (about 0.8 MB per 256 px sample). Only samples listed in the
+    split manifest are read, so an interrupted run is never half-loaded (the constructor raises
     :class:`~eqhand.data.errors.IncompleteDatasetError` instead).
     """
 
-    def __init__(self, folder: str | os.PathLike, size: int | None = None):
+    def __init__(self, folder: str | os.PathLike, size: int | None = None, cache: bool = False):
         self.folder = Path(folder)
+        self.cache = bool(cache)
+        self._cache: dict[int, dict] = {}
         self.manifest = read_split_manifest(self.folder)
         self.entries = self.manifest["samples"]
         stored = int(self.manifest["size"])
@@ -111,7 +114,12 @@ class SynthDataset(Dataset):
         return read_sample(self.folder, self.entries[i]["stem"])
 
     def __getitem__(self, i: int) -> dict:
-        return record_to_sample(self.record(i), None if self.size == int(self.manifest["size"]) else self.size)
+        if self.cache and i in self._cache:
+            return {k: (v.clone() if isinstance(v, torch.Tensor) else v) for k, v in self._cache[i].items()}
+        sample = record_to_sample(self.record(i), None if self.size == int(self.manifest["size"]) else self.size)
+        if self.cache:
+            self._cache[i] = {k: (v.clone() if isinstance(v, torch.Tensor) else v) for k, v in sample.items()}
+        return sample
 
 
 HandMeshDataset = SynthDataset

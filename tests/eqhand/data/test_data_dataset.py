@@ -31,6 +31,8 @@ def test_sample_dict_matches_the_conventions(synth_root):
     with pytest.raises(IndexError):
         ds[5]
     assert isinstance(open_dataset(synth_root / "train"), SynthDataset)
+    cached = SynthDataset(synth_root / "val", cache=True)
+    assert torch.equal(cached[1]["image"], s["image"]) and torch.equal(cached[1]["image"], s["image"])
     with pytest.raises(DataFileError, match="dataset root"):
         open_dataset(synth_root)
 

@@ -66,3 +66,12 @@ def test_input_errors():
         rasterize(np.zeros((3, 2)), np.zeros((1, 3), int), K, 8)
     with pytest.raises(ValueError, match="NaN"):
         rasterize(np.full((3, 3), np.nan), np.array([[0, 1, 2]]), K, 8)
+
+
+def test_interpolated_vertex_depth_equals_the_z_buffer():
+    t = template()
+    v, _ = articulate()
+    v = v + [0, 90, 400.0]
+    fr = rasterize(v, t.faces, PinholeCamera(40, 60.0).K, 40)
+    z = fr.interpolate(v[:, 2:3], t.faces, fill=np.inf)[..., 0]
+    assert np.allclose(z[fr.mask], fr.depth[fr.mask]) and np.isinf(z[~fr.mask]).all()
