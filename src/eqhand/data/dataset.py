@@ -146,6 +146,12 @@ class InMemoryDataset(Dataset):
         return {k: (v.clone() if isinstance(v, torch.Tensor) else v) for k, v in self._cache[i].items()}
 
 
+def synthetic_sample(seed: int, index: int, config: SynthConfig | None = None, split: str = "train",
+                     extra_rotation_deg: float = 0.0) -> dict:
+    """One rendered synthetic sample as the torch sample dict (image ``(3, H, W)`` float32 in [0, 1])."""
+    return record_to_sample(generate_sample(seed, index, config, split, extra_rotation_deg))
+
+
 def make_synthetic(n: int, size: int = 64, seed: int = 0, rotation: float | tuple[float, float] = 30.0,
                    extra_rotation_deg: float = 0.0, split: str = "train", render_size: int | None = None,
                    config: SynthConfig | None = None) -> InMemoryDataset:

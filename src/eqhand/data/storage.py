@@ -392,6 +392,8 @@ def verify_dataset(root: str | os.PathLike, check_rotations: bool = True) -> tup
     summary: dict = {"root": str(root), "splits": {}}
     path = root / "dataset.json"
     if not path.is_file():
+        if (root / "manifest.json").is_file():
+            return [f"{root} is a split folder: pass the dataset root ({root.parent})"], summary
         return [f"{path} is missing: the run did not finish (rerun `eqhand data synth` to resume)"], summary
     try:
         meta = json.loads(path.read_text())

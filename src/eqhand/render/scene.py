@@ -51,9 +51,15 @@ class Scene:
 
 @dataclass(frozen=True)
 class Rendering:
+    """``image (H, W, 3)`` float64 in [0, 1], ``mask (H, W)`` bool, optional fragments."""
+
     image: np.ndarray
     mask: np.ndarray
     fragments: Fragments | None
+
+    def chw(self) -> np.ndarray:
+        """The image as ``(3, H, W)`` float32 (the layout of the model's input)."""
+        return np.ascontiguousarray(self.image.transpose(2, 0, 1), dtype=np.float32)
 
 
 def block_mean(x: np.ndarray, factor: int) -> np.ndarray:

@@ -71,3 +71,11 @@ def test_make_synthetic_and_loader():
     assert batches == again and sorted(sum(batches, [])) == [0, 1, 2, 3]
     batch = next(iter(make_loader(ranged, batch_size=4)))
     assert batch["image"].shape == (4, 3, 16, 16) and batch["vertices"].shape == (4, 954, 3)
+
+
+def test_synthetic_sample_is_the_rendered_sample_dict():
+    from eqhand.data.dataset import synthetic_sample
+
+    s = synthetic_sample(0, 1, SynthConfig(size=16))
+    assert s["image"].shape == (3, 16, 16) and s["image"].dtype == torch.float32 and s["mask"].shape == (16, 16)
+    assert torch.equal(s["image"], make_synthetic(2, size=16, seed=0)[1]["image"])

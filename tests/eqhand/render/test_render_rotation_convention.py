@@ -32,6 +32,7 @@ def test_quarter_turns_are_exact(size, index, background, supersample):
     assert np.abs(scene.lighting.directions[:, :2]).max() > 0.05  # lights off the optical axis
     base = render(scene, cam, supersample=supersample)
     assert 0.05 < base.mask.mean() < 0.95
+    assert base.chw().shape == (3, size, size) and base.chw().dtype == np.float32
     img = torch.from_numpy(base.image.transpose(2, 0, 1).copy())
     for k in (1, 2, 3):
         turned = render(scene.rotated(90 * k), cam, supersample=supersample)
