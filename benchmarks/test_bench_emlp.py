@@ -1,0 +1,127 @@
+"""eqhand's torch-native EMLP stages against emlp.nn.pytorch.EMLP with the same reps, side by side.
+
+Configurations (the authors' public code, and this project's 3-layer decoder default):
+
+* ``projection``: ``256 V -> 318 V + 318 scalars``, SO(2), hidden ``512 V``, 2 layers;
+* ``decoder2``: ``318 V -> 954 V``, SO(3), hidden ``318 V + 10 V^2``, 2 layers;
+* ``decoder3``: the same with 3 layers (``eqhand.stages.Decoder``'s default).
+
+Measured: forward+backward at batch 8 in float32 (``loss = f(x).square().mean(); loss.backward()``),
+eqhand in this process and emlp.nn.pytorch in a subprocess (``benchmarks/emlp_reference.py``: it
+cannot run after escnn has been imported), one after the other so that they never compete for
+the cores; and construction with a warm basis cache. Targets: each step at least 50x faster than
+emlp.nn.pytorch; construction under 5 s. ``make bench`` runs this file; the emlp side alone takes
+minutes (its build solves the constraints of the full reps: 50-75 s per model on an idle machine).
+Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from eqhand.nn import count_parameters
+from eqhand.stages.decoder import Decoder
+from eqhand.stages.projection import Projection3D
+
+HERE = Path(__file__).resolve().parent
+BATCH = 8
+MIN_SPEEDUP = 50.0
+MAX_BUILD_S = 5.0
+
+CONFIGS = {
+    "projection": (lambda: Projection3D(256, 318, hidden=512, num_layers=2), (BATCH, 256, 2)),
+    "decoder2": (lambda: Decoder(318, 954, hidden_vectors=318, hidden_tensors=10, num_layers=2), (BATCH, 318, 3)),
+    "decoder3": (lambda: Decoder(318, 954, hidden_vectors=318, hidden_tensors=10, num_layers=3), (BATCH, 318, 3)),
+}
+
+
+@pytest.fixture(scope="module")
+def emlp_reference(tmp_path_factory) -> dict:
+    """emlp.nn.pytorch's build and step times for every configuration (one subprocess)."""
+    out = tmp_path_factory.mktemp("emlp") / "reference.json"
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    env["JAX_ENABLE_X64"] = "0"
+    steps = os.environ.get("EQHAND_BENCH_EMLP_STEPS", "5")
+    cmd = [sys.executable, str(HERE / "emlp_reference.py"), "--configs", *CONFIGS, "--steps", steps, "--out", str(out)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
+    if proc.returncode != 0:
+        pytest.fail(f"emlp_reference.py failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
+    return json.loads(out.read_text())
+
+
+def _step(model: torch.nn.Module, x: torch.Tensor):
+    def step() -> None:
+        model.zero_grad(set_to_none=True)
+        model(x).square().mean().backward()
+
+    return step
+
+
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_step_vs_emlp_nn_pytorch(benchmark, config, emlp_reference, capsys):
+    make, shape = CONFIGS[config]
+    torch.manual_seed(0)
+    model = make()
+    x = torch.randn(*shape)
+    benchmark.group = "forward+backward, batch 8"
+    benchmark.pedantic(_step(model, x), rounds=30, iterations=1, warmup_rounds=3)
+    ours = benchmark.stats.stats.median
+    ref = emlp_reference[config]
+    count = count_parameters(model)
+    speedup = ref["step_s"] / ours
+    benchmark.extra_info.update(
+        emlp_step_s=ref["step_s"], emlp_build_s=ref["build_s"], speedup=speedup,
+        emlp_stored_params=ref["stored_params"], torch_threads=torch.get_num_threads(), **count.as_dict(),
+    )
+    message = (
+        f"\n[{config}] eqhand {ours * 1e3:.2f} ms (median; min {benchmark.stats.stats.min * 1e3:.2f} ms) vs "
+        f"emlp.nn.pytorch {ref['step_s'] * 1e3:.0f} ms per step: {speedup:.0f}x faster "
+        f"(target >= {MIN_SPEEDUP:.0f}x; torch threads {torch.get_num_threads()})\n"
+        f"[{config}] build: emlp.nn.pytorch {ref['build_s']:.1f} s (eqhand: see test_build_with_warm_cache)\n"
+        f"[{config}] parameters: {count}; emlp.nn.pytorch stored {ref['stored_params'] / 1e6:.3f} M"
+    )
+    with capsys.disabled():
+        print(message)
+    assert ref["stored_params"] == count.dense_emlp, "dense-storage count disagrees with emlp.nn.pytorch"
+    assert speedup >= MIN_SPEEDUP, f"{config}: {speedup:.1f}x faster than emlp.nn.pytorch, expected >= {MIN_SPEEDUP}x"
+
+
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_build_with_warm_cache(benchmark, config, capsys):
+    make, _ = CONFIGS[config]
+    make()  # fills the disk cache (and this process's memo) if needed
+    benchmark.group = "construction, warm cache"
+    benchmark.pedantic(make, rounds=3, iterations=1)
+    median = benchmark.stats.stats.median
+    with capsys.disabled():
+        print(f"\n[{config}] eqhand construction with a warm cache: {median:.3f} s (target < {MAX_BUILD_S} s)")
+    assert median < MAX_BUILD_S
+
+
+def test_build_in_a_fresh_process_with_warm_disk_cache(benchmark, capsys):
+    """Construction in a new process (imports included), reading the bases from the disk cache."""
+    code = (
+        "import time; t0 = time.perf_counter()\n"
+        "from eqhand.stages.decoder import Decoder\nfrom eqhand.stages.projection import Projection3D\n"
+        "t1 = time.perf_counter(); Projection3D(256, 318, hidden=512); Decoder(318, 954, num_layers=3)\n"
+        "t2 = time.perf_counter(); print(f'{t1 - t0:.3f} {t2 - t1:.3f}')\n"
+    )
+
+    def fresh_process() -> tuple[float, float]:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600)
+        imports_s, build_s = map(float, out.stdout.split())
+        return imports_s, build_s
+
+    fresh_process()  # the first run may fill the disk cache
+    benchmark.group = "construction, warm cache"
+    imports_s, build_s = benchmark.pedantic(fresh_process, rounds=1, iterations=1)
+    with capsys.disabled():
+        print(f"\nfresh process: imports {imports_s:.2f} s, then building both stages {build_s:.2f} s (warm disk cache)")
+    assert build_s < MAX_BUILD_S
