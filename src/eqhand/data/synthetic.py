@@ -26,7 +26,7 @@ pixels, an exact permutation with sign changes of the coordinates), which is how
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -102,7 +102,6 @@ class UprightScene:
     scene: Scene
     root: np.ndarray  # (3,) float64, camera frame
     joints_cam: np.ndarray  # (21, 3) float64
-    rng_state: dict = field(repr=False, default_factory=dict)
 
 
 def sample_rng(seed: int, split: str, index: int) -> np.random.Generator:

@@ -418,7 +418,6 @@ def _palm_positions(tpl: Template, sk: RestSkeleton, out: np.ndarray) -> None:
 def _tube_positions(tpl: Template, sk: RestSkeleton, finger: str, out: np.ndarray) -> None:
     shape = sk.shape
     s = shape.scale * shape.finger_width
-    f = FINGERS.index(finger)
     chain = finger_chain(finger)
     joints = sk.joints
     rings = tpl._topo.tubes[finger]
@@ -426,8 +425,8 @@ def _tube_positions(tpl: Template, sk: RestSkeleton, finger: str, out: np.ndarra
     hw = np.array(_HALF_WIDTH[finger]) * s
     ht = np.array(_HALF_THICK[finger]) * s
     if finger == "thumb":
+        # ring vertex k sits at the angle of port vertex k around the thumb axis (no twist)
         port = out[tpl._topo.port]
-        centre0 = joints[chain[0]] + stations[0][1] * (joints[chain[1]] - joints[chain[0]])
         r0 = sk.frames[chain[0], :3, :3]
         rel = port - port.mean(axis=0)
         angles = np.arctan2(rel @ r0[:, 2], rel @ r0[:, 0])
@@ -447,7 +446,6 @@ def _tube_positions(tpl: Template, sk: RestSkeleton, finger: str, out: np.ndarra
             pos = (1 - lam) * (0.5 * (port + pos)) + lam * pos
         out[ring] = pos
     out[tpl._topo.tips[finger]] = joints[chain[3]]
-    del f
 
 
 def _positions(tpl: Template, sk: RestSkeleton) -> np.ndarray:
