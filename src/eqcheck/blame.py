@@ -16,7 +16,9 @@ module stays equivariant, that module is the first to break.
 A module's representations are read from escnn's ``in_type`` / ``out_type`` (any
 ``EquivariantModule``, so ``SequentialModule`` stacks need no declaration) or from ``in_rep`` /
 ``out_rep`` attributes (an eqcheck Action, an eqcheck Representation or an emlp Rep: the
-declaration of eqhand's stages, docs/EQCHECK_API.md). Elements of C_N reach SO(2)/SO(3) stages by
+declaration of eqhand's stages, docs/EQCHECK_API.md; a plain module may also carry an escnn
+``in_type`` / ``out_type``). Bare representations act on the trailing axes of the module's tensors
+that flatten to their dimension (``954 * V`` on ``(B, 954, 3)``). Elements of C_N reach SO(2)/SO(3) stages by
 the canonical embedding. Modules without a declaration are run but not compared (``skipped``).
 """
 
@@ -53,19 +55,30 @@ from eqcheck.tolerance import dtype_name, tolerance_for
 __all__ = ["trace_equivariance", "declared_actions"]
 
 
-def declared_actions(module: torch.nn.Module) -> tuple[Any, Any, str]:
-    """``(in_action or None, out_action or None, kind)`` read from a module's declarations.
+def declared_actions(module: torch.nn.Module, inp: Any = None, out: Any = None) -> tuple[Any, Any, str]:
+    """``(in_action or None, out_action or None, kind)`` read from a module's declarations; bare
+    representations act on the trailing axes of ``inp`` / ``out`` that flatten to their dimension.
 
     ``kind`` is ``"escnn"``, ``"declared"`` or ``""`` (nothing known). Raises
     :class:`~eqcheck.errors.InvalidArgument` when a declaration exists but is not understood.
     """
     if _is_escnn_module(module):
         return as_action(module.in_type, "in_type"), as_action(module.out_type, "out_type"), "escnn"
-    out_rep = getattr(module, "out_rep", None)
+    out_rep = _first_declared(module, ("out_rep", "out_type"))
     if out_rep is None:
         return None, None, ""
-    in_rep = getattr(module, "in_rep", None)
-    return (None if in_rep is None else as_action(in_rep, "in_rep"), as_action(out_rep, "out_rep"), "declared")
+    in_rep = _first_declared(module, ("in_rep", "in_type"))
+    first = _parts(out)[0] if out is not None else None
+    ia = None if in_rep is None else as_action(in_rep, "in_rep", like=inp)
+    return ia, as_action(out_rep, "out_rep", like=first), "declared"
+
+
+def _first_declared(module: torch.nn.Module, attrs: tuple[str, ...]) -> Any:
+    for a in attrs:
+        v = getattr(module, a, None)
+        if v is not None:
+            return v
+    return None
 
 
 class _Recorder:
@@ -206,7 +219,11 @@ def trace_equivariance(
             runs[which] = rec
         rx, rgx = runs["x"], runs["gx"]
         for n in rx.order:
-            ia, oa, kind = declared[n]
+            inp0, out0 = rx.calls[n][0]
+            try:  # refit bare representations to the tensors this module really sees
+                ia, oa, kind = declared_actions(modules[n], inp0, out0)
+            except Exception:  # noqa: BLE001 - keep the unfitted declaration; the comparison reports
+                ia, oa, kind = declared[n]
             layer = LayerError(module=n, kind=kind, status="passed", out_action=_name_of(oa))
             res.layers.append(layer)
             exact = input_exact and bool(oa.is_exact(g))

@@ -50,6 +50,7 @@ __all__ = [
     "measure_error",
     "default_elements",
     "infer_actions",
+    "infer_declarations",
     "as_action",
 ]
 
@@ -75,34 +76,69 @@ def _is_field_type(obj: Any) -> bool:
 
 
 _FIELD_ACTIONS: dict[int, tuple[Any, Any]] = {}
+_REP_ACTIONS: dict[tuple[int, tuple[int, ...] | None], tuple[Any, Any]] = {}
 
 
-def as_action(decl: Any, what: str = "representation") -> Any:
+def _cached(store: dict, key: Any, decl: Any, build: Callable[[], Any]) -> Any:
+    """One action per declaration object (and shape): actions cache their matrices, which escnn and
+    emlp build slowly. Keyed by ``id`` (escnn's ``__hash__`` is slow), guarded by identity."""
+    hit = store.get(key)
+    if hit is None or hit[0] is not decl:
+        hit = store[key] = (decl, build())
+        if len(store) > 256:
+            store.pop(next(iter(store)))
+    return hit[1]
+
+
+def _trailing_shape(dim: int, like: Any) -> tuple[int, ...] | None:
+    """The trailing axes of ``like`` that flatten to ``dim`` (None when ``like`` ends with ``dim``
+    or no trailing axes fit)."""
+    if not isinstance(like, torch.Tensor) or like.dim() == 0 or like.shape[-1] == dim:
+        return None
+    prod = 1
+    for k in range(1, like.dim() + 1):
+        prod *= like.shape[-k]
+        if prod == dim:
+            return tuple(like.shape[-k:])
+        if prod > dim:
+            break
+    return None
+
+
+def is_declaration(decl: Any) -> bool:
+    """True for a bare representation (eqcheck Representation or emlp Rep), whose action's trailing
+    shape is read from the data (see :func:`as_action`)."""
+    from eqcheck import actions
+
+    return decl is not None and not isinstance(decl, actions.Action) and not _is_field_type(decl)
+
+
+def as_action(decl: Any, what: str = "representation", like: Any = None) -> Any:
     """An eqcheck Action from a declaration: an Action passes through; an escnn ``FieldType`` gives
-    ``FieldTypeAction``; an eqcheck Representation or an emlp ``Rep`` gives ``RepAction``."""
+    ``FieldTypeAction``; an eqcheck Representation or an emlp ``Rep`` gives ``RepAction`` on the
+    flattened trailing axes, their shape read from ``like`` when it is given (e.g. ``954 * V`` on
+    vertices ``(B, 954, 3)``)."""
     from eqcheck import actions
 
     if isinstance(decl, actions.Action):
         return decl
     if _is_field_type(decl):
-        # One action per FieldType object: it caches the fibre matrices (escnn builds them slowly).
-        hit = _FIELD_ACTIONS.get(id(decl))
-        if hit is None or hit[0] is not decl:
-            hit = _FIELD_ACTIONS[id(decl)] = (decl, actions.FieldTypeAction(decl))
-            if len(_FIELD_ACTIONS) > 256:
-                _FIELD_ACTIONS.pop(next(iter(_FIELD_ACTIONS)))
-        return hit[1]
-    if decl is not None and (hasattr(decl, "dim") or hasattr(decl, "rho") or hasattr(decl, "size")):
-        return actions.RepAction(decl)
+        return _cached(_FIELD_ACTIONS, id(decl), decl, lambda: actions.FieldTypeAction(decl))
+    if decl is not None and (hasattr(decl, "dim") or hasattr(decl, "rho_dense")):
+        base = _cached(_REP_ACTIONS, (id(decl), None), decl, lambda: actions.RepAction(decl))
+        shape = _trailing_shape(base.dim, like)
+        if shape is None:
+            return base
+        return _cached(_REP_ACTIONS, (id(decl), shape), decl, lambda: actions.RepAction(decl, shape=shape))
     raise InvalidArgument(
         f"{what}: expected an eqcheck Action, an escnn FieldType, an eqcheck Representation or an "
         f"emlp Rep, got {decl!r} of type {type(decl).__name__}"
     )
 
 
-def infer_actions(fn: Any, in_action: Any = None, out_action: Any = None) -> tuple[Any, Any]:
-    """The input and output actions: given ones (converted by :func:`as_action`), else read from
-    ``fn``'s escnn ``in_type``/``out_type`` or declared ``in_rep``/``out_rep``."""
+def infer_declarations(fn: Any, in_action: Any = None, out_action: Any = None) -> tuple[Any, Any]:
+    """The input and output declarations: the given ones, else ``fn``'s escnn ``in_type`` /
+    ``out_type`` or declared ``in_rep`` / ``out_rep``; raises naming what to add when missing."""
     out = []
     for given, attrs, side in ((in_action, ("in_type", "in_rep"), "in"), (out_action, ("out_type", "out_rep"), "out")):
         if given is None:
@@ -115,8 +151,14 @@ def infer_actions(fn: Any, in_action: Any = None, out_action: Any = None) -> tup
                 f"{side}_action is missing: pass {side}_action=... (an eqcheck Action), or give "
                 f"{type(fn).__name__} an escnn `{attrs[0]}` or an `{attrs[1]}` attribute"
             )
-        out.append(as_action(given, f"{side}_action"))
+        out.append(given)
     return out[0], out[1]
+
+
+def infer_actions(fn: Any, in_action: Any = None, out_action: Any = None) -> tuple[Any, Any]:
+    """The input and output actions (:func:`infer_declarations` converted by :func:`as_action`)."""
+    a, b = infer_declarations(fn, in_action, out_action)
+    return as_action(a, "in_action"), as_action(b, "out_action")
 
 
 # --------------------------------------------------------------------------- tensors in and out
@@ -501,7 +543,9 @@ def check_equivariance(
     n_samples = check_positive_int(n_samples, "n_samples", minimum=0)
     if orbit_batch not in (None, True, False):
         raise InvalidArgument(f"orbit_batch must be None, True or False, got orbit_batch={orbit_batch!r}")
-    in_action, out_action = infer_actions(fn, in_action, out_action)
+    in_decl, out_decl = infer_declarations(fn, in_action, out_action)
+    in_action = as_action(in_decl, "in_action", like=_unwrap(inputs))
+    out_action = as_action(out_decl, "out_action")  # refitted to the output below for bare reps
     group = in_action.group
     seed = collect.get_default("seed") if seed is None else seed
     if dtype is None:
@@ -549,7 +593,8 @@ def check_equivariance(
     in_action.validate(x)
     x = in_action.mask(x)  # a masked action works on masked data: both sides see the same input
 
-    result = _run_check(run, x, in_action, out_action, els, base, mode, orbit_batch, stochastic, seed,
+    refit = out_decl if is_declaration(out_decl) else None
+    result = _run_check(run, x, in_action, out_action, refit, els, base, mode, orbit_batch, stochastic, seed,
                         dict(atol=atol, rtol=rtol, built_in=built_in),
                         dict(atol=approx_atol, rtol=approx_rtol, built_in=built_in))
     if precision and result.status in ("passed", "failed"):
@@ -568,7 +613,8 @@ def _orbit(x: Any, in_action: Any, group: Any) -> Any:
     return torch.cat([in_action(h, x) for h in group.elements()], dim=0)
 
 
-def _run_check(run, x, in_action, out_action, els, res, mode, orbit_batch, stochastic, seed, exact_tol, approx_tol):
+def _run_check(run, x, in_action, out_action, refit, els, res, mode, orbit_batch, stochastic, seed, exact_tol,
+               approx_tol):
     group = in_action.group
     with module_mode(run, mode):
         # Stochastic and batch-coupled modules first: never a silent pass.
@@ -616,6 +662,9 @@ def _run_check(run, x, in_action, out_action, els, res, mode, orbit_batch, stoch
         if bad:
             res.status, res.reason = "error", f"f(x) is not finite: {bad}"
             return res
+        if refit is not None:  # a bare representation: act on the output's trailing axes
+            out_action = as_action(refit, "out_action", like=y_parts[0])
+            res.out_action = _name_of(out_action)
         try:
             out_action.validate(y)
         except EqcheckError as e:
