@@ -75,7 +75,7 @@ def test_negative_control_shifted_output_origin_fails(model):
     assert not check_equivariance(shifted, x, LAW.image, LAW.points, elements=[0, 2, 4, 6], record=False).passed
 
 
-def test_45_degree_error_is_measured(model, record_property):
+def test_45_degree_error_is_measured(model):
     x = blob_images(3, 64, seed=3)  # structured images: i.i.d. noise has almost no orientation to keep
     law = ImageToMesh(G, mask="circle")
     g = G.element(index=1)
@@ -86,8 +86,6 @@ def test_45_degree_error_is_measured(model, record_property):
             g, model.vector_map(model.encoder(law.image.mask(x)))
         )
     err_vectors = rel(v, v_expected)
-    record_property("model_45deg_rel_error", err)
-    record_property("vector_map_45deg_rel_error", err_vectors)
     print(f"45 degrees, 64 px, bilinear + disc mask: vector-map output {err_vectors:.3g}, mesh {err:.3g} (relative)")
     # Interpolated, so not exact; the bound is the figure measured here (about 0.24 and 0.27, untrained).
     assert 1e-3 < err_vectors < 0.5 and 1e-3 < err < 0.5, (err_vectors, err)

@@ -36,7 +36,7 @@ def numel(m: torch.nn.Module) -> int:
 
 
 @pytest.mark.parametrize("kind", ["mlp", "gnn"])
-def test_shapes_units_and_large_rotation_error(kind, laplacian, record_property):
+def test_shapes_units_and_large_rotation_error(kind, laplacian):
     torch.manual_seed(0)
     cfg = baseline_config("small", **TINY)
     model = (MLPBaseline(cfg) if kind == "mlp" else GNNBaseline(cfg, laplacian=laplacian)).eval()
@@ -47,7 +47,7 @@ def test_shapes_units_and_large_rotation_error(kind, laplacian, record_property)
         assert y.shape == (3, 954, 3) and torch.isfinite(y).all()
         errors = [((model(law.image(g, x)) - law.points(g, y)).norm() / y.norm()).item()
                   for g in (C(8).element(index=k) for k in (2, 4, 6))]
-    record_property(f"{kind}_baseline_90deg_rel_error", min(errors))
+    print(f"{kind} baseline, relative error at 90/180/270 degrees: {[f'{e:.3g}' for e in errors]}")
     assert min(errors) > 0.1, errors  # no symmetry built in: the check must see it
 
 

@@ -74,7 +74,7 @@ def test_eqcheck_reads_the_declared_types_and_finds_rounding_only(encoder):
     assert not check_equivariance(broken, x, elements=[0, 2, 4, 6], record=False).passed
 
 
-def test_45_degree_error_is_measured_and_not_exact(encoder, record_property):
+def test_45_degree_error_is_measured_and_not_exact(encoder):
     # Odd multiples of 45 degrees interpolate the image and the latent: approximate, not exact.
     # On the pooled latent (what the vector map reads) the field's own spatial part drops out.
     x = blob_images(4, 64, seed=2)
@@ -85,7 +85,6 @@ def test_45_degree_error_is_measured_and_not_exact(encoder, record_property):
         pooled = encoder(image(g, x)).tensor.mean((-2, -1))
         expected = field(g, encoder(image.mask(x)).tensor.mean((-2, -1)))
     err = rel(pooled, expected)
-    record_property("encoder_45deg_pooled_rel_error", err)
     print(f"encoder 45-degree relative error on the pooled latent (64 px, bilinear, disc mask): {err:.3g}")
     assert 1e-3 < err < 0.2, err  # measured about 0.05 (untrained, smooth images)
 
