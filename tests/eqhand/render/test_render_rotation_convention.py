@@ -108,3 +108,18 @@ def test_background_alone_rotates_exactly():
         assert not np.array_equal(bg.rotated(-90).render(size), np.rot90(img, 1, axes=(0, 1)))
     cam = PinholeCamera(16, 20.0)
     assert cam.centre == 7.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [255, 256])
+def test_quarter_turns_are_exact_at_full_size(size):
+    """The thorough version: 12 validation hands at full size, all three quarter turns, 0 pixels."""
+    cfg = SynthConfig(size=size)
+    for index in range(12):
+        up, theta = _state(0, "val", index, cfg)
+        scene = up.scene.rotated(theta)
+        base = render(scene, cfg.camera(), supersample=1 + index % 2)
+        for k in (1, 2, 3):
+            turned = render(scene.rotated(90 * k), cfg.camera(), supersample=1 + index % 2)
+            assert np.array_equal(turned.image, np.rot90(base.image, k, axes=(0, 1)))
+            assert np.array_equal(turned.mask, np.rot90(base.mask, k))
