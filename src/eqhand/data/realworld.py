@@ -236,10 +236,20 @@ class RealWorldDataset(Dataset):
 
     @property
     def faces(self) -> np.ndarray:
-        """Faces ``(F, 3)`` of the 954-vertex mesh (read from the first sample's OBJ)."""
+        """Faces ``(F, 3)`` of the 954-vertex mesh (read from the first sample's OBJ).
+
+        This is Ge et al.'s topology, not the synthetic template's: use it (and
+        :meth:`topology_hash`) for the Laplacian loss and the GNN when training on this data.
+        """
         if self._faces is None:
             self.record(0)
         return self._faces
+
+    def topology_hash(self) -> str:
+        """SHA-256 of this data's faces (differs from the synthetic template's: other topology)."""
+        from ..hand.template import topology_hash
+
+        return topology_hash(self.faces, N_VERTICES)
 
     def crop_intrinsics(self, i: int, size: int) -> np.ndarray:
         fx, fy, u0, v0 = self.params.cam[i]

@@ -373,7 +373,8 @@ def _progress(total: int, enabled: bool):
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="hand", desc="eqhand data synth")
+    # disable=None: no bar when stderr is not a terminal (CI logs), one bar otherwise
+    return tqdm(total=total, unit="hand", desc="eqhand data synth", disable=None, mininterval=0.5)
 
 
 # ---------------------------------------------------------------------- verification

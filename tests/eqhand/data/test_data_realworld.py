@@ -30,7 +30,7 @@ def test_loads_the_layout_in_mm_root_relative(ge2019_dir):
         hand = _hand_pixels(rec["image"])
         iou = (hand & rec["mask"]).sum() / (hand | rec["mask"]).sum()
         assert iou > 0.9
-    assert ds.faces.shape == (1904, 3)
+    assert ds.faces.shape == (1904, 3) and len(ds.topology_hash()) == 64
     s = ds[0]
     assert s["image"].shape == (3, 256, 256) and s["vertices"].shape == (954, 3)
     assert RealWorldDataset(root, indices=[1])[0]["index"] == 1
