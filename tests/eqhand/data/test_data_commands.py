@@ -32,3 +32,12 @@ def test_register_adds_data_subcommands():
     assert callable(args.func)
     args = parser.parse_args(["data", "grid"])
     assert args.data == "data/synth/val" and args.out == "reports/sample_grid.png"
+
+
+def test_real_world_check_and_grid(ge2019_dir, tmp_path, capsys):
+    root, _ = ge2019_dir
+    assert commands.main(["check", "--real-world", str(root)]) == 0
+    assert "3 samples" in capsys.readouterr().out
+    assert commands.main(["grid", "--data", str(root), "--recentre", "--out", str(tmp_path / "rw.png"), "--tile", "64"]) == 0
+    assert commands.main(["check", "--real-world", str(tmp_path / "missing")]) == 2
+    assert "does not exist" in capsys.readouterr().err
