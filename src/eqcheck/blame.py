@@ -40,6 +40,7 @@ from eqcheck.check import (
     _name_of,
     _nonfinite,
     _parts,
+    _round_trip,
     _unwrap,
     as_action,
     safe_deepcopy,
@@ -180,6 +181,7 @@ def trace_equivariance(
     x = in_action.mask(x)
     dname = dtype_name(tdtype)
     input_exact = bool(in_action.is_exact(g))
+    input_floor = 0.0 if input_exact else _round_trip(in_action, g, x, in_action(g, x))
 
     names: dict[int, tuple[torch.nn.Module, str]] = {}  # by id: escnn's __hash__ is slow
     modules: dict[str, torch.nn.Module] = {}
@@ -230,8 +232,7 @@ def trace_equivariance(
             layer.exact = exact
             over = dict(atol=atol, rtol=rtol) if exact else dict(atol=approx_atol, rtol=approx_rtol)
             how = "exact on the input and at this output" if exact else "interpolated on the input or at this output"
-            tol = tolerance_for(dname, exact, how=how, **over)
-            layer.tolerance = tol
+            layer.tolerance = tolerance_for(dname, exact, how=how, **over)
             out_x = rx.calls[n][0][1]
             if n not in rgx.calls:
                 layer.status = "error"
@@ -245,7 +246,10 @@ def trace_equivariance(
                     continue
                 b = oa(g, out_x)
                 a = oa.mask(out_gx)
-                figs = measure_error(_parts(a), _parts(b), dname, tol)
+                if not exact:  # the interpolation of the data bounds what a correct prefix can do
+                    floor = input_floor + _round_trip(oa, g, out_x, b)
+                    layer.tolerance = tolerance_for(dname, exact, how=how, interpolation_floor=floor, **over)
+                figs = measure_error(_parts(a), _parts(b), dname, layer.tolerance)
             except Exception as e:  # noqa: BLE001
                 layer.status, layer.reason = "error", f"comparing at this output failed: {_exception_text(e)}"
                 continue
@@ -288,9 +292,11 @@ def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: An
     h, y = io
     try:
         exact = bool(ia.is_exact(g)) and bool(oa.is_exact(g))
-        tol = tolerance_for(dname, exact, **(exact_over if exact else approx_over))
-        a = oa.mask(_caller(module)(ia(g, h)))
+        gh = ia(g, h)
+        a = oa.mask(_caller(module)(gh))
         b = oa(g, y)
+        floor = None if exact else _round_trip(ia, g, h, gh) + _round_trip(oa, g, y, b)
+        tol = tolerance_for(dname, exact, interpolation_floor=floor, **(exact_over if exact else approx_over))
         figs = measure_error(_parts(a), _parts(b), dname, tol)
     except Exception as e:  # noqa: BLE001 - the local figure is extra; the accumulated one stands
         layer.local_status = "error"

@@ -40,7 +40,7 @@ import torch
 from eqcheck import collect
 from eqcheck.errors import EqcheckError, InvalidArgument, check_one_of, check_positive_int
 from eqcheck.precision import compare_precision
-from eqcheck.result import CheckResult, ElementError
+from eqcheck.result import STATUSES, CheckResult, ElementError
 from eqcheck.tolerance import dtype_name, machine_epsilon, tolerance_for
 
 __all__ = [
@@ -490,6 +490,7 @@ def check_equivariance(
     name: str | None = None,
     model: str | None = None,
     stage: str | None = None,
+    expected: str | None = None,
     record: bool = True,
 ) -> CheckResult:
     """Measure ``f(rho_in(g) x)`` against ``rho_out(g) f(x)`` at many group elements ``g``.
@@ -523,15 +524,18 @@ def check_equivariance(
     - ``stochastic``: train-mode dropout makes ``f`` random: ``"untested"`` (default) reports so;
       ``"seeded"`` reseeds torch identically before every call (global RNG state restored).
     - ``precision``: also run in float32 and float64 and attach the rounding/structural verdict.
-    - ``name``, ``model``, ``stage``: labels for the report; ``record``: send the result to the
-      active :mod:`eqcheck.collect` recorder (the pytest plugin's).
+    - ``name``, ``model``, ``stage``: labels for the report; ``expected``: the status you expect
+      (``"failed"`` for a negative control), kept in the result so a report can tell an intended
+      failure from a bug; ``record``: send the result to the active :mod:`eqcheck.collect`
+      recorder (the pytest plugin's).
 
     **Errors.** With ``a = f(g.x)`` and ``b = g.f(x)`` per output entry ``i``: ``abs_max = max|a-b|``,
     ``rel_max = max|a-b| / max|b|`` (the worst entry against the output's scale, not entry by entry,
     which would blow up near zero), ``rel_mean = mean|a-b| / mean|b|``, ``rel_norm = ||a-b|| / ||b||``
     (Frobenius norms), ``eps_units = rel_max / eps(dtype)``, ``worst_index`` the worst entry.
     Exact elements pass when ``max|a-b| <= atol + rtol max|b|``; approximate ones when
-    ``||a-b|| <= atol sqrt(n) + rtol ||b||`` (see :mod:`eqcheck.tolerance`).
+    ``||a-b|| <= atol sqrt(n) + rtol ||b||``, where by default ``rtol`` is at least 1.5 times the
+    actions' own round-trip interpolation error on ``x`` and ``f(x)`` (see :mod:`eqcheck.tolerance`).
 
     Returns a :class:`~eqcheck.result.CheckResult`. Bad arguments (inputs that do not fit
     ``in_action``, unknown options) raise :class:`~eqcheck.errors.InvalidArgument` /
@@ -569,6 +573,7 @@ def check_equivariance(
         name=name or f"{_fn_name(fn)}: {_name_of(in_action)} -> {_name_of(out_action)}",
         group=group.name, in_action=_name_of(in_action), out_action=_name_of(out_action),
         dtype=dname, status="passed", model=model, stage=stage, mode=mode, seed=seed,
+        expected=None if expected is None else check_one_of(expected, STATUSES, "expected"),
     )
 
     # The module we run: cast (deep copy) when the dtype differs; train mode: deep copy too.
@@ -605,6 +610,18 @@ def check_equivariance(
     if record:
         collect.record(result)
     return result
+
+
+def _round_trip(action: Any, g: Any, z: Any, gz: Any) -> float:
+    """``||g^-1.(g.z) - z|| / ||z||`` (max over tensor parts): the action's own interpolation loss."""
+    back = _parts(action(g.inverse(), gz))
+    worst = 0.0
+    for t, ref in zip(back, _parts(action.mask(z))):
+        d, r = t.detach().to(torch.float64), ref.detach().to(torch.float64)
+        den = float(torch.linalg.vector_norm(r))
+        if den > 0:
+            worst = max(worst, float(torch.linalg.vector_norm(d - r)) / den)
+    return worst
 
 
 def _orbit(x: Any, in_action: Any, group: Any) -> Any:
@@ -674,17 +691,19 @@ def _run_check(run, x, in_action, out_action, refit, els, res, mode, orbit_batch
 
         for g in els:
             exact, how = _exactness(in_action, out_action, g)
-            over = exact_tol if exact else approx_tol
-            tol = tolerance_for(res.dtype, exact, how=how, **over)
-            e = ElementError(label=g.label, radians=g.radians, exact=exact, status="passed", tolerance=tol)
+            e = ElementError(label=g.label, radians=g.radians, exact=exact, status="passed")
             res.elements.append(e)
             res.group_elements.append(g)
             try:
                 xg = in_action(g, x)
                 b = out_action(g, y)
+                floor = None if exact else _round_trip(in_action, g, x, xg) + _round_trip(out_action, g, y, b)
             except Exception as exc:  # noqa: BLE001
+                e.tolerance = tolerance_for(res.dtype, exact, how=how, **(exact_tol if exact else approx_tol))
                 e.status, e.reason = "error", f"applying the action raised {_exception_text(exc)}"
                 continue
+            tol = e.tolerance = tolerance_for(res.dtype, exact, how=how, interpolation_floor=floor,
+                                              **(exact_tol if exact else approx_tol))
             try:
                 a = out_action.mask(forward(xg))
                 a_parts = _parts(a)

@@ -6,10 +6,11 @@ Registers the ``equivariance`` marker and the hypothesis profiles:
 * ``EQCHECK_PROFILE=thorough``: many examples, for nightly runs.
 
 Records every check: each test runs inside :func:`eqcheck.collect.recording` labelled with its node
-id, so every :class:`~eqcheck.CheckResult`, :class:`~eqcheck.TraceResult` and
+id (tests marked ``eqcheck_no_record`` excepted), so every :class:`~eqcheck.CheckResult`, :class:`~eqcheck.TraceResult` and
 :class:`~eqcheck.LieResult` made during the test (setup and teardown included) is kept. At the end
 of the session, when anything was recorded, ``<report dir>/results.json`` is written atomically
-(schema ``eqcheck.results/1``, docs/RESULTS_SCHEMA.md) and, if :mod:`eqcheck.report` is installed,
+(schema ``eqcheck.results/1``, docs/RESULTS_SCHEMA.md; each record also gets ``test_outcome``, the
+outcome of the test that made it) and, if :mod:`eqcheck.report` is installed,
 ``eqcheck.report.render(results, report_dir)`` writes ``index.html`` next to it. A run that records
 nothing (plain unit tests) leaves an earlier results.json alone.
 
@@ -53,6 +54,7 @@ class _EqcheckState:
         self.html: Path | None = None
         self.problem: str | None = None
         self.saved_defaults = {k: collect.get_default(k) for k in ("seed", "dtype")}
+        self.outcomes: dict[str, str] = {}
 
 
 def _register_hypothesis_profiles() -> None:
@@ -95,6 +97,11 @@ def pytest_configure(config: pytest.Config) -> None:
         "markers",
         "equivariance: an equivariance property suite (select with `pytest -m equivariance`)",
     )
+    config.addinivalue_line(
+        "markers",
+        "eqcheck_no_record: do not record this test's checks in results.json (e.g. eqcheck's own "
+        "unit tests, whose deliberately broken functions are no claim about the project)",
+    )
     _register_hypothesis_profiles()
     report_dir_opt = config.getoption("eqcheck_report_dir", None)
     no_report = config.getoption("eqcheck_no_report", False)
@@ -130,8 +137,23 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> 
     if state is None:
         yield
         return
+    if item.get_closest_marker("eqcheck_no_record") is not None:
+        with collect.recording(test=item.nodeid, into=collect.Collector()):  # recorded, then dropped
+            yield
+        return
     with collect.recording(test=item.nodeid, into=state.collector):
         yield
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Any:
+    outcome = yield
+    state = item.config.stash.get(_STATE, None)
+    report = outcome.get_result()
+    if state is not None and (report.when == "call" or report.outcome != "passed"):
+        previous = state.outcomes.get(item.nodeid)
+        if previous in (None, "passed"):  # the first non-passing phase wins
+            state.outcomes[item.nodeid] = report.outcome
 
 
 @pytest.fixture
@@ -147,6 +169,10 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     if hasattr(session.config, "workerinput"):  # a pytest-xdist worker: the controller writes
         return
     payload = state.collector.payload(collect.environment(seed=state.seed, cwd=session.config.rootpath))
+    for section in collect.SECTIONS:  # the outcome of the test that made each record
+        for entry in payload[section]:
+            if entry.get("test") in state.outcomes:
+                entry["test_outcome"] = state.outcomes[entry["test"]]
     state.written = collect.write_results(state.report_dir / "results.json", payload)
     try:
         from eqcheck import report
@@ -169,7 +195,13 @@ def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pyte
     if state is None or state.written is None:
         return
     counts = state.collector.counts()
-    tally = ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) or "no checks"
+    expected = {}
+    for c in state.collector.checks:
+        if c.get("expected") is not None and c.get("expected") == c.get("status") and c["status"] != "passed":
+            expected[c["status"]] = expected.get(c["status"], 0) + 1
+    tally = ", ".join(
+        f"{n} {s}" + (f" ({expected[s]} expected)" if s in expected else "") for s, n in sorted(counts.items())
+    ) or "no checks"
     extra = []
     for section in ("traces", "lie", "curves"):
         n = len(state.collector.sections[section])

@@ -190,7 +190,8 @@ class CheckResult:
     beyond), ``"untested"`` (the check could not be made; ``reason`` says why), ``"error"`` (the
     module raised, returned NaN/Inf or changed shape; ``reason`` says which). Exact and approximate
     elements are in :attr:`exact_elements` and :attr:`approximate_elements`, with separate
-    summaries in the JSON form.
+    summaries in the JSON form. ``expected``: the status the caller expects, when it says (e.g.
+    ``"failed"`` for a negative control), so a report can tell an intended failure from a bug.
     """
 
     name: str
@@ -207,6 +208,7 @@ class CheckResult:
     stage: str | None = None
     mode: str = "eval"
     seed: int | None = None
+    expected: str | None = None
     #: The group elements checked, in the order of ``elements`` (not part of the JSON form).
     group_elements: list[Any] = dataclasses.field(default_factory=list, repr=False, compare=False)
 
@@ -280,6 +282,7 @@ class CheckResult:
             "dtype": self.dtype,
             "mode": self.mode,
             "seed": self.seed,
+            "expected": self.expected,
             "status": self.status,
             "reason": self.reason,
             "tolerance": None if w is None or w.tolerance is None else w.tolerance.to_json(),
@@ -323,6 +326,7 @@ class CheckResult:
             stage=d.get("stage"),
             mode=d.get("mode", "eval"),
             seed=d.get("seed"),
+            expected=d.get("expected"),
         )
 
 

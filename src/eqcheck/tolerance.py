@@ -37,7 +37,15 @@ from typing import Any
 
 from eqcheck.errors import InvalidArgument, check_finite_float, check_one_of
 
-__all__ = ["Tolerance", "EXACT", "APPROXIMATE", "machine_epsilon", "tolerance_for", "dtype_name"]
+__all__ = [
+    "Tolerance",
+    "EXACT",
+    "APPROXIMATE",
+    "INTERPOLATION_FACTOR",
+    "machine_epsilon",
+    "tolerance_for",
+    "dtype_name",
+]
 
 #: Machine epsilon (spacing of floats at 1.0) per dtype name.
 _EPS = {
@@ -57,15 +65,20 @@ EXACT: dict[str, tuple[float, float]] = {
 }
 
 #: Defaults for approximate elements (interpolated rotations): (atol, rtol), metric "norm".
-#: A correct C8 network shows 10-20 % norm-relative error at 45 degrees on a 33x33 grid
-#: (ENVIRONMENT.md); broken ones are far beyond 50 %. This only flags gross breakage: pass explicit
-#: ``approx_rtol`` when you know your network's interpolation floor.
+#: A correct C8 network shows 10-40 % norm-relative error at 45 degrees on 17x17 to 33x33 grids
+#: (smooth inputs, ENVIRONMENT.md: ~18 %), and up to ~80 % on uniform noise, whose interpolation
+#: loses most of the signal. The bound is ``max(rtol, INTERPOLATION_FACTOR * floor)`` where
+#: ``floor`` is the actions' own round-trip error on the data checked (see :func:`tolerance_for`).
+#: This only flags gross breakage: pass ``approx_rtol`` when you know your network's floor.
 APPROXIMATE: dict[str, tuple[float, float]] = {
     "float16": (1e-3, 0.5),
     "bfloat16": (1e-2, 0.5),
     "float32": (1e-6, 0.5),
     "float64": (1e-12, 0.5),
 }
+
+#: Approximate elements may err by this multiple of the actions' round-trip interpolation error.
+INTERPOLATION_FACTOR = 1.5
 
 
 def dtype_name(dtype: Any) -> str:
@@ -139,6 +152,7 @@ def tolerance_for(
     rtol: float | None = None,
     how: str = "",
     built_in: Any = None,
+    interpolation_floor: float | None = None,
 ) -> Tolerance:
     """The tolerance for one group element.
 
@@ -152,6 +166,10 @@ def tolerance_for(
       up (e.g. float32 -> float64). Its parameters, and cached bases (escnn samples its kernel bases
       in float32), then hold that dtype's rounding, which no float64 arithmetic removes, so an exact
       element gets the tolerance of ``built_in``.
+    - ``interpolation_floor``: for an approximate element ``g``, the actions' own error on the data,
+      ``||g^-1.(g.x) - x|| / ||x||`` on the input plus the same on the output ``f(x)``. A correct
+      network cannot beat the interpolation of the data it is checked on, so the default ``rtol``
+      becomes ``max(rtol, INTERPOLATION_FACTOR * floor)`` (a user's ``rtol`` is kept as given).
 
     >>> tolerance_for("float32", True).why
     'float32, exact element: rounding only (default atol=1e-06, rtol=0.0001, about 839 eps)'
@@ -175,6 +193,11 @@ def tolerance_for(
         reason = "rounding only"
     else:
         reason = "the action interpolates, loose bound for gross breakage only"
+        if interpolation_floor is not None and rtol is None:
+            floor = check_finite_float(interpolation_floor, "interpolation_floor")
+            reason += (f"; the actions' own round-trip interpolation error on these data is {floor:.3g}, "
+                       f"allowed {INTERPOLATION_FACTOR:g}x that or {d_rtol:g}, whichever is larger")
+            d_rtol = max(d_rtol, INTERPOLATION_FACTOR * floor)
     overridden = [k for k, v in (("atol", atol), ("rtol", rtol)) if v is not None]
     a = d_atol if atol is None else check_finite_float(atol, "atol")
     r = d_rtol if rtol is None else check_finite_float(rtol, "rtol")

@@ -9,6 +9,9 @@ from torch import nn
 from controls import VectorBias, escnn_c8_stack
 from eqcheck import C, ImageRotation, InvalidArgument, RepAction, SO2, TraceResult, irrep, trace_equivariance
 
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
+
 
 def _img(s=17, b=2, seed=0):
     return torch.rand(b, 1, s, s, generator=torch.Generator().manual_seed(seed))

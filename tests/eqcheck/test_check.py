@@ -26,6 +26,9 @@ from eqcheck import (
 from eqcheck.check import default_elements, measure_error, module_mode
 from eqcheck.tolerance import tolerance_for
 
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
+
 ROT4 = ImageRotation(C(4))
 ROT8 = ImageRotation(C(8))
 

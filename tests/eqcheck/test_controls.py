@@ -10,7 +10,9 @@ from eqcheck import check_equivariance
 
 
 def _run(c: Control):
-    return check_equivariance(c.fn, c.inputs, c.in_action, c.out_action, c.elements, name=c.name, **c.kwargs)
+    return check_equivariance(c.fn, c.inputs, c.in_action, c.out_action, c.elements, name=c.name,
+                              stage="negative control" if c.expect != "passed" else "positive control",
+                              expected=c.expect, **c.kwargs)
 
 
 @pytest.mark.parametrize("make", NEGATIVE, ids=[f.__name__ for f in NEGATIVE])

@@ -6,7 +6,12 @@ import subprocess
 import sys
 import types
 
+import pytest
+
 import eqcheck
+
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
 
 
 def test_all_lists_exactly_the_public_names():

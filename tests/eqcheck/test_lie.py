@@ -12,6 +12,9 @@ from controls import escnn_c8_stack
 from eqcheck import C, ImageRotation, InvalidArgument, LieResult, lie_derivative, lie_derivative_layers, recording
 from eqcheck.lie import rotate_continuous
 
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
+
 
 def _smooth(s: int = 33) -> torch.Tensor:
     """A smooth float64 image (3 channels): interpolation error is small on it."""

@@ -7,6 +7,7 @@ import json
 import pytest
 
 CHECKS = """
+import pytest
 import torch
 import eqcheck
 from eqcheck import C, ImageRotation, check_equivariance
@@ -21,7 +22,7 @@ def test_good():
 
 def test_bad_and_traced():
     r = check_equivariance(lambda x: x[..., 0:1, :].expand_as(x).clone(), torch.rand(1, 1, 5, 5), ROT, ROT,
-                           name="first row")
+                           name="first row", expected="failed")
     assert r.status == "failed"
     eqcheck.trace_equivariance(torch.nn.Identity(), torch.rand(1, 1, 5, 5), C(4).element(index=1),
                                in_action=ROT)
@@ -32,6 +33,11 @@ def test_defaults_reach_the_checks(eqcheck_seed):
     act = RepAction(irrep(SO2(), 1))
     r = check_equivariance(lambda v: v, torch.randn(2, 2), act, act, name="seeded", n_samples=2)
     assert r.seed == eqcheck_seed
+
+
+@pytest.mark.eqcheck_no_record
+def test_unrecorded():
+    assert check_equivariance(lambda x: x, torch.rand(1, 1, 5, 5), ROT, ROT, name="hidden").passed
 """
 
 
@@ -43,7 +49,7 @@ def test_results_json_is_written_with_every_check(pytester):
     pytester.makepyfile(test_checks=CHECKS)
     res = pytester.runpytest_subprocess("--eqcheck-report-dir", "out", "--eqcheck-seed", "7",
                                         "--eqcheck-dtype", "float64", "-p", "no:cacheprovider")
-    res.assert_outcomes(passed=3)
+    res.assert_outcomes(passed=4)
     doc = _results(pytester)
     assert doc["schema"] == "eqcheck.results/1"
     env = doc["environment"]
@@ -59,7 +65,9 @@ def test_results_json_is_written_with_every_check(pytester):
     assert len(doc["traces"]) == 1 and doc["traces"][0]["test"] == "test_checks.py::test_bad_and_traced"
     for section in ("curves", "lie", "meshes", "training"):
         assert section in doc
-    res.stdout.fnmatch_lines(["eqcheck: 3 checks (1 failed, 2 passed), 1 traces -> *results.json"])
+    assert by_name["first row"]["expected"] == "failed"
+    assert by_name["double"]["test_outcome"] == "passed" and doc["traces"][0]["test_outcome"] == "passed"
+    res.stdout.fnmatch_lines(["eqcheck: 3 checks (1 failed (1 expected), 2 passed), 1 traces -> *results.json"])
     assert not list((pytester.path / "out").glob(".results.json.*"))  # no temp file left behind
 
 
@@ -83,7 +91,7 @@ def test_inner_sessions_do_not_leak_their_defaults(pytester):
 def test_no_report_writes_nothing(pytester):
     pytester.makepyfile(test_checks=CHECKS)
     res = pytester.runpytest_inprocess("--eqcheck-no-report", "-k", "good")
-    res.assert_outcomes(passed=1, deselected=2)
+    res.assert_outcomes(passed=1, deselected=3)
     assert not (pytester.path / "reports").exists()
 
 

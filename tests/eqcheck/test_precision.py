@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 from torch import nn
 
 from controls import escnn_c8_stack
 from eqcheck import C, FieldTypeAction, ImageRotation, compare_precision
 from eqcheck.precision import FLOAT64_FLOOR, STORED_FLOAT32_FLOOR, classify
+
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
 
 
 def test_classify_rules():

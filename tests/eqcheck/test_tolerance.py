@@ -10,6 +10,9 @@ import torch
 from eqcheck import InvalidArgument, Tolerance, machine_epsilon, tolerance_for
 from eqcheck.tolerance import APPROXIMATE, EXACT, dtype_name
 
+# eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
+pytestmark = pytest.mark.eqcheck_no_record
+
 
 def test_machine_epsilon_and_dtype_names():
     assert machine_epsilon(torch.float32) == 2.0**-23 == torch.finfo(torch.float32).eps
@@ -66,3 +69,27 @@ def test_bounds_and_validation():
     with pytest.raises(InvalidArgument, match="metric"):
         Tolerance(atol=0.0, rtol=0.1, why="", metric="rms")
     assert Tolerance.from_json(n.to_json()) == n
+
+
+def test_approximate_tolerance_follows_the_interpolation_floor_of_the_data():
+    from eqcheck.tolerance import INTERPOLATION_FACTOR
+
+    low = tolerance_for("float32", False, interpolation_floor=0.01)
+    assert low.rtol == APPROXIMATE["float32"][1]  # never stricter than the default
+    high = tolerance_for("float32", False, interpolation_floor=0.8)
+    assert high.rtol == pytest.approx(INTERPOLATION_FACTOR * 0.8)
+    assert "round-trip interpolation error on these data is 0.8" in high.why
+    assert tolerance_for("float32", False, rtol=0.1, interpolation_floor=0.8).rtol == 0.1  # user's wins
+
+
+def test_check_uses_the_floor_so_noise_does_not_fail_a_correct_network():
+    from controls import escnn_c8_stack
+    from eqcheck import check_equivariance
+
+    net = escnn_c8_stack(fields=2, size=17)
+    noise = torch.rand(2, 1, 17, 17, generator=torch.Generator().manual_seed(0))
+    r = check_equivariance(net, noise)
+    assert r.passed, [(e.label, e.rel_norm, e.tolerance.rtol) for e in r.elements]
+    assert all("round-trip" in e.tolerance.why for e in r.approximate_elements)
+    # The floor is measured, not assumed: noise interpolates far worse than a smooth image.
+    assert max(e.tolerance.rtol for e in r.approximate_elements) > APPROXIMATE["float32"][1]
