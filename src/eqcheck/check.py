@@ -604,7 +604,7 @@ def check_equivariance(
                         dict(atol=approx_atol, rtol=approx_rtol, built_in=built_in))
     if precision and result.status in ("passed", "failed"):
         result.precision = compare_precision(
-            fn, inputs, in_action, out_action, elements=els, mode=mode, orbit_batch=orbit_batch,
+            fn, inputs, in_decl, out_decl, elements=els, mode=mode, orbit_batch=orbit_batch,
             stochastic=stochastic, seed=seed,
         )
     if record:

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from eqcheck.actions import FieldTypeAction, ImageRotation, PointsRotation, RepAction
+from eqcheck.actions import ImageRotation, PointsRotation, RepAction
 from eqcheck.groups import SO2, SO3, C
 from eqcheck.representations import irrep, regular
 

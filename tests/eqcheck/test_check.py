@@ -378,3 +378,20 @@ def test_batchnorm_without_running_stats_uses_batch_statistics_even_in_eval():
     assert r.status == "untested" and "batch statistics" in r.reason
     r = check_equivariance(bn, _img(b=3), ROT4, ROT4)  # an orbit batch is built automatically
     assert r.passed and "orbit batch of 12" in r.reason
+
+
+def test_bare_representations_act_on_the_trailing_axes_that_fit():
+    from eqcheck import SO3, vector
+
+    rep = 4 * vector(SO3())
+
+    class Points(nn.Module):
+        in_rep = out_rep = rep  # declared as a bare representation of dimension 12
+
+        def forward(self, p):  # (B, 4, 3)
+            return 2 * p
+
+    x = torch.randn(2, 4, 3, dtype=torch.float64)
+    r = check_equivariance(Points(), x, n_samples=2, precision=True)
+    assert r.passed and "shape" not in r.reason
+    assert r.precision.verdict == "rounding"
