@@ -113,6 +113,46 @@ def _rho64(rep: Any, M: np.ndarray) -> np.ndarray:
         return np.asarray(rep.rho_dense(M), dtype=np.float64)
 
 
+#: The largest rep whose emlp ``rho_dense`` is evaluated to cross-check ``_rho64``: emlp compiles a
+#: jax program per rep, seconds each for the decoder's 954 V; larger sums are checked part by part.
+_CROSS_CHECK_MAX_DIM = 64
+_CROSS_CHECKED: set[str] = set()
+
+
+def _leaves(rep: Any) -> list[Any]:
+    """The distinct summands of an emlp sum rep (the rep itself for anything else)."""
+    from emlp.reps import product_sum_reps as ps
+
+    if isinstance(rep, ps.SumRep) and rep.size() > _CROSS_CHECK_MAX_DIM:
+        out = []
+        for r in rep.reps:
+            out.extend(_leaves(r))
+        return out
+    return [rep]
+
+
+def _cross_check(rep: Any, M: np.ndarray, name: str, label: str) -> None:
+    """Check ``_rho64`` against emlp's own ``rho_dense`` at one element, once per distinct rep
+    (module-wide: per-layer blame builds many actions over the same reps). Sums larger than
+    ``_CROSS_CHECK_MAX_DIM`` are checked summand by summand; their assembly (block diagonal in
+    emlp's ``invperm`` order) is what the tests compare on small sums."""
+    for leaf in _leaves(rep):
+        key = f"{leaf!r}@{getattr(leaf, 'G', None)!r}"
+        if key in _CROSS_CHECKED or leaf.size() > 4 * _CROSS_CHECK_MAX_DIM:
+            continue
+        ours = _rho64(leaf, M)
+        with _x64():
+            theirs = np.asarray(leaf.rho_dense(M), dtype=np.float64)
+        err = float(np.abs(ours - theirs).max()) if ours.shape == theirs.shape else math.inf
+        if err > 1e-4:
+            raise EqcheckError(
+                f"{name}: eqcheck's float64 evaluation of the emlp rep {leaf!r} disagrees with emlp's "
+                f"rho_dense at {label} (max difference {err:.3g}); this is a bug in eqcheck's emlp "
+                f"adapter, please report it"
+            )
+        _CROSS_CHECKED.add(key)
+
+
 def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
     n = sum(b.shape[0] for b in blocks)
     out = np.zeros((n, n))
@@ -251,15 +291,7 @@ class RepAction(Action):
             M = h.matrix.numpy()
         out = _rho64(self.rep, M)
         if not self._cross_checked:
-            with _x64():
-                theirs = np.asarray(self.rep.rho_dense(M), dtype=np.float64)
-            err = float(np.abs(out - theirs).max()) if out.shape == theirs.shape else math.inf
-            if err > 1e-4:
-                raise EqcheckError(
-                    f"{self.name}: eqcheck's float64 evaluation of the emlp rep disagrees with emlp's "
-                    f"rho_dense at {g.label} (max difference {err:.3g}); this is a bug in eqcheck's emlp "
-                    f"adapter, please report it"
-                )
+            _cross_check(self.rep, M, self.name, g.label)
             self._cross_checked = True
         return torch.from_numpy(np.array(out, dtype=np.float64, copy=True))
 

@@ -141,6 +141,21 @@ def test_cross_check_against_emlp_catches_a_wrong_evaluation(monkeypatch):
     from eqcheck.errors import EqcheckError
 
     monkeypatch.setattr(reps_module, "_rho64", lambda rep, M: np.asarray(M).T)
+    monkeypatch.setattr(reps_module, "_CROSS_CHECKED", set())  # the check runs once per rep
     act = RepAction(V(emlp_groups.SO(3)))
+    with pytest.raises(EqcheckError, match="disagrees with emlp's rho_dense"):
+        act.matrix(SO3().element(degrees=30, axis=(1, 1, 0)))
+
+
+def test_large_sums_are_cross_checked_part_by_part(monkeypatch):
+    """A wrong evaluation inside a large sum (954 V, the decoder's output) is still caught, through
+    its summands, without evaluating emlp's dense 2862 x 2862 matrix."""
+    import eqcheck.actions.reps as reps_module
+    from eqcheck.errors import EqcheckError
+
+    monkeypatch.setattr(reps_module, "_CROSS_CHECKED", set())
+    real = reps_module._rho64
+    monkeypatch.setattr(reps_module, "_rho64", lambda rep, M: real(rep, np.asarray(M).T))
+    act = RepAction((954 * V)(emlp_groups.SO(3)))
     with pytest.raises(EqcheckError, match="disagrees with emlp's rho_dense"):
         act.matrix(SO3().element(degrees=30, axis=(1, 1, 0)))

@@ -1,0 +1,170 @@
+"""End to end: rotating the image rotates the predicted mesh about the camera axis.
+
+``M(rot_ccw(x, k * 90 deg)) == M(x) Rz(-k * 90 deg)^T`` in the camera frame (x right, y down, z
+forward; docs/CONVENTIONS.md and the renderer's own convention test), exact for the C4 elements,
+approximate for the odd multiples of 45 degrees. The MLP and GNN baselines are measured with the
+same checks and must fail them: that shows the checks discriminate.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+
+import eqcheck
+from eqcheck import C, SO2, ImageToMesh
+from eqcheck.collect import record_entry
+from eqcheck.strategies import exact_elements
+
+pytestmark = pytest.mark.equivariance
+
+C8 = C(8)
+LAW = ImageToMesh(C8)
+LAW_DISC = ImageToMesh(C8, mask="circle")
+
+
+def rz_camera(theta: float, dtype=torch.float32) -> torch.Tensor:
+    """The camera-frame matrix of the image rotation by theta: Rz(-theta)."""
+    c, s = math.cos(-theta), math.sin(-theta)
+    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype)
+
+
+@given(g=exact_elements(LAW.image), seed=st.integers(0, 2**16))
+def test_model_exact_at_quarter_turns(emlp_model, g, seed):
+    x = torch.rand(2, 3, 32, 32, generator=torch.Generator().manual_seed(seed))
+    eqcheck.assert_equivariant(emlp_model, x, LAW.image, LAW.points, elements=[g], model="EMLP",
+                               stage="end to end", name="EMLP: image -> mesh (C4 elements)")
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_model_exact_in_both_precisions(emlp_model, dtype):
+    x = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(7))
+    eqcheck.assert_equivariant(emlp_model, x, LAW.image, LAW.points, elements=[0, 2, 4, 6], dtype=dtype,
+                               model="EMLP", stage="end to end", name=f"EMLP: image -> mesh ({dtype})")
+
+
+def test_model_rounding_not_breakage(emlp_model):
+    x = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(8))
+    p = eqcheck.compare_precision(emlp_model, x, LAW.image, LAW.points, elements=[2, 4, 6])
+    assert p.verdict == "rounding", p
+
+
+def test_negative_control_shifted_origin_fails(emlp_model):
+    """The authors' normalisation ``x -> (x + 16.87) / 67.14 - 0.5`` undone about the wrong
+    origin leaves a constant offset on the output: the rotation axis moves off the optical axis.
+    The same check that passes above must fail here."""
+    offset = torch.tensor([16.87, 16.87, 16.87]) - 0.5 * 67.14
+
+    def shifted(x):
+        return emlp_model(x) + offset
+
+    x = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(9))
+    r = eqcheck.check_equivariance(shifted, x, LAW.image, LAW.points, elements=[2, 4, 6], record=False)
+    assert r.status == "failed" and min(e.rel_max for e in r.elements) > 1e-2, eqcheck.format_result(r)
+
+
+@pytest.mark.parametrize("name", ["MLP", "GNN"])
+def test_baselines_are_not_equivariant(baselines, name):
+    x = torch.rand(2, 3, 32, 32, generator=torch.Generator().manual_seed(10))
+    r = eqcheck.check_equivariance(baselines[name], x, LAW.image, LAW.points, elements=[2, 4, 6],
+                                   model=name, stage="end to end", name=f"{name}: image -> mesh (C4 elements)")
+    assert r.status == "failed"
+    assert min(e.rel_norm for e in r.elements) > 0.1, eqcheck.format_result(r)
+
+
+def test_error_versus_angle_emlp_against_baselines(emlp_model, baselines, smooth_images):
+    """The report's curve over 0..360 degrees: the EMLP dips to rounding at multiples of 90
+    degrees; the baselines do not dip at all."""
+    so2 = SO2()
+    image = ImageToMesh(so2, mask="circle").image
+    x = image.mask(smooth_images(1, 32, seed=11))
+    angles = list(range(0, 361, 15))
+    curves = {}
+    with torch.no_grad():
+        for name, model in {"EMLP": emlp_model, **baselines}.items():
+            base = model(x)
+            errs = []
+            for a in angles:
+                g = so2.element(degrees=a)
+                lhs = model(image(g, x))
+                rhs = base @ rz_camera(math.radians(a)).T
+                errs.append(float((lhs - rhs).norm() / rhs.norm()))
+            curves[name] = errs
+            record_entry("curves", {"name": "whole model error vs angle", "model": name, "stage": "end to end",
+                                    "dtype": "float32", "angles_deg": angles, "rel_error": errs})
+    quarter = [i for i, a in enumerate(angles) if a % 90 == 0]
+    assert max(curves["EMLP"][i] for i in quarter) < 1e-4
+    for name in baselines:
+        assert min(curves[name][i] for i in quarter if angles[i] % 360 != 0) > 0.1
+
+
+def test_per_layer_blame_names_the_broken_stage(emlp_model):
+    """trace_equivariance reads every stage's declared representation; breaking the decoder (a
+    fixed offset added after it) must be blamed on the decoder, with the stages before it clean."""
+    x = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(12))
+    good = eqcheck.trace_equivariance(emlp_model, x, C8.element(index=2), in_action=LAW.image, model_name="EMLP",
+                                      name="EMLP per-layer, C8[2] (90°)")
+    assert good.first_failure is None, good
+
+    broken = copy.deepcopy(emlp_model)
+    inner = broken.decoder
+    offset = torch.randn(inner.out_points, 3, generator=torch.Generator().manual_seed(13))
+
+    class Offset(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.inner = inner
+            self.in_rep, self.out_rep = inner.in_rep, inner.out_rep
+            self.in_points, self.out_points = inner.in_points, inner.out_points
+
+        def forward(self, v):
+            return self.inner(v) + offset
+
+    broken.stages["decoder"] = Offset()
+    bad = eqcheck.trace_equivariance(broken, x, C8.element(index=2), in_action=LAW.image, model_name="EMLP (broken decoder)",
+                                     name="EMLP with a fixed offset after the decoder, C8[2] (90°)")
+    assert bad.first_failure is not None and "decoder" in bad.first_failure, bad
+
+
+def test_still_equivariant_after_optimiser_steps(emlp_model):
+    """Equivariance is architectural: a few Adam steps on a random target leave it intact."""
+    model = copy.deepcopy(emlp_model).train()
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    g = torch.Generator().manual_seed(14)
+    x, target = torch.rand(4, 3, 32, 32, generator=g), 50 * torch.randn(4, 954, 3, generator=g)
+    losses = []
+    for _ in range(3):
+        opt.zero_grad()
+        loss = ((model(x) - target) ** 2).mean()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0]
+    eqcheck.assert_equivariant(model.eval(), x[:1], LAW.image, LAW.points, elements=[0, 2, 4, 6], model="EMLP",
+                               stage="end to end", name="EMLP after 3 Adam steps (C4 elements)")
+
+
+def test_lie_derivative_of_each_model_is_a_converged_derivative(emlp_model, baselines, smooth_images):
+    """The local (continuous-rotation) equivariance error of Gruver et al. 2023, mean |Lf| of the
+    mesh output relative to mean |f|. None of these models is SO(2)-equivariant (the EMLP is C8-
+    equivariant, which says nothing about t -> 0), so no ordering is asserted; the figures go to
+    the report. Asserted: the finite-difference estimate has converged (halving the step changes
+    it by less than a factor 1.5), i.e. it measures a derivative, not rounding or resampling."""
+    x = smooth_images(1, 32, seed=15).double()
+
+    def rho_out(t):
+        return rz_camera(t, dtype=torch.float64)
+
+    for name, model in {"EMLP": emlp_model, **baselines}.items():
+        with torch.no_grad():
+            scale = float(copy.deepcopy(model).double()(x).abs().mean())
+        values = [eqcheck.lie_derivative(model, x, out="features", fibre=rho_out, step=h, dtype="float64",
+                                         model=name, layer="(model)", record=(h == 1e-2)).value / scale
+                  for h in (1e-2, 5e-3)]
+        assert math.isfinite(values[0]) and values[0] > 0
+        assert 1 / 1.5 < values[0] / values[1] < 1.5, (name, values)
