@@ -24,9 +24,11 @@ Differences from emlp: ``sigma`` is drawn without replacement (emlp draws with r
 stored as a buffer (saved in checkpoints), and ``P`` starts with variance ``1 / sum_a m_a S_ba d^a``
 instead of 1 so that wide layers stay O(1) at initialisation; the forward scale 0.1 is emlp's.
 
-Shapes: ``(..., rep_in.size()) -> (..., rep_out.size())``. Computation per block: one batched
-matmul ``(N, m, d^a) x (N, d^a, S d^b) -> (N, m, S d^b)`` and one GEMM with ``P`` of shape
-``(n, m S)`` against all ``N d^b`` columns at once: no dense ``W(x)`` is formed.
+Shapes: ``(..., rep_in.size()) -> (..., rep_out.size())``. Computation per block, on component-major
+features ``(N, d^r, m_r)``: one small batched matmul
+``u[n, (p, s), c] = sum_q mat_s(x)[n, p, q] x_a[n, q, c]`` and one GEMM
+``(N d^b, S m) x (S m, n_b)`` that reads every coefficient of ``P`` once; no dense ``W(x)`` is
+formed.
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ class EquivariantBilinear(nn.Module):
                 s = min(counts_in[tau], self.layout_in.dim(tau))
                 chosen = torch.randperm(counts_in[tau], generator=generator)[:s].sort().values
                 self.register_buffer(f"select_{r_in}to{r_out}", chosen)
-                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(n, m, s))
+                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(s, m, n))
                 self._blocks.append((r_in, r_out, s))
         self.reset_parameters(generator=generator)
 
@@ -105,39 +107,36 @@ class EquivariantBilinear(nn.Module):
         return sum(self.layout_out.counts[b] * self.layout_in.counts[a] * s for a, b, s in self._blocks)
 
     def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
-        """``{rank: (N, m, d**r)}`` -> ``{rank: (N, n, d**r)}`` in the grouped layouts."""
+        """``{rank: (N, d**r, m)}`` -> ``{rank: (N, d**r, n)}`` (component-major groups)."""
         ref = next(iter(groups.values()))
         n_batch = ref.shape[0]
         d = self.layout_in.d
-        out: dict[int, torch.Tensor] = {}
+        acc: dict[int, torch.Tensor] = {}
         for r_in, r_out, s in self._blocks:
-            tau, d_in, d_out = r_in + r_out, d**r_in, d**r_out
+            d_in, d_out = d**r_in, d**r_out
             sel = getattr(self, f"select_{r_in}to{r_out}")
-            mats = groups[tau].index_select(1, sel).reshape(n_batch, s, d_out, d_in)
-            x = groups[r_in]  # (N, m, d_in)
-            m = x.shape[1]
-            # u[(c, s), (N, p)] = sum_q mat_s[N, p, q] x[N, c, q]; then y = P @ u (one GEMM)
-            u = torch.bmm(x, mats.permute(0, 3, 1, 2).reshape(n_batch, d_in, s * d_out))  # (N, m, s*d_out)
-            u = u.reshape(n_batch, m, s, d_out).permute(1, 2, 0, 3).reshape(m * s, n_batch * d_out)
-            coef = self.weights[f"{r_in}to{r_out}"]
-            y = torch.mm(coef.reshape(coef.shape[0], m * s), u)  # (n, N*d_out)
-            out[r_out] = y if r_out not in out else out[r_out] + y
-        result = {}
+            # mat_s[n, p, q] = x_{a+b}[n, (p, q), sigma_s], laid out as (N, (p, s), q)
+            mats = groups[r_in + r_out].index_select(2, sel).reshape(n_batch, d_out, d_in, s)
+            mats = mats.transpose(2, 3).reshape(n_batch, d_out * s, d_in)
+            x = groups[r_in]  # (N, d_in, m)
+            m = x.shape[2]
+            u = mats * x if d_in == 1 else torch.bmm(mats, x)  # (N, d_out*s, m)
+            u = u.reshape(n_batch * d_out, s * m)
+            coef = self.weights[f"{r_in}to{r_out}"].reshape(s * m, -1)
+            acc[r_out] = torch.mm(u, coef) if r_out not in acc else torch.addmm(acc[r_out], u, coef)
+        out = {}
         for r_out, n in self.layout_out.counts.items():
-            y = out.get(r_out)
-            if y is None:
-                result[r_out] = ref.new_zeros(n_batch, n, d**r_out)
+            if r_out in acc:
+                out[r_out] = (self.scale * acc[r_out]).reshape(n_batch, d**r_out, n)
             else:
-                result[r_out] = (self.scale * y).reshape(n, n_batch, d**r_out).transpose(0, 1)
-        return result
+                out[r_out] = ref.new_zeros(n_batch, d**r_out, n)
+        return out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(..., rep_in.size())`` -> ``(..., rep_out.size())``."""
         ref = next(iter(self.parameters()), None)
         check_features(x, self.layout_in.size, x if ref is None else ref, type(self).__name__)
-        lead = x.shape[:-1]
-        y = self.layout_out.merge(self.forward_groups(self.layout_in.split(x.reshape(-1, x.shape[-1]))))
-        return y.reshape(*lead, -1)
+        return self.layout_out.from_groups(self.forward_groups(self.layout_in.to_groups(x)), x.shape[:-1])
 
     def extra_repr(self) -> str:
         return f"{self.layout_in} -> {self.layout_out}, scale={self.scale}, free_dim={self.free_dim}"

@@ -30,7 +30,7 @@ Example::
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import torch
 from torch import nn
@@ -57,9 +57,18 @@ class EMLPBlock(nn.Module):
         self.in_rep = self.linear.in_rep
         self.out_rep = self.nonlinearity.out_rep
 
+    def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
+        """Component-major groups ``{rank: (N, d**r, m)}`` in and out (see :mod:`.layout`)."""
+        lin = self.linear.forward_groups(groups)
+        bil = self.bilinear.forward_groups(lin)
+        return self.nonlinearity.forward_groups({r: lin[r] + bil[r] for r in lin})
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        lin = self.linear(x)
-        return self.nonlinearity(lin + self.bilinear(lin))
+        """``(..., in_rep.size())`` -> ``(..., out_rep.size())``."""
+        layout_in = self.linear.layout_in
+        check_features(x, layout_in.size, next(self.parameters()), type(self).__name__)
+        out = self.forward_groups(layout_in.to_groups(x))
+        return self.nonlinearity.layout_out.from_groups(out, x.shape[:-1])
 
 
 class EMLP(nn.Module):
@@ -107,10 +116,20 @@ class EMLP(nn.Module):
         self.in_rep = self.layout_in.to_emlp()
         self.out_rep = self.layout_out.to_emlp()
 
+    def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
+        """Component-major groups ``{rank: (N, d**r, m)}`` of ``rep_in`` -> those of ``rep_out``.
+
+        The layers are chained through their ``forward_groups`` (no flattening in between), so
+        forward hooks on the inner layers do not fire; hook the EMLP itself.
+        """
+        for layer in self.network:
+            groups = layer.forward_groups(groups)
+        return groups
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(..., rep_in.size())`` -> ``(..., rep_out.size())``."""
         check_features(x, self.layout_in.size, next(self.parameters()), type(self).__name__)
-        return self.network(x)
+        return self.layout_out.from_groups(self.forward_groups(self.layout_in.to_groups(x)), x.shape[:-1])
 
     def extra_repr(self) -> str:
         return f"{self.layout_in} -> {self.layout_out}, {len(self.hidden_layouts)} gated blocks"

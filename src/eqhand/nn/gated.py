@@ -70,24 +70,24 @@ class GatedNonlinearity(nn.Module):
         self.out_rep = self.layout_out.to_emlp()
 
     def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
-        """``{rank: (N, m, d**r)}`` of ``gated(rep)`` -> the same of ``rep``."""
-        scalars = groups[0]
+        """``{rank: (N, d**r, m)}`` of ``gated(rep)`` -> the same of ``rep`` (component-major)."""
+        scalars = groups[0]  # (N, 1, m_0 + gates)
         m0 = self.layout_out.counts.get(0, 0)
         out: dict[int, torch.Tensor] = {}
         if m0:
-            out[0] = F.silu(scalars[..., :m0, :])
+            out[0] = F.silu(scalars[..., :m0])
         offset = m0
         for r, m in self.layout_out.counts.items():
             if r == 0:
                 continue
-            out[r] = groups[r] * torch.sigmoid(scalars[..., offset : offset + m, :])
+            out[r] = groups[r] * torch.sigmoid(scalars[..., offset : offset + m])
             offset += m
         return {r: out[r] for r in self.layout_out.counts}
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(..., gated(rep).size())`` -> ``(..., rep.size())``."""
         check_features(x, self.layout_in.size, x, type(self).__name__)
-        return self.layout_out.merge(self.forward_groups(self.layout_in.split(x)))
+        return self.layout_out.from_groups(self.forward_groups(self.layout_in.to_groups(x)), x.shape[:-1])
 
     def extra_repr(self) -> str:
         return f"{self.layout_in} -> {self.layout_out}"

@@ -15,6 +15,9 @@ then the ``m_2`` rank-2 tensors, each copy's ``d^r`` components contiguous and r
 (``V (x) V`` as ``kron``). The grouped order is emlp's own canonical order (``SumRep.perm``), so the
 grouped layout converts back with :meth:`TensorLayout.to_emlp` without a permutation.
 
+Inside the layers a feature tensor travels as ``{rank: (N, d**r, m_r)}`` (:meth:`to_groups`:
+component axis before copy axis), so that each contraction over copies is one GEMM.
+
 The group acts on one copy of ``V^{(x) r}`` by ``kron(g, ..., g)`` (r factors); :meth:`rho` builds
 the dense float64 matrix of the whole representation in the source order, which is what emlp's
 ``rho_dense`` gives (to float32 precision when jax's x64 mode is off).
@@ -224,6 +227,19 @@ class TensorLayout:
         if self.perm is not None:
             x = x[..., torch.as_tensor(np.argsort(self.perm), device=x.device)]
         return x
+
+    def to_groups(self, x: torch.Tensor) -> dict[int, torch.Tensor]:
+        """``(..., size)`` -> the layers' working format ``{rank: (N, d**r, m_r)}``.
+
+        ``N`` is the product of the leading axes; the component axis comes before the copy axis
+        ("component-major") so that every layer's heavy contraction is one GEMM over all copies.
+        """
+        flat = x.reshape(-1, x.shape[-1])
+        return {r: g.transpose(-1, -2) for r, g in self.split(flat).items()}
+
+    def from_groups(self, groups: Mapping[int, torch.Tensor], lead: tuple[int, ...]) -> torch.Tensor:
+        """Inverse of :meth:`to_groups`: ``{rank: (N, d**r, m_r)}`` -> ``(*lead, size)``."""
+        return self.merge({r: g.transpose(-1, -2) for r, g in groups.items()}).reshape(*lead, self.size)
 
     def rho(self, g: Any) -> torch.Tensor:
         """Dense float64 ``(size, size)`` matrix of the group element ``g`` (a ``(d, d)`` matrix).

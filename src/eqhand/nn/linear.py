@@ -15,10 +15,12 @@ coefficients ``C``. The layer satisfies
 
     f(\rho_{in}(g)\, x) = \rho_{out}(g)\, f(x) \quad \forall g \in G .
 
-It never forms ``W``: on one block, with ``x_a`` of shape ``(N, m_a, d^a)``,
-``y_b[n, o] = sum_{k,c} C_k[o, c] B_k x_a[n, c]`` is one small matmul with the bases and one
-GEMM of ``C`` (``n x k m``) against all ``N d^b`` columns (``(C (x) B) vec(X) = vec(C X B^T)``),
-so a step costs ``O(N n m k d^2)`` and runs on any torch device. The bias lives in the invariant part of ``rho_out`` only (``sum_k c_k u_k`` with ``u_k`` the
+It never forms ``W``. Features travel component-major, ``x_a`` of shape ``(N, d^a, m_a)``
+(:meth:`TensorLayout.to_groups`); on one block
+``y_b[n, p, o] = sum_{k,q,c} B_k[p, q] x_a[n, q, c] C_k[o, c]`` is one small matmul with the
+bases, ``t[n, (p, k), c]``, and one GEMM ``(N d^b, k m_a) x (k m_a, n_b)`` that reads every
+coefficient once (``(C (x) B) vec(X) = vec(C X B^T)``); blocks into the same output rank
+accumulate with ``addmm``. A step costs ``O(N n m k d^2)`` and runs on any torch device. The bias lives in the invariant part of ``rho_out`` only (``sum_k c_k u_k`` with ``u_k`` the
 invariant vectors of ``V^{(x) b}``: the scalars, and e.g. the identity matrix in ``V (x) V``).
 
 Shapes: ``forward`` maps ``(..., rho_in.size())`` to ``(..., rho_out.size())`` in the order the emlp
@@ -94,27 +96,37 @@ class EquivariantLinear(nn.Module):
         self.weights = nn.ParameterDict()
         self.biases = nn.ParameterDict()
         self._pairs: list[tuple[int, int, int]] = []  # (rank_in, rank_out, k)
+        self._scales: dict[tuple[int, int], float | None] = {}
         for r_out, n in self.layout_out.counts.items():
             for r_in, m in self.layout_in.counts.items():
                 basis = hom_basis(self.group, r_in, r_out)
                 k = basis.shape[0]
                 if k == 0:
                     continue
-                self._bases.add(f"{r_in}>{r_out}", basis)
-                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(n, k, m))
+                self._set_basis(r_in, r_out, basis)
+                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(k, m, n))
                 self._pairs.append((r_in, r_out, k))
         if bias:
             for r_out, n in self.layout_out.counts.items():
                 inv = invariant_basis(self.group, r_out)
                 if inv.shape[0]:
-                    self._bases.add(f"bias{r_out}", inv)
-                    self.biases[str(r_out)] = nn.Parameter(torch.zeros(n, inv.shape[0]))
+                    self._bases.add(f"bias{r_out}", inv.T)  # (d_out, k_b)
+                    self.biases[str(r_out)] = nn.Parameter(torch.zeros(inv.shape[0], n))
         if not self._pairs and not len(self.biases):
             raise RepError(
                 f"the only equivariant linear map {self.layout_in} -> {self.layout_out} is zero "
                 f"(emlp's basis is empty); add scalars or matching tensor types to one side"
             )
         self.reset_parameters(gain=gain, generator=generator)
+
+    def _set_basis(self, rank_in: int, rank_out: int, basis: Any) -> None:
+        """Install the basis ``(k, d_out, d_in)`` of one block (negative controls replace it)."""
+        basis = np.asarray(basis, dtype=np.float64)
+        self._bases.add(f"{rank_in}>{rank_out}", basis)
+        # t[n, (p, k), c] = sum_q B[k, p, q] x[n, q, c]: the bases as a (d_out k, d_in) matrix, or a
+        # plain scale when the only map is a multiple of the identity (V -> V for SO(3), scalars)
+        self._bases.add(f"{rank_in}>{rank_out}:t", np.transpose(basis, (1, 0, 2)).reshape(-1, basis.shape[2]))
+        self._scales[(rank_in, rank_out)] = _identity_scale(basis)
 
     # --- parameters -------------------------------------------------------------------------
     def fan_in(self, rank_out: int) -> int:
@@ -150,38 +162,34 @@ class EquivariantLinear(nn.Module):
         raise AssertionError("unreachable: __init__ rejects layers without parameters")
 
     def forward_groups(self, groups: Mapping[int, torch.Tensor]) -> dict[int, torch.Tensor]:
-        """``{rank: (N, m_a, d**a)}`` -> ``{rank: (N, n_b, d**b)}`` in the grouped layouts."""
+        """``{rank: (N, d**a, m_a)}`` -> ``{rank: (N, d**b, n_b)}`` (component-major groups)."""
         ref = next(iter(groups.values()))
         n_batch, dtype, device = ref.shape[0], ref.dtype, ref.device
-        out: dict[int, torch.Tensor] = {}
+        acc: dict[int, torch.Tensor] = {}
         for r_in, r_out, k in self._pairs:
-            basis = self._bases.get(f"{r_in}>{r_out}", dtype, device)  # (k, d_out, d_in)
-            coef = self.weights[f"{r_in}to{r_out}"]  # (n, k, m)
-            n, _, m = coef.shape
-            d_out = basis.shape[1]
-            x = groups[r_in]  # (N, m, d_in)
-            # t[(k, c), (N, p)] = sum_q B_k[p, q] x[N, c, q]; then y = C @ t (one GEMM)
-            t = torch.matmul(x, basis.reshape(k * d_out, -1).T)  # (N, m, k*d_out)
-            t = t.reshape(n_batch, m, k, d_out).permute(2, 1, 0, 3).reshape(k * m, n_batch * d_out)
-            y = torch.mm(coef.reshape(n, k * m), t)  # (n, N*d_out)
-            out[r_out] = y if r_out not in out else out[r_out] + y
-        result = {}
+            x = groups[r_in]  # (N, d_in, m)
+            m, d_out = x.shape[2], self.layout_out.dim(r_out)
+            scale = self._scales[(r_in, r_out)]
+            if scale is None:
+                t = torch.matmul(self._bases.get(f"{r_in}>{r_out}:t", dtype, device), x)  # (N, d_out*k, m)
+            else:
+                t = x if scale == 1.0 else x * scale
+            t = t.reshape(n_batch * d_out, k * m)
+            coef = self.weights[f"{r_in}to{r_out}"].reshape(k * m, -1)
+            acc[r_out] = torch.mm(t, coef) if r_out not in acc else torch.addmm(acc[r_out], t, coef)
+        out = {}
         for r_out, n in self.layout_out.counts.items():
             d_out = self.layout_out.dim(r_out)
-            y = out.get(r_out)
-            y = ref.new_zeros(n_batch, n, d_out) if y is None else y.reshape(n, n_batch, d_out).transpose(0, 1)
+            y = acc[r_out].reshape(n_batch, d_out, n) if r_out in acc else ref.new_zeros(n_batch, d_out, n)
             if str(r_out) in self.biases:
-                inv = self._bases.get(f"bias{r_out}", dtype, device)  # (k_b, d_out)
-                y = y + self.biases[str(r_out)] @ inv
-            result[r_out] = y
-        return result
+                y = y + self._bases.get(f"bias{r_out}", dtype, device) @ self.biases[str(r_out)]
+            out[r_out] = y
+        return out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(..., in_rep.size())`` -> ``(..., out_rep.size())`` (leading axes flattened internally)."""
         check_features(x, self.layout_in.size, self._ref(), type(self).__name__)
-        lead = x.shape[:-1]
-        y = self.layout_out.merge(self.forward_groups(self.layout_in.split(x.reshape(-1, x.shape[-1]))))
-        return y.reshape(*lead, -1)
+        return self.layout_out.from_groups(self.forward_groups(self.layout_in.to_groups(x)), x.shape[:-1])
 
     # --- dense views (tests, counting, debugging) ---------------------------------------------
     @torch.no_grad()
@@ -192,7 +200,7 @@ class EquivariantLinear(nn.Module):
         w = ref.new_zeros(lout.size, lin.size)
         for r_in, r_out, _ in self._pairs:
             basis = self._bases.get(f"{r_in}>{r_out}", ref.dtype, ref.device)
-            block = torch.einsum("okc,kpq->opcq", self.weights[f"{r_in}to{r_out}"], basis)
+            block = torch.einsum("kco,kpq->opcq", self.weights[f"{r_in}to{r_out}"], basis)
             (a0, a1), (b0, b1) = lout.offsets[r_out], lin.offsets[r_in]
             w[a0:a1, b0:b1] = block.reshape(a1 - a0, b1 - b0)
         return _unpermute(w, lout.perm, lin.perm)
@@ -204,12 +212,20 @@ class EquivariantLinear(nn.Module):
         b = ref.new_zeros(self.layout_out.size)
         for r_out, (a0, a1) in self.layout_out.offsets.items():
             if str(r_out) in self.biases:
-                inv = self._bases.get(f"bias{r_out}", ref.dtype, ref.device)
-                b[a0:a1] = (self.biases[str(r_out)] @ inv).reshape(-1)
+                inv = self._bases.get(f"bias{r_out}", ref.dtype, ref.device)  # (d_out, k_b)
+                b[a0:a1] = (inv @ self.biases[str(r_out)]).T.reshape(-1)
         return _unpermute(b[:, None], self.layout_out.perm, None)[:, 0]
 
     def extra_repr(self) -> str:
         return f"{self.layout_in} -> {self.layout_out}, free_dim={self.free_dim}"
+
+
+def _identity_scale(basis: np.ndarray) -> float | None:
+    """``alpha`` when the basis is the single map ``alpha * I`` (then no basis matmul is needed)."""
+    if basis.shape[0] != 1 or basis.shape[1] != basis.shape[2]:
+        return None
+    alpha = float(np.mean(np.diag(basis[0])))
+    return alpha if np.abs(basis[0] - alpha * np.eye(basis.shape[1])).max() < 1e-14 else None
 
 
 def _unpermute(w: torch.Tensor, perm_rows: np.ndarray | None, perm_cols: np.ndarray | None) -> torch.Tensor:

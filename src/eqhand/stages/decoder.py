@@ -25,8 +25,9 @@ rotates exactly with the input. Inputs must be centred on the rotation axis (roo
 coordinates), because rotations act about the origin.
 
 The authors' configuration is ``Decoder(318, 954, 318, 10, num_layers=2)``
-(``EMLP(318 V -> 954 V, SO(3), ch=318 V + 10 V^2, num_layers=2)``); this project's default has 3
-gated blocks, the "three layers" of the paper's section 3.6.
+(``EMLP(318 V -> 954 V, SO(3), ch=318 V + 10 V^2, num_layers=2)``: two gated blocks and the final
+linear map, which may be the "three layers" of the paper's section 3.6). This project's default is
+three gated blocks (``num_layers=3``).
 
 ``in_rep = in_points * V`` and ``out_rep = out_points * V`` (emlp reps over SO(3) on the flattened
 trailing axes) are declared for eqcheck.
@@ -97,7 +98,7 @@ class Decoder(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, in_points, 3)`` -> ``(B, out_points, 3)``."""
         check_points(x, self.in_points, 3, next(self.parameters()), "Decoder")
-        return self.emlp(x.reshape(x.shape[0], -1)).reshape(x.shape[0], self.out_points, 3)
+        return self.emlp.forward_groups({1: x.transpose(1, 2)})[1].transpose(1, 2).contiguous()
 
     def extra_repr(self) -> str:
         return (

@@ -79,8 +79,8 @@ class Projection3D(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, in_vectors, 2)`` -> ``(B, out_points, 3)``."""
         check_points(x, self.in_vectors, 2, next(self.parameters()), "Projection3D")
-        groups = self.emlp.layout_out.split(self.emlp(x.reshape(x.shape[0], -1)))
-        return torch.cat([groups[1], groups[0]], dim=-1)
+        out = self.emlp.forward_groups({1: x.transpose(1, 2)})  # {0: (B, 1, P), 1: (B, 2, P)}
+        return torch.cat([out[1], out[0]], dim=1).transpose(1, 2).contiguous()
 
     def extra_repr(self) -> str:
         return (

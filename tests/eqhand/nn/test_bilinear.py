@@ -38,9 +38,9 @@ def test_negative_control_wrong_component_order_is_detected():
     lay = layer.layout_in
 
     def broken(x):
-        groups = lay.split(x)
-        groups[1] = groups[1][..., [1, 0, 2]]
-        return layer.layout_out.merge(layer.forward_groups(groups))
+        groups = lay.to_groups(x)  # {rank: (N, d**r, m)}
+        groups[1] = groups[1][:, [1, 0, 2], :]
+        return layer.layout_out.from_groups(layer.forward_groups(groups), x.shape[:-1])
 
     x = torch.randn(5, lay.size, dtype=torch.float64)
     assert equivariance_error(broken, x, lay, layer.layout_out, rotations("SO(3)", 4)) > 1e-3

@@ -46,15 +46,23 @@ def test_still_equivariant_after_training_steps():
 def test_activations_stay_order_one_through_the_layers():
     G = GROUPS["SO(3)"]
     net = EMLP((64 * V)(G), (64 * V)(G), hidden=(96 * V + 4 * V**2)(G), num_layers=4)
+    groups = net.layout_in.to_groups(torch.randn(256, net.layout_in.size))
     moments = []
-    hooks = [b.register_forward_hook(lambda m, i, o: moments.append(o.square().mean().item()))
-             for b in net.network]
     with torch.no_grad():
-        net(torch.randn(256, net.layout_in.size))
-    for h in hooks:
-        h.remove()
+        for layer in net.network:
+            groups = layer.forward_groups(groups)
+            moments.append(torch.cat([g.flatten(1) for g in groups.values()], 1).square().mean().item())
     assert len(moments) == 5
     assert all(0.1 < m < 10.0 for m in moments), moments
+
+
+def test_flat_forward_of_a_block_matches_the_stack():
+    net = small("SO(3)").double()
+    x = torch.randn(3, net.layout_in.size, dtype=torch.float64)
+    h = x
+    for layer in net.network:
+        h = layer(h)
+    assert torch.allclose(h, net(x), atol=1e-12)
 
 
 def test_blocks_declare_their_reps():

@@ -31,9 +31,9 @@ def test_negative_control_gate_from_a_vector_component_is_detected():
     gate = GatedNonlinearity((3 * V)(GROUPS["SO(3)"]))
 
     def broken(x):
-        groups = gate.layout_in.split(x)
-        groups[0] = groups[1][..., :1]  # "gate" = first component of each vector: not invariant
-        return gate.layout_out.merge(gate.forward_groups(groups))
+        groups = gate.layout_in.to_groups(x)  # {rank: (N, d**r, m)}
+        groups[0] = groups[1][:, :1, :]  # "gate" = first component of each vector: not invariant
+        return gate.layout_out.from_groups(gate.forward_groups(groups), x.shape[:-1])
 
     x = torch.randn(7, gate.layout_in.size, dtype=torch.float64)
     assert equivariance_error(broken, x, gate.layout_in, gate.layout_out, rotations("SO(3)", 4)) > 1e-3

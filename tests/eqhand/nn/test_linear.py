@@ -66,8 +66,8 @@ def test_negative_control_broken_basis_and_bias_are_detected(name):
     mats = rotations(name, 4)
     # a V -> V block whose basis is perturbed by 1e-3
     bad = copy.deepcopy(good)
-    basis = bad._bases.master("1>1").clone()
-    bad._bases.add("1>1", basis + 1e-3 * torch.randn_like(basis))
+    basis = bad._bases.master("1>1").numpy()
+    bad._set_basis(1, 1, basis + 1e-3 * torch.randn(basis.shape, dtype=torch.float64).numpy())
     assert equivariance_error(bad, x, good.layout_in, good.layout_out, mats) > 1e4 * TOL[torch.float64]
     # a bias on the vector outputs (which have no invariant part)
     bad = copy.deepcopy(good)

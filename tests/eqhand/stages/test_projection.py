@@ -72,7 +72,7 @@ def test_negative_controls_are_detected():
     bad = copy.deepcopy(proj)
     lin = bad.emlp.network[0].linear
     basis = lin._bases.master("1>1")
-    lin._bases.add("1>1", basis + 1e-3 * torch.randn_like(basis))
+    lin._set_basis(1, 1, (basis + 1e-3 * torch.randn_like(basis)).numpy())
     res = check_equivariance(bad, x, in_a, out_a, seed=0, record=False, **TOL[torch.float64])
     assert res.status == "failed" and res.worst.rel_max > 1e3 * TOL[torch.float64]["rtol"]
 
