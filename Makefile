@@ -22,9 +22,12 @@ $(STAMP): requirements/stack.txt pyproject.toml
 
 setup: $(STAMP)
 
+# Two sessions: the suite (its plugin writes reports/results.json and reports/index.html at the
+# end), then the browser tests, which open the report just written in headless Chromium.
 verify: setup
 	bash scripts/ensure-chromium.sh
-	$(BIN)/python -m pytest -p no:cacheprovider
+	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser"
+	EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser --eqcheck-no-report tests/eqcheck/report
 
 test: setup
 	$(BIN)/python -m pytest tests

@@ -90,10 +90,14 @@ def test_sample_report_in_chromium(browser, rendered_sample, sample_results, tmp
 
 
 def test_generated_report_in_chromium(browser, request):
-    """The report a previous `make verify` left in reports/ (the plugin writes it at session end)."""
+    """The report the main test session just left in reports/ (the plugin writes it at session end;
+    `make verify` runs the browser tests in a second session, with EQCHECK_REPORT_REQUIRED=1)."""
     html = request.config.rootpath / "reports" / "index.html"
     if not html.is_file():
-        pytest.skip(f"no {html} yet: the eqcheck plugin writes it at the end of a test session")
+        reason = f"no {html} yet: the eqcheck plugin writes it at the end of a test session"
+        if os.environ.get("EQCHECK_REPORT_REQUIRED") == "1":
+            pytest.fail(reason)
+        pytest.skip(reason)
     expected = None
     results = html.parent / "results.json"
     if results.is_file() and results.stat().st_mtime <= html.stat().st_mtime:
