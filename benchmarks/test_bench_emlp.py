@@ -13,6 +13,11 @@ the cores; and construction with a warm basis cache. Targets: each step at least
 emlp.nn.pytorch; construction under 5 s. ``make bench`` runs this file; the emlp side alone takes
 minutes (its build solves the constraints of the full reps: 50-75 s per model on an idle machine).
 Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5).
+
+Threads: both sides run with the same number of CPU threads, ``EQHAND_BENCH_THREADS`` (default 1;
+``0`` keeps each library's default). The default is one thread because the CI machine's 2 cores are
+shared: on an oversubscribed machine OpenMP's spin-waiting makes 2-thread timings meaningless
+(measured here under load: the decoder step took 41 ms on 1 thread and 188 ms on 2).
 """
 
 from __future__ import annotations
@@ -42,12 +47,29 @@ CONFIGS = {
 }
 
 
+THREADS = int(os.environ.get("EQHAND_BENCH_THREADS", "1"))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def pinned_threads():
+    """Run this module's timings with ``THREADS`` torch threads (0: leave torch's default)."""
+    before = torch.get_num_threads()
+    if THREADS > 0:
+        torch.set_num_threads(THREADS)
+    yield torch.get_num_threads()
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
 def emlp_reference(tmp_path_factory) -> dict:
     """emlp.nn.pytorch's build and step times for every configuration (one subprocess)."""
     out = tmp_path_factory.mktemp("emlp") / "reference.json"
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
     env["JAX_ENABLE_X64"] = "0"
+    if THREADS > 0:  # torch (OpenMP / MKL) and jax (XLA's CPU thread pool) on THREADS threads
+        env.update(OMP_NUM_THREADS=str(THREADS), MKL_NUM_THREADS=str(THREADS))
+        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+                            f" intra_op_parallelism_threads={THREADS}").strip()
     steps = os.environ.get("EQHAND_BENCH_EMLP_STEPS", "5")
     cmd = [sys.executable, str(HERE / "emlp_reference.py"), "--configs", *CONFIGS, "--steps", steps, "--out", str(out)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
@@ -83,7 +105,7 @@ def test_step_vs_emlp_nn_pytorch(benchmark, config, emlp_reference, capsys):
     message = (
         f"\n[{config}] eqhand {ours * 1e3:.2f} ms (median; min {benchmark.stats.stats.min * 1e3:.2f} ms) vs "
         f"emlp.nn.pytorch {ref['step_s'] * 1e3:.0f} ms per step: {speedup:.0f}x faster "
-        f"(target >= {MIN_SPEEDUP:.0f}x; torch threads {torch.get_num_threads()})\n"
+        f"(target >= {MIN_SPEEDUP:.0f}x; threads: eqhand {torch.get_num_threads()}, emlp {ref['torch_threads']})\n"
         f"[{config}] build: emlp.nn.pytorch {ref['build_s']:.1f} s (eqhand: see test_build_with_warm_cache)\n"
         f"[{config}] parameters: {count}; emlp.nn.pytorch stored {ref['stored_params'] / 1e6:.3f} M"
     )
@@ -108,7 +130,8 @@ def test_build_with_warm_cache(benchmark, config, capsys):
 def test_build_in_a_fresh_process_with_warm_disk_cache(benchmark, capsys):
     """Construction in a new process (imports included), reading the bases from the disk cache."""
     code = (
-        "import time; t0 = time.perf_counter()\n"
+        f"import time, torch; torch.set_num_threads({THREADS or torch.get_num_threads()}); "
+        "t0 = time.perf_counter()\n"
         "from eqhand.stages.decoder import Decoder\nfrom eqhand.stages.projection import Projection3D\n"
         "t1 = time.perf_counter(); Projection3D(256, 318, hidden=512); Decoder(318, 954, num_layers=3)\n"
         "t2 = time.perf_counter(); print(f'{t1 - t0:.3f} {t2 - t1:.3f}')\n"

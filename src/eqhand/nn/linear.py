@@ -20,7 +20,9 @@ It never forms ``W``. Features travel component-major, ``x_a`` of shape ``(N, d^
 ``y_b[n, p, o] = sum_{k,q,c} B_k[p, q] x_a[n, q, c] C_k[o, c]`` is one small matmul with the
 bases, ``t[n, (p, k), c]``, and one GEMM ``(N d^b, k m_a) x (k m_a, n_b)`` that reads every
 coefficient once (``(C (x) B) vec(X) = vec(C X B^T)``); blocks into the same output rank
-accumulate with ``addmm``. A step costs ``O(N n m k d^2)`` and runs on any torch device. The bias lives in the invariant part of ``rho_out`` only (``sum_k c_k u_k`` with ``u_k`` the
+share one GEMM (their ``t`` concatenated). A step costs ``O(N n m k d^2)`` and runs on any torch device.
+
+The bias lives in the invariant part of ``rho_out`` only (``sum_k c_k u_k`` with ``u_k`` the
 invariant vectors of ``V^{(x) b}``: the scalars, and e.g. the identity matrix in ``V (x) V``).
 
 Shapes: ``forward`` maps ``(..., rho_in.size())`` to ``(..., rho_out.size())`` in the order the emlp
@@ -68,7 +70,11 @@ class EquivariantLinear(nn.Module):
     - ``group``: the emlp group, when the reps are abstract.
     - ``generator``: optional ``torch.Generator`` for a reproducible initialisation.
 
-    Attributes ``in_rep`` / ``out_rep`` hold the emlp reps (read by eqcheck).
+    Attributes ``in_rep`` / ``out_rep`` hold the emlp reps (read by eqcheck). Parameters: one
+    coefficient matrix per output rank, ``weights["to{b}"]`` of shape ``(sum_a k_ab m_a, n_b)``
+    (rows: the blocks ``a`` in increasing rank, each ``(k, c)``-ordered, i.e. ``C^{ab}_k``
+    transposed; :meth:`block_weight` gives one block), and ``biases["{b}"]`` of shape
+    ``(k_b, n_b)``. The bases are constants, not in the state dict.
     """
 
     def __init__(
@@ -95,17 +101,22 @@ class EquivariantLinear(nn.Module):
         self._bases = ConstantTable()
         self.weights = nn.ParameterDict()
         self.biases = nn.ParameterDict()
-        self._pairs: list[tuple[int, int, int]] = []  # (rank_in, rank_out, k)
+        self._pairs: list[tuple[int, int, int]] = []  # (rank_in, rank_out, k), grouped by rank_out
+        self._rows: dict[tuple[int, int], tuple[int, int]] = {}  # rows of the block in weights["to{b}"]
         self._scales: dict[tuple[int, int], float | None] = {}
         for r_out, n in self.layout_out.counts.items():
+            rows = 0
             for r_in, m in self.layout_in.counts.items():
                 basis = hom_basis(self.group, r_in, r_out)
                 k = basis.shape[0]
                 if k == 0:
                     continue
                 self._set_basis(r_in, r_out, basis)
-                self.weights[f"{r_in}to{r_out}"] = nn.Parameter(torch.empty(k, m, n))
+                self._rows[(r_in, r_out)] = (rows, rows + k * m)
                 self._pairs.append((r_in, r_out, k))
+                rows += k * m
+            if rows:
+                self.weights[f"to{r_out}"] = nn.Parameter(torch.empty(rows, n))
         if bias:
             for r_out, n in self.layout_out.counts.items():
                 inv = invariant_basis(self.group, r_out)
@@ -138,11 +149,18 @@ class EquivariantLinear(nn.Module):
         """Variance-preserving normal init of the coefficients (see module docstring); zero bias."""
         if not (isinstance(gain, (int, float)) and math.isfinite(gain) and gain > 0):
             raise ValueError(f"expected a positive finite gain, found {gain!r}")
-        for r_in, r_out, _ in self._pairs:
-            std = gain * math.sqrt(self.layout_out.dim(r_out) / self.fan_in(r_out))
-            self.weights[f"{r_in}to{r_out}"].normal_(0.0, std, generator=generator)
+        for r_out in self.layout_out.counts:
+            if f"to{r_out}" in self.weights:
+                std = gain * math.sqrt(self.layout_out.dim(r_out) / self.fan_in(r_out))
+                self.weights[f"to{r_out}"].normal_(0.0, std, generator=generator)
         for p in self.biases.values():
             p.zero_()
+
+    def block_weight(self, rank_in: int, rank_out: int) -> torch.Tensor:
+        """The coefficients of one block as a ``(k, m_a, n_b)`` view (``C^{ab}_k[o, c]`` at ``[k, c, o]``)."""
+        a0, a1 = self._rows[(rank_in, rank_out)]
+        k = next(k for a, b, k in self._pairs if (a, b) == (rank_in, rank_out))
+        return self.weights[f"to{rank_out}"][a0:a1].view(k, self.layout_in.counts[rank_in], -1)
 
     @property
     def free_dim(self) -> int:
@@ -165,22 +183,24 @@ class EquivariantLinear(nn.Module):
         """``{rank: (N, d**a, m_a)}`` -> ``{rank: (N, d**b, n_b)}`` (component-major groups)."""
         ref = next(iter(groups.values()))
         n_batch, dtype, device = ref.shape[0], ref.dtype, ref.device
-        acc: dict[int, torch.Tensor] = {}
+        columns: dict[int, list[torch.Tensor]] = {}
         for r_in, r_out, k in self._pairs:
             x = groups[r_in]  # (N, d_in, m)
-            m, d_out = x.shape[2], self.layout_out.dim(r_out)
             scale = self._scales[(r_in, r_out)]
             if scale is None:
                 t = torch.matmul(self._bases.get(f"{r_in}>{r_out}:t", dtype, device), x)  # (N, d_out*k, m)
-            else:
+            else:  # the basis is scale * I: no basis matmul (scale the small input, not the GEMM)
                 t = x if scale == 1.0 else x * scale
-            t = t.reshape(n_batch * d_out, k * m)
-            coef = self.weights[f"{r_in}to{r_out}"].reshape(k * m, -1)
-            acc[r_out] = torch.mm(t, coef) if r_out not in acc else torch.addmm(acc[r_out], t, coef)
+            columns.setdefault(r_out, []).append(t.reshape(n_batch * self.layout_out.dim(r_out), -1))
         out = {}
         for r_out, n in self.layout_out.counts.items():
             d_out = self.layout_out.dim(r_out)
-            y = acc[r_out].reshape(n_batch, d_out, n) if r_out in acc else ref.new_zeros(n_batch, d_out, n)
+            if r_out in columns:  # one GEMM per output rank: (N d_out, sum_a k m_a) x (sum_a k m_a, n)
+                ts = columns[r_out]
+                t = ts[0] if len(ts) == 1 else torch.cat(ts, dim=1)
+                y = torch.mm(t, self.weights[f"to{r_out}"]).reshape(n_batch, d_out, n)
+            else:
+                y = ref.new_zeros(n_batch, d_out, n)
             if str(r_out) in self.biases:
                 y = y + self._bases.get(f"bias{r_out}", dtype, device) @ self.biases[str(r_out)]
             out[r_out] = y
@@ -200,7 +220,7 @@ class EquivariantLinear(nn.Module):
         w = ref.new_zeros(lout.size, lin.size)
         for r_in, r_out, _ in self._pairs:
             basis = self._bases.get(f"{r_in}>{r_out}", ref.dtype, ref.device)
-            block = torch.einsum("kco,kpq->opcq", self.weights[f"{r_in}to{r_out}"], basis)
+            block = torch.einsum("kco,kpq->opcq", self.block_weight(r_in, r_out), basis)
             (a0, a1), (b0, b1) = lout.offsets[r_out], lin.offsets[r_in]
             w[a0:a1, b0:b1] = block.reshape(a1 - a0, b1 - b0)
         return _unpermute(w, lout.perm, lin.perm)

@@ -1,5 +1,5 @@
 """EMLP's bilinear layer: coefficient count equals emlp's bilinear_weights, equivariance in float64
-and float32, a negative control, the copy selection is saved in the state dict."""
+and float32, a negative control, state dict round trip, O(1) outputs."""
 
 from __future__ import annotations
 
@@ -46,12 +46,13 @@ def test_negative_control_wrong_component_order_is_detected():
     assert equivariance_error(broken, x, lay, layer.layout_out, rotations("SO(3)", 4)) > 1e-3
 
 
-def test_selection_round_trips_through_the_state_dict():
+def test_state_dict_round_trip_and_weight_layout():
     a = EquivariantBilinear(rep("SO(3)"), generator=torch.Generator().manual_seed(1))
     b = EquivariantBilinear(rep("SO(3)"), generator=torch.Generator().manual_seed(2))
-    assert any(k.startswith("select_") for k in a.state_dict())
-    b.load_state_dict(a.state_dict())
+    assert sorted(a.state_dict()) == ["weights.to0", "weights.to1", "weights.to2"]
     x = torch.randn(3, a.layout_in.size)
+    assert not torch.equal(a(x), b(x))
+    b.load_state_dict(a.state_dict())
     assert torch.equal(a(x), b(x))
 
 
