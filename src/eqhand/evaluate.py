@@ -151,8 +151,19 @@ def _dataset_module() -> Any:
         raise RuntimeError(f"eqhand.data.dataset is not importable ({exc}); it provides the on-disk loader") from exc
 
 
-def open_split(data_dir: str | os.PathLike, split: str) -> Dataset:
-    """The dataset of ``split`` under ``data_dir`` (``data_dir/split``, written by ``eqhand data synth``).
+def _is_real_world(root: Path) -> bool:
+    return (root / "params.mat").is_file()
+
+
+def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True) -> Dataset:
+    """The dataset of ``split`` under ``data_dir``.
+
+    * A synthetic dataset (``eqhand data synth``): the split folder ``data_dir/split``
+      (``cache=True`` keeps decoded samples in memory after the first epoch).
+    * The real-world dataset of Ge et al. (a folder with ``params.mat``): ``train`` and ``val`` are
+      the 500 / 83 split of :class:`eqhand.data.realworld.RealWorldDataset`, with re-centred crops
+      (principal point at the image centre) so that rotations about the camera axis are exact
+      image rotations; the rotated 90-degree splits are built from ``val``; ``val_rot45`` is absent.
 
     A missing rotated 90-degree split is built in memory from ``val`` (:class:`Rotated90`).
     """
@@ -160,12 +171,16 @@ def open_split(data_dir: str | os.PathLike, split: str) -> Dataset:
     if not root.is_dir():
         raise FileNotFoundError(f"data directory {root} does not exist; create it with "
                                 f"`eqhand data synth --out {root}`")
-    if (root / split).is_dir():
+    if _is_real_world(root) and split in ("train", FIXED_SPLIT):
+        from eqhand.data.realworld import RealWorldDataset
+
+        return RealWorldDataset(root, indices=split, recentre=True)
+    if (root / split).is_dir() and not _is_real_world(root):
         mod = _dataset_module()
-        return mod.HandMeshDataset(root / split)
-    if split in ROTATED_SPLITS and (root / FIXED_SPLIT).is_dir():
+        return mod.SynthDataset(root / split, cache=cache)
+    if split in ROTATED_SPLITS and (_is_real_world(root) or (root / FIXED_SPLIT).is_dir()):
         k = {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split]
-        return Rotated90(open_split(root, FIXED_SPLIT), k)
+        return Rotated90(open_split(root, FIXED_SPLIT, cache=cache), k)
     present = sorted(p.name for p in root.iterdir() if p.is_dir())
     raise FileNotFoundError(f"split {split!r} not found under {root} (found {present}); regenerate it with "
                             f"`eqhand data synth --out {root}`")
@@ -174,6 +189,8 @@ def open_split(data_dir: str | os.PathLike, split: str) -> Dataset:
 def available_splits(data_dir: str | os.PathLike, wanted: Iterable[str] = SPLITS) -> list[str]:
     """The splits of ``wanted`` that :func:`open_split` can open under ``data_dir``."""
     root = Path(data_dir)
+    if _is_real_world(root):
+        return [s for s in wanted if s in ("train", FIXED_SPLIT, *ROTATED_SPLITS)]
     out = []
     for s in wanted:
         if (root / s).is_dir() or (s in ROTATED_SPLITS and (root / FIXED_SPLIT).is_dir()):

@@ -6,8 +6,8 @@ batch's images are resized to ``image_size``, the model predicts ``(B, 954, 3)``
 back-propagated and Adam steps; the learning rate is multiplied by ``lr_gamma`` every
 ``lr_step_epochs`` epochs. No data augmentation (the paper's section 3.7).
 
-After each epoch rank 0 appends a JSON line to ``OUT/log.jsonl``, redraws ``OUT/curves.png``,
-writes ``OUT/latest.pt`` and, when the validation MPVPE (or, without a validation set, the
+After each epoch rank 0 appends a JSON line to ``OUT/log.jsonl``, redraws ``OUT/curves.png``
+(at most every :data:`PLOT_EVERY_S` seconds, and after the last epoch), writes ``OUT/latest.pt`` and, when the validation MPVPE (or, without a validation set, the
 training loss) improved, ``OUT/best.pt``. ``resume=True`` restores model, optimiser, scheduler,
 RNG states and the epoch from ``latest.pt``; because the sampler and the DataLoader workers are
 seeded from ``(seed, epoch)`` and the global RNG state is restored, the resumed run computes the
@@ -61,6 +61,9 @@ __all__ = [
 
 LOG_NAME = "log.jsonl"
 PLOT_NAME = "curves.png"
+#: The curves are redrawn after an epoch when this many seconds passed since the last drawing, and
+#: always after the last epoch (drawing takes a fraction of a second; tiny runs would be dominated by it).
+PLOT_EVERY_S = 20.0
 
 ModelFn = Callable[[Mapping[str, Any]], nn.Module]
 
@@ -124,9 +127,19 @@ def _seed_worker(worker_id: int, base: int) -> None:
 # ---------------------------------------------------------------------------------------------
 # models and the mesh template
 
+REGISTRY_MODELS = ("emlp", "mlp", "gnn")
+
+
 def model_config_of(cfg: TrainConfig) -> dict[str, Any]:
-    """The JSON-able model description stored in checkpoints: ``{"name", "preset", "overrides"}``."""
-    return {"name": cfg.model, "preset": cfg.model_preset, "overrides": dict(cfg.model_overrides)}
+    """The JSON-able model description stored in checkpoints: ``{"name", "preset", "overrides"}``.
+
+    For the registry's models the training ``image_size`` is passed to the model too (the
+    baselines' flatten layer is built for one image size); ``model_overrides`` win over it.
+    """
+    overrides = dict(cfg.model_overrides)
+    if cfg.model in REGISTRY_MODELS:
+        overrides = {"image_size": cfg.image_size, **overrides}
+    return {"name": cfg.model, "preset": cfg.model_preset, "overrides": overrides}
 
 
 def build_model_from_config(model_config: Mapping[str, Any]) -> nn.Module:
@@ -218,7 +231,7 @@ def plot_curves(history: list[dict[str, Any]], path: str | os.PathLike, title: s
     ax2.set_ylabel("mesh error (mm)")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.86, wspace=0.3)  # (tight_layout costs ~1 s)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     os.close(fd)
     fig.savefig(tmp, format="png")
@@ -324,6 +337,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         sampler = make_sampler(train_set, ctx, seed=cfg.seed)
         per_rank = local_batch_size(cfg.batch_size, ctx)
         last_epoch = cfg.epochs if stop_after_epochs is None else min(cfg.epochs, stop_after_epochs)
+        last_plot = -math.inf
 
         for epoch in range(start_epoch, last_epoch):
             if cfg.max_steps is not None and global_step >= cfg.max_steps:
@@ -392,7 +406,9 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                 if improved:
                     ckpt_io.atomic_torch_save(payload, best_path)
                 _write_log(out, history)
-                plot_curves(history, out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
+                if final or time.perf_counter() - last_plot >= PLOT_EVERY_S:
+                    plot_curves(history, out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
+                    last_plot = time.perf_counter()
                 if progress:
                     v = f", val MPVPE {record['val']['mpvpe']:.2f} mm" if "val" in record else ""
                     print(f"[{cfg.model}] epoch {epoch + 1}/{cfg.epochs}: loss {record['loss']:.4g} "
@@ -419,5 +435,3 @@ def _note_config_changes(saved: Mapping[str, Any], cfg: TrainConfig, ctx: DistCo
         print("eqhand train: resuming with changed settings: " + "; ".join(changed), file=sys.stderr)
 
 
-def _finite(x: float) -> bool:
-    return math.isfinite(x)
