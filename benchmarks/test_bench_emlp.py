@@ -12,7 +12,9 @@ cannot run after escnn has been imported), one after the other so that they neve
 the cores; and construction with a warm basis cache. Targets: each step at least 50x faster than
 emlp.nn.pytorch; construction under 5 s. ``make bench`` runs this file; the emlp side alone takes
 minutes (its build solves the constraints of the full reps: 50-75 s per model on an idle machine).
-Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5).
+Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5), and
+``EQHAND_BENCH_EMLP_JSON`` to a file to keep the emlp figures there (written when missing, read
+when present: iterate on eqhand without rebuilding emlp; delete it to measure side by side again).
 
 Threads: both sides run with the same number of CPU threads, ``EQHAND_BENCH_THREADS`` (default 1;
 ``0`` keeps each library's default). The default is one thread because the CI machine's 2 cores are
@@ -63,7 +65,12 @@ def pinned_threads():
 @pytest.fixture(scope="module")
 def emlp_reference(tmp_path_factory) -> dict:
     """emlp.nn.pytorch's build and step times for every configuration (one subprocess)."""
-    out = tmp_path_factory.mktemp("emlp") / "reference.json"
+    keep = os.environ.get("EQHAND_BENCH_EMLP_JSON")
+    if keep and Path(keep).is_file():
+        saved = json.loads(Path(keep).read_text())
+        if set(CONFIGS) <= set(saved) and all(saved[c].get("threads_requested") == THREADS for c in CONFIGS):
+            return saved
+    out = Path(keep) if keep else tmp_path_factory.mktemp("emlp") / "reference.json"
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
     env["JAX_ENABLE_X64"] = "0"
     if THREADS > 0:  # torch (OpenMP / MKL) and jax (XLA's CPU thread pool) on THREADS threads
@@ -75,7 +82,11 @@ def emlp_reference(tmp_path_factory) -> dict:
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
     if proc.returncode != 0:
         pytest.fail(f"emlp_reference.py failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
-    return json.loads(out.read_text())
+    result = json.loads(out.read_text())
+    for entry in result.values():
+        entry["threads_requested"] = THREADS
+    out.write_text(json.dumps(result, indent=2))
+    return result
 
 
 def _step(model: torch.nn.Module, x: torch.Tensor):

@@ -105,6 +105,7 @@ class EquivariantBilinear(nn.Module):
 
     @torch.no_grad()
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        """Normal init with variance ``1 / fan_in``, so ``W(x) x`` is O(1) before the 0.1 scale."""
         for r_out in self.layout_out.counts:
             if f"to{r_out}" in self.weights:
                 self.weights[f"to{r_out}"].normal_(0.0, 1.0 / math.sqrt(self.fan_in(r_out)), generator=generator)
