@@ -10,8 +10,10 @@ Measured: forward+backward at batch 8 in float32 (``loss = f(x).square().mean();
 eqhand in this process and emlp.nn.pytorch in a subprocess (``benchmarks/emlp_reference.py``: it
 cannot run after escnn has been imported), one after the other so that they never compete for
 the cores; and construction with a warm basis cache. Targets: each step at least 50x faster than
-emlp.nn.pytorch; construction under 5 s. ``make bench`` runs this file; the emlp side alone takes
-minutes (its build solves the constraints of the full reps: 50-75 s per model on an idle machine).
+emlp.nn.pytorch, comparing the best (minimum) step time of each side (on a shared machine, noise
+only adds time; the medians are printed too); construction under 5 s. ``make bench`` runs this
+file; the emlp side alone takes minutes (its build solves the constraints of the full reps: 50-75 s
+per model on an idle machine).
 Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5), and
 ``EQHAND_BENCH_EMLP_JSON`` to a file to keep the emlp figures there (written when missing, read
 when present: iterate on eqhand without rebuilding emlp; delete it to measure side by side again).
@@ -105,18 +107,22 @@ def test_step_vs_emlp_nn_pytorch(benchmark, config, emlp_reference, capsys):
     x = torch.randn(*shape)
     benchmark.group = "forward+backward, batch 8"
     benchmark.pedantic(_step(model, x), rounds=30, iterations=1, warmup_rounds=3)
-    ours = benchmark.stats.stats.median
+    ours_min, ours_median = benchmark.stats.stats.min, benchmark.stats.stats.median
     ref = emlp_reference[config]
+    ref_min, ref_median = min(ref["steps_s"]), ref["step_s"]
     count = count_parameters(model)
-    speedup = ref["step_s"] / ours
+    speedup = ref_min / ours_min  # best of the rounds on both sides: noise on a shared machine only adds
+    speedup_median = ref_median / ours_median
     benchmark.extra_info.update(
-        emlp_step_s=ref["step_s"], emlp_build_s=ref["build_s"], speedup=speedup,
-        emlp_stored_params=ref["stored_params"], torch_threads=torch.get_num_threads(), **count.as_dict(),
+        emlp_step_min_s=ref_min, emlp_step_median_s=ref_median, emlp_build_s=ref["build_s"], speedup_min=speedup,
+        speedup_median=speedup_median, emlp_stored_params=ref["stored_params"], torch_threads=torch.get_num_threads(),
+        **count.as_dict(),
     )
     message = (
-        f"\n[{config}] eqhand {ours * 1e3:.2f} ms (median; min {benchmark.stats.stats.min * 1e3:.2f} ms) vs "
-        f"emlp.nn.pytorch {ref['step_s'] * 1e3:.0f} ms per step: {speedup:.0f}x faster "
-        f"(target >= {MIN_SPEEDUP:.0f}x; threads: eqhand {torch.get_num_threads()}, emlp {ref['torch_threads']})\n"
+        f"\n[{config}] forward+backward, batch 8: eqhand min {ours_min * 1e3:.2f} ms / median {ours_median * 1e3:.2f} ms"
+        f" vs emlp.nn.pytorch min {ref_min * 1e3:.0f} ms / median {ref_median * 1e3:.0f} ms: {speedup:.0f}x faster"
+        f" (medians: {speedup_median:.0f}x; target >= {MIN_SPEEDUP:.0f}x on the minima; threads: eqhand"
+        f" {torch.get_num_threads()}, emlp {ref['torch_threads']})\n"
         f"[{config}] build: emlp.nn.pytorch {ref['build_s']:.1f} s (eqhand: see test_build_with_warm_cache)\n"
         f"[{config}] parameters: {count}; emlp.nn.pytorch stored {ref['stored_params'] / 1e6:.3f} M"
     )
