@@ -54,7 +54,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 def _add_schedule_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("schedule overrides (default: the preset's value)")
     g.add_argument("--epochs", type=int, help="number of epochs")
-    g.add_argument("--lr", type=float, help="Adam's initial learning rate (halved every lr_step_epochs)")
+    g.add_argument("--lr", type=float, help="Adam's initial learning rate (multiplied by lr_gamma, 0.5, every lr_step_epochs)")
     g.add_argument("--batch-size", type=int, help="global batch size (split over DDP ranks)")
     g.add_argument("--image-size", type=int, help="square input size; data of another size is resized")
     g.add_argument("--seed", type=int, help="random seed (runs are deterministic on CPU for a seed)")

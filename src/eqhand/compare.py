@@ -66,7 +66,7 @@ PAPER: dict[str, dict[str, dict[str, float]]] = {
 }
 PAPER_NOTES = ("The paper's GNN total (348.02 M) is not the sum of its parts (248.02 M); it is quoted as printed. "
                "The paper's numbers are on the real-world dataset of Ge et al. (500 train / 83 val); this run's on "
-               "the data named below.")
+               "the data named at the top.")
 
 
 # ---------------------------------------------------------------------------------------------

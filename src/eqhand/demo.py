@@ -1,7 +1,8 @@
 """``python -m eqhand.demo`` (what ``make demo`` runs): the paper's comparison on synthetic data.
 
-1. Synthetic data at the ``cpu`` preset's image size under ``data/synth-cpu`` (``eqhand data synth``;
-   resumes an interrupted generation).
+1. The synthetic data under ``data/synth`` (``eqhand data synth``: 500 training and 83 validation
+   hands at 256 x 256 plus the rotated validation sets; resumes an interrupted generation). The
+   ``cpu`` preset reads it block-averaged to 64 x 64 (exact, commutes with 90-degree rotations).
 2. EMLP and MLP trained with the ``cpu`` preset (resuming from ``runs/cpu/<model>/latest.pt``), and
    the GNN when the time budget allows.
 3. Each evaluated on the fixed and rotated validation sets (cached per checkpoint).
@@ -36,11 +37,13 @@ def _log(msg: str) -> None:
     print(f"[demo {time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def ensure_data(data_dir: Path, size: int, n_train: int | None, n_val: int | None, seed: int) -> None:
+def ensure_data(data_dir: Path, size: int | None, n_train: int | None, n_val: int | None, seed: int) -> None:
     """Generate the synthetic dataset with ``eqhand data synth`` (it resumes; a finished set is kept)."""
     from eqhand.cli import main as cli_main
 
-    argv = ["data", "synth", "--out", str(data_dir), "--size", str(size), "--seed", str(seed)]
+    argv = ["data", "synth", "--out", str(data_dir), "--seed", str(seed)]
+    if size is not None:
+        argv += ["--size", str(size)]
     if n_train is not None:
         argv += ["--n-train", str(n_train)]
     if n_val is not None:
@@ -68,12 +71,13 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
     from eqhand.evaluate import open_split, resize_images
     from eqhand.train import model_from_checkpoint
 
-    val = open_split(data_dir, "val")
     checks = []
     for r in runs.values():
         model, ck = model_from_checkpoint(Path(r["run_dir"]) / "latest.pt", device="cpu")
+        size = ck["train_config"]["image_size"]
+        val = open_split(data_dir, "val", size=size)
         x = resize_images(torch.stack([torch.as_tensor(val[i]["image"]).float() for i in range(min(4, len(val)))]),
-                          ck["train_config"]["image_size"])
+                          size)
         for n in (4, 8):
             law = ImageToMesh(C(n))
             res = check_equivariance(model, x, law.image, law.points, record=False, model=r["label"],
@@ -82,6 +86,9 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
                                           f"image -> mesh, C{n}")
             d = res.to_json()
             d["test"] = "eqhand.demo"
+            # C4 elements are exact pixel permutations: the EMLP must pass, the baselines are the
+            # negative controls. The 45-degree elements of C8 interpolate: measured, no expectation.
+            d["expected"] = ("passed" if r["model"] == "emlp" else "failed") if n == 4 else None
             checks.append(d)
             worst = d.get("worst") or {}
             _log(f"{r['label']}: end-to-end check C{n}: {d.get('status')} (worst {worst.get('label')}: "
@@ -140,19 +147,18 @@ def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[
     return results
 
 
-def run_demo(*, data_dir: Path = Path("data/synth-cpu"), runs_dir: Path = Path("runs"), out: Path = Path("reports"),
+def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs"), out: Path = Path("reports"),
              budget_s: float = DEFAULT_BUDGET_S, models: Sequence[str] | None = None, overrides: dict | None = None,
-             n_train: int | None = None, n_val: int | None = None, seed: int = 0, progress: bool = True) -> dict:
+             n_train: int | None = None, n_val: int | None = None, seed: int = 0, progress: bool = True,
+             data_size: int | None = None) -> dict:
     """The demo (see the module docstring); returns the comparison's result and the timings."""
     from eqhand.compare import compare
     from eqhand.evaluate import write_json
-    from eqhand.presets import get_preset
 
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    size = get_preset("cpu", "emlp", **(overrides or {})).image_size
-    _log(f"1/4 synthetic data ({size}x{size}) in {data_dir}")
-    ensure_data(data_dir, size, n_train, n_val, seed)
+    _log(f"1/4 synthetic data in {data_dir}")
+    ensure_data(data_dir, data_size, n_train, n_val, seed)
     timings["data_s"] = time.perf_counter() - t0
 
     wanted = list(models) if models else ["emlp", "mlp", "gnn"]
@@ -212,7 +218,8 @@ def run_demo(*, data_dir: Path = Path("data/synth-cpu"), runs_dir: Path = Path("
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m eqhand.demo", description=__doc__.split("\n\n")[0])
-    p.add_argument("--data", type=Path, default=Path("data/synth-cpu"), help="dataset directory (default data/synth-cpu)")
+    p.add_argument("--data", type=Path, default=Path("data/synth"), help="dataset directory (default data/synth)")
+    p.add_argument("--data-size", type=int, help="image size to generate (default: the data command's, 256)")
     p.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (default runs/)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="report directory (default reports/)")
     p.add_argument("--budget-min", type=float, default=DEFAULT_BUDGET_S / 60,
@@ -226,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = p.parse_args(argv)
     overrides = {"epochs": a.epochs} if a.epochs else None
     run_demo(data_dir=a.data, runs_dir=a.runs, out=a.out, budget_s=a.budget_min * 60, models=a.models,
-             overrides=overrides, n_train=a.n_train, n_val=a.n_val, progress=not a.no_progress)
+             overrides=overrides, n_train=a.n_train, n_val=a.n_val, progress=not a.no_progress, data_size=a.data_size)
     return 0
 
 

@@ -155,8 +155,12 @@ def _is_real_world(root: Path) -> bool:
     return (root / "params.mat").is_file()
 
 
-def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True) -> Dataset:
+def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True, size: int | None = None) -> Dataset:
     """The dataset of ``split`` under ``data_dir``.
+
+    ``size``: the image size wanted; when it divides the stored size the loader block-averages
+    exactly (and caches the small images), otherwise the images come at their stored size (and
+    :func:`resize_images` resizes each batch).
 
     * A synthetic dataset (``eqhand data synth``): the split folder ``data_dir/split``
       (``cache=True`` keeps decoded samples in memory after the first epoch).
@@ -174,13 +178,21 @@ def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True) -> D
     if _is_real_world(root) and split in ("train", FIXED_SPLIT):
         from eqhand.data.realworld import RealWorldDataset
 
-        return RealWorldDataset(root, indices=split, recentre=True)
+        try:
+            return RealWorldDataset(root, indices=split, recentre=True, size=size)
+        except ValueError:
+            return RealWorldDataset(root, indices=split, recentre=True)
     if (root / split).is_dir() and not _is_real_world(root):
         mod = _dataset_module()
-        return mod.SynthDataset(root / split, cache=cache)
+        try:
+            return mod.SynthDataset(root / split, cache=cache, size=size)
+        except ValueError as exc:  # eqhand.data.errors.DataError: size does not divide the stored size
+            if size is None or "must divide" not in str(exc):
+                raise
+            return mod.SynthDataset(root / split, cache=cache)
     if split in ROTATED_SPLITS and (_is_real_world(root) or (root / FIXED_SPLIT).is_dir()):
         k = {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split]
-        return Rotated90(open_split(root, FIXED_SPLIT, cache=cache), k)
+        return Rotated90(open_split(root, FIXED_SPLIT, cache=cache, size=size), k)
     present = sorted(p.name for p in root.iterdir() if p.is_dir())
     raise FileNotFoundError(f"split {split!r} not found under {root} (found {present}); regenerate it with "
                             f"`eqhand data synth --out {root}`")
@@ -278,7 +290,7 @@ def evaluate_splits(model: torch.nn.Module, data: str | os.PathLike | Mapping[st
     if isinstance(data, Mapping):
         sets = {s: data[s] for s in splits if s in data}
     else:
-        sets = {s: open_split(data, s) for s in available_splits(data, splits)}
+        sets = {s: open_split(data, s, size=image_size) for s in available_splits(data, splits)}
     if not sets:
         raise FileNotFoundError(f"none of the splits {list(splits)} is available in {data}")
     results = {}

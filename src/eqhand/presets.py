@@ -110,10 +110,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "per_model": {},
     },
     "cpu": {
-        "base": dict(model_preset="small", epochs=40, batch_size=16, lr=2e-3, lr_step_epochs=15,
-                     lr_gamma=0.5, image_size=64, laplacian_from_epoch=0, val_every=5,
-                     max_train_samples=None),
-        "per_model": {},
+        "base": dict(model_preset="small", epochs=40, batch_size=16, lr=1e-3, lr_step_epochs=25,
+                     lr_gamma=0.5, image_size=64, laplacian_from_epoch=0, val_every=5),
+        # Learning rates chosen from short sweeps on the synthetic data (64 px): the EMLP sits on
+        # a plateau (output near 0) for several epochs at 1e-3 and leaves it quickly at 1e-2; the
+        # baselines did not improve on 1e-3 with 3e-3 or 3e-4.
+        "per_model": {"emlp": {"lr": 1e-2}},
     },
 }
 

@@ -260,10 +260,10 @@ def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Data
     if train_set is None:
         if data is None:
             raise ValueError("train: give a data directory (data=...) or a train_set")
-        train_set = open_split(data, "train")
+        train_set = open_split(data, "train", size=cfg.image_size)
         if val_set is None and cfg.val_split:
             try:
-                val_set = open_split(data, cfg.val_split)
+                val_set = open_split(data, cfg.val_split, size=cfg.image_size)
             except FileNotFoundError:
                 val_set = None
     if cfg.max_train_samples is not None and cfg.max_train_samples < len(train_set):  # type: ignore[arg-type]

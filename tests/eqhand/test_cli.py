@@ -28,7 +28,7 @@ def standins(monkeypatch, tmp_path):
         kind = SymmetrisedNet if cfg["name"] == "emlp" else PlainNet
         return kind(width=4)
 
-    def open_split(data_dir, split):
+    def open_split(data_dir, split, cache=True, size=None):
         base = {"train": BarData(8, seed=0), "val": BarData(4, seed=1)}
         if split in base:
             return base[split]
