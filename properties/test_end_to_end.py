@@ -72,7 +72,8 @@ def test_negative_control_shifted_origin_fails(emlp_model):
 def test_baselines_are_not_equivariant(baselines, name):
     x = torch.rand(2, 3, 32, 32, generator=torch.Generator().manual_seed(10))
     r = eqcheck.check_equivariance(baselines[name], x, LAW.image, LAW.points, elements=[2, 4, 6],
-                                   model=name, stage="end to end", name=f"{name}: image -> mesh (C4 elements)")
+                                   model=name, stage="end to end", name=f"{name}: image -> mesh (C4 elements)",
+                                   expected="failed")
     assert r.status == "failed"
     assert min(e.rel_norm for e in r.elements) > 0.1, eqcheck.format_result(r)
 
