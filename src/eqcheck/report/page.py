@@ -24,7 +24,7 @@ import jinja2
 
 from eqcheck.report import figures as F
 from eqcheck.report.paper import PAPER_TABLES
-from eqcheck.report.schema import NONFINITE, STATUSES, is_finite, validate_results
+from eqcheck.report.schema import NONFINITE, is_finite, validate_results
 
 __all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes"]
 
@@ -64,9 +64,24 @@ def fmt_paper(x: Any) -> str:
     return f"{x:.6g}" if isinstance(x, (int, float)) else str(x)
 
 
+#: What the summary shows: a check whose status is the one it declared (``expected``), such as a
+#: negative control that fails or an untestable module reported untested, counts as
+#: ``as expected`` rather than as a failure; any other status is shown as it is.
+SHOWN = ("passed", "as expected", "untested", "failed", "error")
+
+
+def shown_status(check: dict) -> str:
+    status, expected = check["status"], check.get("expected")
+    return "as expected" if expected and expected == status and status != "passed" else status
+
+
 def _worst(statuses) -> str | None:
-    ranked = [s for s in STATUSES[::-1] if s in statuses]
+    ranked = [s for s in SHOWN[::-1] if s in statuses]
     return ranked[0] if ranked else None
+
+
+def _css(status: str | None) -> str | None:
+    return None if status is None else status.replace(" ", "-")
 
 
 def _environment(results: dict) -> list[tuple[str, Any]]:
@@ -90,7 +105,7 @@ def _summary(checks: list[dict]) -> dict:
         model, stage, group = c.get("model") or "—", _stage_label(c), c.get("group") or "—"
         if group not in groups:
             groups.append(group)
-        rows.setdefault((model, stage), {}).setdefault(group, Counter())[c["status"]] += 1
+        rows.setdefault((model, stage), {}).setdefault(group, Counter())[shown_status(c)] += 1
     table = []
     for (model, stage), cells in rows.items():
         row_cells = []
@@ -99,10 +114,10 @@ def _summary(checks: list[dict]) -> dict:
             if counts is None:
                 row_cells.append(None)
             else:
-                row_cells.append({"worst": _worst(counts),
-                                  "counts": [(s, counts[s]) for s in STATUSES if counts[s]]})
+                row_cells.append({"worst": _css(_worst(counts)),
+                                  "counts": [(s, counts[s]) for s in SHOWN if counts[s]]})
         allc = sum(cells.values(), Counter())
-        table.append({"model": model, "stage": stage, "cells": row_cells, "worst": _worst(allc)})
+        table.append({"model": model, "stage": stage, "cells": row_cells, "worst": _css(_worst(allc))})
     return {"groups": groups, "rows": table}
 
 
@@ -209,19 +224,19 @@ def build_context(results: dict) -> dict:
         number += 1
         numbered[fig.id] = number
 
-    totals = Counter(c["status"] for c in checks)
+    totals = Counter(shown_status(c) for c in checks)
     per_model: dict[str, Counter] = {}
     for c in checks:
-        per_model.setdefault(c.get("model") or "(no model named)", Counter())[c["status"]] += 1
-    models = [{"model": m, "worst": _worst(n), "counts": [(s, n[s]) for s in STATUSES if n[s]]}
+        per_model.setdefault(c.get("model") or "(no model named)", Counter())[shown_status(c)] += 1
+    models = [{"model": m, "worst": _css(_worst(n)), "counts": [(s, n[s]) for s in SHOWN if n[s]]}
               for m, n in per_model.items()]
     return {
         "schema": results.get("schema"),
         "created": results.get("created"),
         "environment": _environment(results),
-        "totals": [(s, totals[s]) for s in STATUSES],
+        "totals": [(s, totals[s]) for s in SHOWN],
         "n_checks": len(checks),
-        "overall": _worst(totals) if checks else None,
+        "overall": _css(_worst(totals)) if checks else None,
         "models": models,
         "summary": _summary(checks),
         "precision": [c for c in checks if c.get("precision")],

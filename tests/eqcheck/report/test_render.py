@@ -365,3 +365,15 @@ def test_checks_without_model_or_stage_are_grouped_by_test_file():
     rows = [r for r in Page(render_html({"schema": SCHEMA_ID, "checks": checks})).summary if r]
     assert [(r[0][1], r[1][1], r[2][0]) for r in rows] == [
         ("—", "test_check.py", "cell passed"), ("—", "test_controls.py", "cell failed"), ("—", "—", "cell passed")]
+
+
+def test_checks_that_got_their_declared_status_are_shown_as_expected():
+    """A negative control that fails as declared is 'as expected', not a red failure; a check
+    that declared 'passed' and failed stays 'failed' (the declaration cannot hide a failure)."""
+    from eqcheck.report.page import shown_status
+
+    assert shown_status({"status": "failed", "expected": "failed"}) == "as expected"
+    assert shown_status({"status": "untested", "expected": "untested"}) == "as expected"
+    assert shown_status({"status": "failed", "expected": "passed"}) == "failed"
+    assert shown_status({"status": "passed", "expected": "failed"}) == "passed"
+    assert shown_status({"status": "failed"}) == "failed"
