@@ -35,6 +35,7 @@ __all__ = [
     "FORMAT_VERSION",
     "CheckpointError",
     "CheckpointMismatch",
+    "temp_file",
     "atomic_torch_save",
     "rng_state",
     "set_rng_state",
@@ -71,11 +72,21 @@ def _jsonable(value: Any, what: str) -> Any:
         ) from None
 
 
+def temp_file(prefix: str, suffix: str, dir: str | os.PathLike) -> tuple[int, str]:
+    """``tempfile.mkstemp`` in ``dir``, but with the mode a plain ``open()`` would give (0o666 minus the
+    umask) rather than 0o600, so that files moved into place with ``os.replace`` are readable as usual."""
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=dir)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.fchmod(fd, 0o666 & ~mask)
+    return fd, tmp
+
+
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
     """``torch.save(obj, path)`` through a temporary file + ``os.replace`` (never a half-written file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             torch.save(obj, fh)

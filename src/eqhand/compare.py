@@ -34,6 +34,7 @@ from typing import Any
 import torch
 
 from eqhand import checkpoint as ckpt_io
+from eqhand.checkpoint import temp_file
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
 
@@ -262,10 +263,9 @@ def _csv(table: Mapping[str, Mapping[str, Any]], paper: Mapping[str, Mapping[str
 
 
 def _atomic_text(path: Path, text: str) -> Path:
-    import tempfile
-
+    
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
     os.replace(tmp, path)
@@ -287,7 +287,8 @@ def write_tables(tables: Mapping[str, Any], meta: Mapping[str, Any], out_dir: st
 
 
 def training_curves(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, list]]:
-    """Per-model equal-length series for the HTML report: epoch, losses, validation MPVPE (null when not evaluated)."""
+    """Series for the HTML report (equal length per entry): ``MODEL`` with the per-epoch training
+    losses, and ``MODEL (validation)`` with the validation MPVPE at the epochs it was measured."""
     curves = {}
     for r in runs.values():
         h = r["history"]
@@ -296,8 +297,11 @@ def training_curves(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str
             "train_loss": [x["loss"] for x in h],
             "vertex_loss": [x["vertex"] for x in h],
             "laplacian_loss": [x["laplacian"] for x in h],
-            "val_mpvpe_mm": [x["val"]["mpvpe"] if x.get("val") else None for x in h],
         }
+        val = [x for x in h if x.get("val")]
+        if val:
+            curves[f"{r['label']} (validation)"] = {"epoch": [x["epoch"] for x in val],
+                                                    "val_mpvpe_mm": [x["val"]["mpvpe"] for x in val]}
     return curves
 
 

@@ -30,7 +30,9 @@ from typing import Any
 
 __all__ = ["main", "run_demo"]
 
-DEFAULT_BUDGET_S = 15 * 60
+#: The demo's own time budget (``make demo``'s 15 minutes less about 3 for ``make setup`` on a fresh
+#: machine): the GNN is skipped when it would not fit.
+DEFAULT_BUDGET_S = 12 * 60
 
 
 def _log(msg: str) -> None:
@@ -168,7 +170,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
         elapsed = time.perf_counter() - t0
         if name == "gnn" and models is None and "mlp" in done:
             est = 1.5 * done["mlp"]["seconds"]
-            if elapsed + est > 0.85 * budget_s:
+            if elapsed + est > budget_s:
                 _log(f"skipping the GNN: {elapsed:.0f} s used, about {est:.0f} s more needed, budget {budget_s:.0f} s")
                 continue
         _log(f"2/4 {name}: train (cpu preset) and evaluate")
@@ -189,8 +191,11 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     timings["checks_s"] = time.perf_counter() - t2
 
     _log("4/4 report")
-    # the report adds rotated / fixed itself
-    tables = {k: {m: {c: v for c, v in row.items() if c != "ratio"} for m, row in t.items()}
+    # the report adds rotated / fixed itself; the full tables are in tables-cpu.{md,csv,json}
+    shown = {"table1": ("vertex_loss", "laplacian_loss", "epochs"),
+             "table2": ("fixed_mm", "rotated_mm", "rot45_mm", "fixed_pa_mm", "rot90_pa_mm", "fixed_f5", "fixed_f15"),
+             "table3": ("encoder", "reshaper", "decoder", "total")}
+    tables = {k: {m: {c: row[c] for c in shown[k] if c in row} for m, row in t.items()}
               for k, t in result["tables"].items()}
     training = {"preset": "cpu", "dataset": f"synthetic ({data_dir})", "tables": tables, "curves": result["curves"]}
     results = _merge_results(out / "results.json", training, checks, meshes)
@@ -223,7 +228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (default runs/)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="report directory (default reports/)")
     p.add_argument("--budget-min", type=float, default=DEFAULT_BUDGET_S / 60,
-                   help="time budget in minutes; the GNN is skipped when it would not fit (default 15)")
+                   help="time budget in minutes; the GNN is skipped when it would not fit (default 12: "
+                        "make demo's 15 less the set-up)")
     p.add_argument("--models", nargs="+", choices=("emlp", "mlp", "gnn"),
                    help="models to train (default emlp, mlp, and gnn if the budget allows)")
     p.add_argument("--epochs", type=int, help="override the cpu preset's epochs")

@@ -24,7 +24,6 @@ import importlib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -33,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Dataset, Subset
 
+from eqhand.checkpoint import temp_file
 from eqhand.losses import laplacian_loss, laplacian_matrix, vertex_loss
 from eqhand.metrics import MetricAccumulator
 
@@ -151,6 +151,11 @@ def _dataset_module() -> Any:
         raise RuntimeError(f"eqhand.data.dataset is not importable ({exc}); it provides the on-disk loader") from exc
 
 
+#: Cached synthetic splits opened in this process (path, split, size, manifest time) -> dataset: the
+#: models of one comparison share decoded samples instead of decoding every PNG again.
+_OPENED: dict[tuple, Dataset] = {}
+
+
 def _is_real_world(root: Path) -> bool:
     return (root / "params.mat").is_file()
 
@@ -163,7 +168,8 @@ def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True, size
     :func:`resize_images` resizes each batch).
 
     * A synthetic dataset (``eqhand data synth``): the split folder ``data_dir/split``
-      (``cache=True`` keeps decoded samples in memory after the first epoch).
+      (``cache=True`` keeps decoded samples in memory after their first read, and the dataset
+      object is reused by later calls in the same process while the split's manifest is unchanged).
     * The real-world dataset of Ge et al. (a folder with ``params.mat``): ``train`` and ``val`` are
       the 500 / 83 split of :class:`eqhand.data.realworld.RealWorldDataset`, with re-centred crops
       (principal point at the image centre) so that rotations about the camera axis are exact
@@ -183,13 +189,20 @@ def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True, size
         except ValueError:
             return RealWorldDataset(root, indices=split, recentre=True)
     if (root / split).is_dir() and not _is_real_world(root):
+        manifest = root / split / "manifest.json"
+        key = (str(root.resolve()), split, size, manifest.stat().st_mtime_ns if manifest.is_file() else None)
+        if cache and key in _OPENED:
+            return _OPENED[key]
         mod = _dataset_module()
         try:
-            return mod.SynthDataset(root / split, cache=cache, size=size)
+            ds = mod.SynthDataset(root / split, cache=cache, size=size)
         except ValueError as exc:  # eqhand.data.errors.DataError: size does not divide the stored size
             if size is None or "must divide" not in str(exc):
                 raise
-            return mod.SynthDataset(root / split, cache=cache)
+            ds = mod.SynthDataset(root / split, cache=cache)
+        if cache:
+            _OPENED[key] = ds
+        return ds
     if split in ROTATED_SPLITS and (_is_real_world(root) or (root / FIXED_SPLIT).is_dir()):
         k = {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split]
         return Rotated90(open_split(root, FIXED_SPLIT, cache=cache, size=size), k)
@@ -323,7 +336,7 @@ def write_json(obj: Any, path: str | os.PathLike) -> Path:
     """Write ``obj`` as indented JSON atomically (temp file + ``os.replace``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as fh:
             json.dump(obj, fh, indent=2, sort_keys=False)

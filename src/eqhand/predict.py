@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from eqhand.checkpoint import temp_file
 
 __all__ = ["NotAnImage", "load_image", "overlay", "export_mesh", "predict_files", "MESH_FORMATS"]
 
@@ -158,7 +159,7 @@ def export_mesh(vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.nd
     data = mesh.export(file_type=fmt)
     if isinstance(data, str):
         data = data.encode()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     with os.fdopen(fd, "wb") as fh:
         fh.write(data)
     os.replace(tmp, path)
@@ -217,7 +218,7 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
             shown = square if square.size[0] >= 256 else square.resize((256, 256))
             img = overlay(shown, verts, faces, camera)
             p = out / f"{stem}_overlay.png"
-            fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=out)
+            fd, tmp = temp_file(prefix=f".{p.name}.", suffix=".png", dir=out)
             os.close(fd)
             img.save(tmp, format="PNG")
             os.replace(tmp, p)

@@ -26,7 +26,6 @@ import math
 import os
 import random
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -38,6 +37,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
+from eqhand.checkpoint import temp_file
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.evaluate import collate, evaluate_model, open_split, resize_images
@@ -184,7 +184,7 @@ def _default_device() -> torch.device:
 # the log and the plot
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
     os.replace(tmp, path)
@@ -232,7 +232,7 @@ def plot_curves(history: list[dict[str, Any]], path: str | os.PathLike, title: s
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.86, wspace=0.3)  # (tight_layout costs ~1 s)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     os.close(fd)
     fig.savefig(tmp, format="png")
     os.replace(tmp, path)

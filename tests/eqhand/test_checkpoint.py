@@ -138,3 +138,14 @@ def test_mismatches_are_refused_with_the_reason(tmp_path):
         ck.restore(loaded, PlainNet(width=8), topology_hash="mesh-A")
     for k, v in target.state_dict().items():  # refused before anything was changed
         torch.testing.assert_close(v, before[k], rtol=0, atol=0)
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = ck.save_checkpoint(tmp_path / "c.pt", model=PlainNet(4), model_config=CONFIG, topology_hash="h", epoch=0)
+        assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0o600
+    finally:
+        os.umask(mask)
