@@ -7,9 +7,11 @@
 (:data:`AUTHORS_CODE`).
 
 ``cpu``: the same loss, optimiser and model structure at the ``small`` size preset, on 64x64
-images, with a larger learning rate and a short schedule, so that each model reaches a meaningful
-error in a few minutes on 2 CPU cores. Its measured results are in docs/TRAINING.md (written from
-``eqhand compare --preset cpu``).
+images, batch 16, 40 epochs (learning rate halved after 25), learning rate 1e-2 for the EMLP and
+1e-3 for the baselines, so that each model reaches a meaningful error in a few minutes on 2 CPU
+cores. Measured (``make demo``, docs/TRAINING.md): mesh error fixed / rotated (90, 180, 270 deg)
+EMLP 34.73 / 34.73 mm, MLP 33.12 / 116.78 mm, GNN 42.54 / 118.31 mm on the synthetic data;
+training took about 260 s (EMLP), 104 s (MLP) and 127 s (GNN).
 """
 
 from __future__ import annotations
