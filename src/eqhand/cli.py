@@ -198,6 +198,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(f"{'split':<12}{'n':>6}{'MPVPE mm':>11}{'PA-MPVPE':>11}{'F@5mm':>8}{'F@15mm':>8}")
     for split, r in res.items():
         print(f"{split:<12}{r['count']:>6}{r['mpvpe']:>11.2f}{r['pa_mpvpe']:>11.2f}{r['f@5mm']:>8.3f}{r['f@15mm']:>8.3f}")
+    for split, r in res.items():
+        if r.get("per_angle"):
+            angles = sorted(r["per_angle"], key=float)
+            print(f"{split} per angle (MPVPE mm): " + ", ".join(f"{a}°: {r['per_angle'][a]['mpvpe']:.2f}" for a in angles))
     s = summarise(res)
     if s["fixed"] is not None and s["rotated"] is not None:
         print(f"fixed {s['fixed']:.2f} mm, rotated (90/180/270) {s['rotated']:.2f} mm, ratio {s['ratio']:.2f}")

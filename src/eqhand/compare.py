@@ -109,6 +109,16 @@ def count_parameters(model: torch.nn.Module) -> dict[str, int]:
 # ---------------------------------------------------------------------------------------------
 # one model
 
+#: Settings that may differ between a stored run and the comparison's config (a longer schedule
+#: continues the run; how often it was validated does not change the model).
+_MAY_DIFFER = {"epochs", "max_steps", "val_every", "val_batch_size", "num_workers"}
+
+
+def _changed_settings(saved: Mapping[str, Any], cfg: TrainConfig) -> list[str]:
+    now = cfg.to_dict()
+    return [f"{k}: run {saved.get(k)!r}, now {v!r}" for k, v in now.items()
+            if k not in _MAY_DIFFER and k in saved and saved[k] != v]
+
 def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits: Iterable[str], train_missing: bool,
                progress: bool, model_fn: Callable | None, neighbours: Any, topology_hash: str | None,
                eval_limit: int | None) -> dict[str, Any]:
@@ -118,6 +128,11 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
     done = False
     if latest.is_file():
         ck = ckpt_io.load_checkpoint(latest)
+        changed = _changed_settings(ck["train_config"], cfg)
+        if changed:
+            raise ValueError(
+                f"{run_dir} holds a {name} run with other settings ({'; '.join(changed)}); its numbers would not "
+                f"belong to this comparison. Delete {run_dir} or pass another runs directory (--runs).")
         done = ck["epoch"] >= cfg.epochs or (cfg.max_steps is not None and ck["global_step"] >= cfg.max_steps)
     t0 = time.perf_counter()
     trained_now = False

@@ -152,6 +152,11 @@ def test_compare_writes_tables_in_three_formats(standins, tmp_path):
                     splits=["val", "val_rot90", "val_rot180", "val_rot270"], train_missing=False)
     assert again["runs"]["emlp"]["trained_now"] is False
     assert again["tables"]["table2"]["EMLP"] == t["table2"]["EMLP"]
+    # a stored run with other settings is not silently reused
+    with pytest.raises(ValueError, match=r"other settings \(lr: run 0.01, now 0.02\)"):
+        compare("cpu", data=standins, out=tmp_path / "reports", runs_dir=tmp_path / "runs", models=["emlp"],
+                overrides={"epochs": 2, "image_size": 16, "batch_size": 4, "lr": 0.02}, progress=False,
+                splits=["val"], train_missing=False)
 
 
 def test_count_parameters_by_component():
