@@ -150,8 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_predict)
 
     # params (engineer D's table)
-    p = sub.add_parser("params", help="the parameter table per component, model and preset (Table 3)",
-                       add_help=False)
+    p = sub.add_parser("params", help="the parameter table per component, model and preset (Table 3); "
+                                      "`eqhand params --help` lists its options", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the parameter table (see eqhand params --help)")
     p.set_defaults(func=_cmd_params)
     return parser
@@ -244,8 +244,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from eqhand.checkpoint import CheckpointError
     from eqhand.predict import NotAnImage
 
-    parser = build_parser()
-    args = parser.parse_args(list(argv) if argv is not None else None)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["params"]:  # forwarded whole: argparse's REMAINDER drops leading options
+        args = argparse.Namespace(func=_cmd_params, rest=argv[1:])
+    else:
+        args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (_UserError, FileNotFoundError, FileExistsError, CheckpointError, NotAnImage, ValueError) as exc:

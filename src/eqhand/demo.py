@@ -113,8 +113,7 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
     img_t = torch.as_tensor(sample["image"]).float()
     pil = Image.fromarray((img_t.permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype("uint8")).resize((256, 256))
     out = []
-    truth = overlay(pil, sample["vertices"], faces, None)
-    for name, r in runs.items():
+    for r in runs.values():
         model, ck = model_from_checkpoint(Path(r["run_dir"]) / "latest.pt", device="cpu")
         with torch.no_grad():
             pred = model(resize_images(img_t[None], ck["train_config"]["image_size"]))[0]
@@ -129,7 +128,6 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
                     "caption": f"{r['label']} on a validation hand rotated by 90°: truth (left), prediction (right); "
                                f"mesh error {err:.1f} mm.",
                     "png_base64": base64.b64encode(buf.getvalue()).decode("ascii")})
-    del truth
     return out
 
 

@@ -401,11 +401,12 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                 state = dict(model=model, model_config=mcfg, topology_hash=topology_hash, epoch=epoch + 1,
                              global_step=global_step, optimizer=optimizer, scheduler=scheduler,
                              train_config=cfg.to_dict(), metrics=record, best=best, extra=extra)
+                # the log first: after a crash between the two, resume drops log lines past the checkpoint
+                _write_log(out, history)
                 payload = ckpt_io.make_checkpoint(**state)
                 ckpt_io.atomic_torch_save(payload, latest)
                 if improved:
                     ckpt_io.atomic_torch_save(payload, best_path)
-                _write_log(out, history)
                 if final or time.perf_counter() - last_plot >= PLOT_EVERY_S:
                     plot_curves(history, out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
                     last_plot = time.perf_counter()

@@ -188,3 +188,49 @@ def test_count_parameters_reads_stages_exposed_as_properties():
             return self.stages[1]
 
     assert count_parameters(Staged()) == {"encoder": 6, "reshaper": 0, "decoder": 3, "other": 0, "total": 9}
+
+
+def test_demo_merges_its_results_into_the_report_json(tmp_path):
+    from eqhand.demo import _merge_results
+
+    path = tmp_path / "results.json"
+    fresh = _merge_results(path, {"tables": {}}, [{"name": "a", "test": "eqhand.demo"}], [])
+    assert fresh["schema"] == "eqcheck.results/1" and [c["name"] for c in fresh["checks"]] == ["a"]
+    path.write_text(json.dumps({"schema": "eqcheck.results/1", "created": "x",
+                                "checks": [{"name": "suite", "test": "properties/test_x.py::t"},
+                                           {"name": "old demo", "test": "eqhand.demo"}]}))
+    merged = _merge_results(path, {"tables": {"table2": {}}}, [{"name": "new demo", "test": "eqhand.demo"}], [])
+    assert [c["name"] for c in merged["checks"]] == ["suite", "new demo"]  # the demo's own are replaced
+    assert merged["training"] == {"tables": {"table2": {}}}
+
+
+@pytest.mark.slow
+def test_mini_demo_end_to_end(tmp_path):
+    """The demo on 16 + 4 hands at 64 px, 1 epoch, EMLP and MLP: every file appears and the JSON validates."""
+    from eqcheck.report import validate_results
+
+    from eqhand.demo import run_demo
+
+    summary = run_demo(data_dir=tmp_path / "data", runs_dir=tmp_path / "runs", out=tmp_path / "reports",
+                       models=["emlp", "mlp"], overrides={"epochs": 1}, n_train=16, n_val=4, data_size=64,
+                       progress=False)
+    out = tmp_path / "reports"
+    for name in ("tables-cpu.md", "table1-cpu.csv", "table2-cpu.csv", "table3-cpu.csv", "tables-cpu.json",
+                 "results.json", "demo.json", "index.html"):
+        assert (out / name).is_file(), name
+    results = json.loads((out / "results.json").read_text())
+    validate_results(results)
+    statuses = {c["name"]: c["status"] for c in results["checks"]}
+    assert statuses["EMLP trained (cpu preset): image -> mesh, C4"] == "passed"
+    assert statuses["MLP trained (cpu preset): image -> mesh, C4"] == "failed"
+    assert summary["tables"]["table2"]["EMLP"]["ratio"] == pytest.approx(1.0, abs=1e-3)
+    assert len(results["meshes"]) == 2
+
+
+def test_params_is_forwarded_with_its_options(monkeypatch, capsys):
+    import eqhand.parameters as params
+
+    seen = {}
+    monkeypatch.setattr(params, "main", lambda argv: seen.setdefault("argv", argv) and 0)
+    assert main(["params", "--models", "mlp", "--presets", "small"]) == 0
+    assert seen["argv"] == ["--models", "mlp", "--presets", "small"]

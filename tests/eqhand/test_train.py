@@ -87,6 +87,9 @@ def test_resume_continues_identically(uninterrupted, hands, tmp_path):
     assert [r["epoch"] for r in first.history] == [1, 2, 3, 4, 5]
     with pytest.raises(FileExistsError, match="--resume"):
         run(smoke_config(), tmp_path, hands)
+    # as if killed after logging epoch 6 but before its checkpoint: resume drops that line
+    with open(tmp_path / "log.jsonl", "a") as fh:
+        fh.write(json.dumps({**first.history[-1], "epoch": 6, "loss": -1.0}) + "\n")
     resumed = run(smoke_config(), tmp_path, hands, resume=True)
     assert strip(resumed.history) == strip(uninterrupted.history)  # same losses, bit for bit
     for (k, a), (_, b) in zip(resumed.model.state_dict().items(), uninterrupted.model.state_dict().items()):
