@@ -3,7 +3,8 @@
 Each image is read with Pillow and brought to what the model was trained on, with a notice for
 every change: the EXIF orientation is applied, palette / greyscale / 16-bit / CMYK images become
 RGB, an alpha channel is composited over black, a non-square image is centre-cropped to a square,
-and the square is resized (antialiased) to the checkpoint's ``image_size``. The tensor is
+and the square is resized to the checkpoint's ``image_size`` (block averaging for an integer factor, as
+the training data loader does, else Lanczos). The tensor is
 ``(1, 3, S, S)`` float32 in [0, 1].
 
 The mesh written is the model's output: 954 vertices ``(954, 3)`` in millimetres, root-relative,
@@ -76,11 +77,18 @@ def load_image(path: str | os.PathLike, size: int) -> tuple[torch.Tensor, Any, l
         img = img.crop((left, top, left + s, top + s))
         notices.append(f"{w}x{h} is not square: centre-cropped to {s}x{s}")
     square = img
-    if img.size[0] != size:
-        notices.append(f"resized {img.size[0]}x{img.size[0]} to {size}x{size} (the model's input size)")
-        img = img.resize((size, size), Image.Resampling.LANCZOS if img.size[0] > size else Image.Resampling.BILINEAR)
-    arr = np.asarray(img, dtype=np.float32) / 255.0
-    return torch.from_numpy(arr.copy()).permute(2, 0, 1).contiguous(), square, notices
+    n = img.size[0]
+    if n != size:
+        notices.append(f"resized {n}x{n} to {size}x{size} (the model's input size)")
+    if n > size and n % size == 0:
+        # an integer factor: exact block averaging of the 8-bit pixels, as the training data loader does
+        k = n // size
+        arr = np.asarray(img, dtype=np.float64).reshape(size, k, size, k, 3).mean(axis=(1, 3)) / 255.0
+    else:
+        if n != size:
+            img = img.resize((size, size), Image.Resampling.LANCZOS if n > size else Image.Resampling.BILINEAR)
+        arr = np.asarray(img, dtype=np.float64) / 255.0
+    return torch.from_numpy(arr.astype(np.float32)).permute(2, 0, 1).contiguous(), square, notices
 
 
 def _to_rgb(img: Any, notices: list[str]) -> Any:

@@ -122,3 +122,12 @@ def test_overlay_rotates_with_the_mesh():
 def test_export_rejects_unknown_suffix(tmp_path):
     with pytest.raises(ValueError, match="unknown mesh format"):
         export_mesh(np.zeros((3, 3)), np.array([[0, 1, 2]]), tmp_path / "m.stl")
+
+
+def test_integer_downsizing_matches_the_data_loader(tmp_path):
+    # a 64 px image read at 16 px: the 4x4 block means of the 8-bit pixels, as eqhand.data's loader gives
+    arr = np.random.default_rng(1).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    Image.fromarray(arr).save(tmp_path / "x.png")
+    tensor, _, _ = load_image(tmp_path / "x.png", 16)
+    expected = torch.from_numpy(arr.reshape(16, 4, 16, 4, 3).mean(axis=(1, 3)) / 255.0).permute(2, 0, 1).float()
+    torch.testing.assert_close(tensor, expected, rtol=0, atol=1e-6)
