@@ -34,7 +34,7 @@ from typing import Any
 import torch
 
 from eqhand import checkpoint as ckpt_io
-from eqhand.checkpoint import temp_file
+from eqhand.checkpoint import atomic_write_text
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
 
@@ -278,13 +278,7 @@ def _csv(table: Mapping[str, Mapping[str, Any]], paper: Mapping[str, Mapping[str
 
 
 def _atomic_text(path: Path, text: str) -> Path:
-    
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(path, text)
 
 
 def write_tables(tables: Mapping[str, Any], meta: Mapping[str, Any], out_dir: str | os.PathLike,

@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from eqhand.checkpoint import temp_file
+from eqhand.checkpoint import atomic_write_text
 from eqhand.losses import laplacian_loss, laplacian_matrix, vertex_loss
 from eqhand.metrics import MetricAccumulator
 
@@ -334,16 +334,4 @@ def summarise(results: Mapping[str, Mapping[str, Any]], metric: str = "mpvpe") -
 
 def write_json(obj: Any, path: str | os.PathLike) -> Path:
     """Write ``obj`` as indented JSON atomically (temp file + ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2, sort_keys=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")

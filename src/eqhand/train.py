@@ -37,7 +37,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
-from eqhand.checkpoint import temp_file
+from eqhand.checkpoint import atomic_write_text, temp_file
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.evaluate import collate, evaluate_model, open_split, resize_images
@@ -184,10 +184,7 @@ def _default_device() -> torch.device:
 # the log and the plot
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    atomic_write_text(path, text)
 
 
 def read_log(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
