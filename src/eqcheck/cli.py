@@ -3,7 +3,8 @@
 ``eqcheck report --results reports/results.json --out reports/`` renders the HTML
 equivariance-error report (one self-contained ``index.html``) from the results JSON that the
 eqcheck pytest plugin writes. ``--screenshot FILE.png`` also opens the page in headless Chromium
-and saves a screenshot.
+and saves a screenshot
+(Playwright driving the system Chromium).
 
 Exit status: 0 on success, 2 when the results file is missing or does not follow the schema
 (the message says which key is wrong and how to fix it), 3 when Chromium fails.
@@ -57,20 +58,19 @@ def _report(args: argparse.Namespace) -> int:
         return 2
     print(f"eqcheck report: wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     if args.screenshot is not None:
-        from eqcheck.report.browser import BrowserError, Chromium, inspect_page
         from eqcheck.report.page import atomic_write_bytes
+        from eqcheck.report.screenshot import BrowserError, screenshot_page
 
         try:
-            with Chromium() as browser:
-                page = inspect_page(path, browser, width=args.width, height=args.height,
-                                    full_page=args.full_page)
+            png, console_errors = screenshot_page(path, width=args.width, height=args.height,
+                                                  full_page=args.full_page)
         except BrowserError as exc:
             print(f"eqcheck report: screenshot failed: {exc}", file=sys.stderr)
             return 3
         args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(args.screenshot, page.screenshot)
-        print(f"eqcheck report: wrote {args.screenshot} ({len(page.screenshot) / 1024:.0f} KiB)")
-        for line in page.console_errors:
+        atomic_write_bytes(args.screenshot, png)
+        print(f"eqcheck report: wrote {args.screenshot} ({len(png) / 1024:.0f} KiB)")
+        for line in console_errors:
             print(f"eqcheck report: console error in the page: {line}", file=sys.stderr)
     return 0
 

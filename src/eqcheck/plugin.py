@@ -179,6 +179,11 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     except ModuleNotFoundError as e:
         if e.name in ("eqcheck.report",):
             return  # no HTML report installed: skip quietly
+        if e.name in ("jinja2", "matplotlib", "markupsafe"):
+            # eqcheck's core install has no HTML report: results.json is written, the page is not.
+            state.problem = (f"results.json written; the HTML report needs {e.name}, which is not "
+                             "installed (pip install 'eqhand[report]')")
+            return
         state.problem = f"importing eqcheck.report failed: {type(e).__name__}: {e}"
         return
     render = getattr(report, "render", None)

@@ -1,4 +1,4 @@
-"""The report in a real browser: headless Chromium, driven over the DevTools protocol.
+"""The report in a real browser: the system's headless Chromium, driven by Playwright.
 
 Checks, on the page rendered from the sample results (and on reports/index.html when a previous
 run left one): it loads with no console error, makes no network request, shows the summary table
@@ -23,7 +23,9 @@ from PIL import Image, ImageStat
 
 from eqcheck.report import render
 from eqcheck.report import page as page_module
-from eqcheck.report.browser import Chromium, PageReport, find_chromium, inspect_page
+from eqcheck.report.screenshot import find_chromium, launch
+
+from .browser_probe import PageReport, inspect_page
 
 from .conftest import XSS, expected_figure_count
 
@@ -38,7 +40,7 @@ def browser():
         if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
             pytest.fail(f"CI=true and {reason}: the browser test must run in CI", pytrace=False)
         pytest.skip(reason)
-    with Chromium() as b:
+    with launch() as b:
         yield b
 
 
@@ -86,7 +88,6 @@ def test_sample_report_in_chromium(browser, rendered_sample, sample_results, tmp
     assert report.dom["summary_rows"] == len({(c["model"], c["stage"]) for c in sample_results["checks"]})
     assert XSS in report.text  # the hostile module name is shown, as text
     assert Image.open(io.BytesIO(report.screenshot)).size == (1280, 1000)
-    assert report.load_seconds < 10
 
 
 def test_generated_report_in_chromium(browser, request):

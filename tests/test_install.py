@@ -1,0 +1,125 @@
+"""eqcheck installs on its own: a bare venv with the core dependencies only.
+
+The core of the distribution is eqcheck's: ``torch``, ``numpy``, ``hypothesis`` and ``pytest``
+(pyproject.toml). This test proves it without a network: a new venv sees exactly the closure of
+those four distributions (symlinked from the project's venv, through a ``.pth`` file), and
+``pip install --no-index`` of a copy of the project must succeed there, so a core dependency
+outside that closure would fail the install. In that venv it then runs a check on a plain torch
+module and a pytest session with the eqcheck plugin, and asserts that escnn, emlp and jax are
+neither importable nor imported.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import os
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ("torch", "numpy", "hypothesis", "pytest")
+BUILD = ("setuptools",)  # the build backend (pyproject [build-system]); --no-build-isolation
+HEAVY = ("escnn", "emlp", "jax", "jaxlib", "e3nn", "objax")
+
+
+def _name(requirement: str) -> str:
+    return re.split(r"[\s;<>=!~\[(]", requirement, maxsplit=1)[0].lower().replace("_", "-")
+
+
+def closure(roots: tuple[str, ...]) -> list[md.Distribution]:
+    """The installed distributions ``roots`` need, transitively (markers and extras ignored: a superset)."""
+    seen: dict[str, md.Distribution] = {}
+    todo = list(roots)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        try:
+            dist = md.distribution(name)
+        except md.PackageNotFoundError:
+            continue  # a marker-guarded requirement for another platform
+        seen[name] = dist
+        for req in dist.requires or []:
+            if "extra ==" not in req:
+                todo.append(_name(req))
+    return list(seen.values())
+
+
+def _link_distributions(dists: list[md.Distribution], site: Path) -> None:
+    """Symlink each distribution's top-level files and its .dist-info into ``site``."""
+    site.mkdir(parents=True)
+    for dist in dists:
+        tops = {Path(str(f)).parts[0] for f in dist.files or []}
+        base = Path(dist.locate_file(""))
+        for top in tops:
+            if top.endswith(".pth") or top == ".." or top == "__pycache__":
+                continue
+            src = base / top
+            if src.exists() and not (site / top).exists():
+                (site / top).symlink_to(src)
+
+
+def test_core_install_in_a_bare_venv(tmp_path):
+    dists = closure(CORE + BUILD)
+    names = {d.metadata["Name"].lower() for d in dists}
+    assert not names & set(HEAVY), f"the core closure pulls in {sorted(names & set(HEAVY))}"
+
+    site, venv, project = tmp_path / "site", tmp_path / "venv", tmp_path / "project"
+    _link_distributions(dists, site)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    venv_site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                    check=True, capture_output=True, text=True).stdout.strip())
+    (venv_site / "core-deps.pth").write_text(f"{site}\n")
+    shutil.copytree(ROOT, project, ignore=shutil.ignore_patterns(
+        ".venv", ".git", "reports", "data", "runs", "build", "*.egg-info", "__pycache__", "tests",
+        "properties", "benchmarks", "docs", ".hypothesis"))
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "PIP_"))}
+    env.update(PIP_DISABLE_PIP_VERSION_CHECK="1", PIP_NO_INPUT="1")
+    install = subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "--no-build-isolation",
+         "-q", str(project)], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert install.returncode == 0, f"core install failed:\n{install.stdout}\n{install.stderr}"
+
+    probe = textwrap.dedent("""
+        import importlib.util, sys
+        import torch, eqcheck
+        rot = eqcheck.ImageRotation(eqcheck.C(4))
+        conv = torch.nn.Conv2d(1, 1, 3, padding=1)
+        good = eqcheck.check_equivariance(torch.nn.Identity(), torch.rand(2, 1, 9, 9), rot, rot)
+        bad = eqcheck.check_equivariance(conv, torch.rand(2, 1, 9, 9), rot, rot)
+        print("statuses", good.status, bad.status)
+        print("importable", [m for m in {heavy!r} if importlib.util.find_spec(m) is not None])
+        print("imported", [m for m in {heavy!r} if m in sys.modules])
+    """).format(heavy=HEAVY)
+    out = subprocess.run([str(py), "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "statuses passed failed" in out.stdout, out.stdout  # the broken conv is caught
+    assert "importable []" in out.stdout and "imported []" in out.stdout, out.stdout
+
+    # the pytest plugin, from its entry point, in that venv
+    (tmp_path / "suite").mkdir()
+    (tmp_path / "suite" / "test_user.py").write_text(textwrap.dedent("""
+        import sys, pytest, torch, eqcheck
+
+        @pytest.mark.equivariance
+        def test_identity_is_equivariant():
+            rot = eqcheck.ImageRotation(eqcheck.C(4))
+            eqcheck.assert_equivariant(torch.nn.Identity(), torch.rand(1, 1, 7, 7), rot, rot)
+
+        def test_nothing_heavy_was_imported():
+            assert not [m for m in ("escnn", "emlp", "jax") if m in sys.modules]
+    """))
+    run = subprocess.run([str(py), "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "equivariance or not equivariance",
+                          "--eqcheck-report-dir", str(tmp_path / "reports"), str(tmp_path / "suite")],
+                         capture_output=True, text=True, env=env, cwd=tmp_path / "suite")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "2 passed" in run.stdout, run.stdout
+    assert (tmp_path / "reports" / "results.json").is_file()  # the plugin recorded the check
