@@ -16,7 +16,10 @@ The record (:func:`generate_sample`) holds numpy arrays with the keys of docs/CO
 in [0, 1]), ``mask (H, W) bool``, ``vertices``/``vertices_cam (954, 3) float32`` (mm),
 ``joints3d (21, 3)``, ``joints2d (21, 2)``, ``K (3, 3)``, ``root (3,)`` (float32),
 ``rotation_deg`` (total in-plane rotation), ``index`` (the hand's index), plus
-``extra_rotation_deg`` (the rotation added on top of the upright range, 0 for train/val).
+``extra_rotation_deg`` (the rotation added on top of the upright range, 0 for train/val) and
+``is_left`` (bool). With ``config.left_fraction > 0`` that share of the hands are **left** hands:
+the upright scene mirrored ``x -> -x`` with the winding reversed (:func:`mirror_upright`),
+decided by a separate random stream (:func:`hand_is_left`) so that nothing else changes.
 
 :func:`rotate_record` turns a record by a multiple of 90 degrees exactly (``np.rot90`` of the
 pixels, an exact permutation with sign changes of the coordinates), which is how the
@@ -43,7 +46,7 @@ GENERATOR_VERSION = "1.0.0"
 
 FAMILIES = {"train": 0, "val": 1}
 RECORD_KEYS = ("image", "mask", "vertices", "vertices_cam", "joints3d", "joints2d", "K", "root",
-               "rotation_deg", "index", "extra_rotation_deg")
+               "rotation_deg", "index", "extra_rotation_deg", "is_left")
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,7 @@ class SynthConfig:
     supersample: int = 1
     background_kinds: tuple[str, ...] = BACKGROUND_KINDS
     n_vertices: int = 954
+    left_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         if int(self.size) != self.size or self.size < 8:
@@ -69,6 +73,8 @@ class SynthConfig:
             raise ValueError(f"SynthConfig.fill_range must satisfy 0.1 <= lo <= hi <= 1.2, got {self.fill_range}")
         if not 0.0 <= self.max_offset <= 0.3:
             raise ValueError(f"SynthConfig.max_offset must be in [0, 0.3], got {self.max_offset}")
+        if not 0.0 <= self.left_fraction <= 1.0:
+            raise ValueError(f"SynthConfig.left_fraction must be in [0, 1] (the share of left hands), got {self.left_fraction}")
         for k in self.background_kinds:
             if k not in BACKGROUND_KINDS:
                 raise ValueError(f"unknown background kind {k!r}: expected a subset of {BACKGROUND_KINDS}")
@@ -102,6 +108,7 @@ class UprightScene:
     scene: Scene
     root: np.ndarray  # (3,) float64, camera frame
     joints_cam: np.ndarray  # (21, 3) float64
+    is_left: bool = False
 
 
 def sample_rng(seed: int, split: str, index: int) -> np.random.Generator:
@@ -110,6 +117,29 @@ def sample_rng(seed: int, split: str, index: int) -> np.random.Generator:
     if int(seed) < 0 or int(index) < 0:
         raise ValueError(f"seed and index must be non-negative integers, got seed={seed}, index={index}")
     return np.random.default_rng(np.random.SeedSequence([int(seed), family, int(index)]))
+
+
+def hand_is_left(seed: int, split: str, index: int, left_fraction: float) -> bool:
+    """Whether hand ``index`` is a left hand: its own stream ``SeedSequence([seed, family, index, 1])``.
+
+    A separate stream, so that the rest of the hand (and, with ``left_fraction = 0``, every byte of
+    the dataset) is the same as without handedness.
+    """
+    if left_fraction <= 0.0:
+        return False
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), _family(split), int(index), 1]))
+    return bool(rng.uniform() < left_fraction)
+
+
+def mirror_upright(up: UprightScene) -> UprightScene:
+    """The left hand mirrored from ``up``: the whole scene ``x -> -x`` (mesh winding reversed).
+
+    docs/CONVENTIONS.md's camera with the principal point at the centre makes its image the
+    flipped image of ``up`` (to rounding; :meth:`eqhand.render.Scene.mirrored`).
+    """
+    m = np.array([-1.0, 1.0, 1.0])  # eqhand.hand.handedness.MIRROR's diagonal
+    return UprightScene(up.shape, up.pose, up.orientation, up.scene.mirrored(), up.root * m, up.joints_cam * m,
+                        not up.is_left)
 
 
 def _family(split: str) -> int:
@@ -145,7 +175,7 @@ def upright_scene(rng: np.random.Generator, config: SynthConfig) -> UprightScene
 
 
 def _record(scene: Scene, root: np.ndarray, joints_cam: np.ndarray, config: SynthConfig, index: int,
-            rotation_deg: float, extra_deg: float) -> dict:
+            rotation_deg: float, extra_deg: float, is_left: bool = False) -> dict:
     cam = config.camera()
     out = render(scene, cam, supersample=config.supersample)
     image = np.round(np.clip(out.image, 0.0, 1.0) * 255.0).astype(np.uint8)
@@ -162,6 +192,7 @@ def _record(scene: Scene, root: np.ndarray, joints_cam: np.ndarray, config: Synt
         "rotation_deg": float(rotation_deg),
         "index": int(index),
         "extra_rotation_deg": float(extra_deg),
+        "is_left": bool(is_left),
     }
 
 
@@ -172,6 +203,8 @@ def _rotated_state(up: UprightScene, theta: float):
 def _state(seed: int, split: str, index: int, config: SynthConfig):
     rng = sample_rng(seed, split, index)
     up = upright_scene(rng, config)
+    if hand_is_left(seed, split, index, config.left_fraction):
+        up = mirror_upright(up)
     r = config.rotation_range_deg
     theta = float(rng.uniform(-r, r)) if r > 0 else 0.0
     return up, theta
@@ -190,7 +223,7 @@ def generate_sample(seed: int, index: int, config: SynthConfig | None = None, sp
     if extra_rotation_deg:
         e = float(extra_rotation_deg)
         scene, root, joints = scene.rotated(e), rotate_points(root, e), rotate_points(joints, e)
-    return _record(scene, root, joints, config, index, theta + extra_rotation_deg, extra_rotation_deg)
+    return _record(scene, root, joints, config, index, theta + extra_rotation_deg, extra_rotation_deg, up.is_left)
 
 
 def rotate_record(record: dict, quarter: int) -> dict:
@@ -222,10 +255,10 @@ def generate_val_family(seed: int, index: int, config: SynthConfig | None = None
     config = config or SynthConfig()
     up, theta = _state(seed, "val", index, config)
     scene, root, joints = _rotated_state(up, theta)
-    base = _record(scene, root, joints, config, index, theta, 0.0)
+    base = _record(scene, root, joints, config, index, theta, 0.0, up.is_left)
     turned = [base] + [rotate_record(base, k) for k in (1, 2, 3)]
     odd = _record(scene.rotated(45.0), rotate_points(root, 45.0), rotate_points(joints, 45.0), config, index,
-                  theta + 45.0, 45.0)
+                  theta + 45.0, 45.0, up.is_left)
     odd_turned = [odd] + [rotate_record(odd, k) for k in (1, 2, 3)]
     rot45 = [turned[k // 2] if k % 2 == 0 else odd_turned[k // 2] for k in range(8)]
     return {"val": [base], "val_rot90": [turned[1]], "val_rot180": [turned[2]], "val_rot270": [turned[3]],
@@ -245,5 +278,6 @@ def is_exact_rotation(deg: float) -> bool:
 
 __all__ = [
     "GENERATOR_VERSION", "RECORD_KEYS", "SynthConfig", "UprightScene", "VAL_SPLITS", "generate_records",
-    "generate_sample", "generate_val_family", "is_exact_rotation", "rotate_record", "sample_rng", "upright_scene",
+    "generate_sample", "generate_val_family", "hand_is_left", "is_exact_rotation", "mirror_upright", "rotate_record",
+    "sample_rng", "upright_scene",
 ]

@@ -32,6 +32,7 @@ class Background:
     kind: str
     params: dict = field(default_factory=dict)
     rotation: tuple[float, float] = (1.0, 0.0)  # (cos, sin) of the accumulated rotation
+    mirror: bool = False  # b(p) = b0(R^-1 F p) with F = diag(-1, 1) (x -> -x) when set
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -49,13 +50,23 @@ class Background:
         """
         c, s = self.rotation
         cb, sb = _exact_cos_sin(theta_deg)
+        if self.mirror:  # F R_theta^-1 = R_theta F: a mirrored background turns the other way
+            sb = -sb
         if sb == 0.0:
             new = (c * cb, s * cb)
         elif cb == 0.0:
             new = (-s * sb, c * sb)
         else:
             new = (c * cb - s * sb, s * cb + c * sb)
-        return Background(self.kind, self.params, (float(new[0]), float(new[1])))
+        return Background(self.kind, self.params, (float(new[0]), float(new[1])), self.mirror)
+
+    def mirrored(self) -> "Background":
+        """The background of the mirrored scene (image flipped left-right): ``b'(x, y) = b(-x, y)``.
+
+        Exact: with ``b(p) = b0(R^-1 F^m p)``, ``b(F p) = b0(R^-1 F^(m+1) p)``; the pixel offsets
+        ``x`` of a centred grid are exactly negated by the flip.
+        """
+        return Background(self.kind, self.params, self.rotation, not self.mirror)
 
     def render(self, size: int, where: np.ndarray | None = None) -> np.ndarray:
         """The background image ``(size, size, 3)`` float64 in [0, 1].
@@ -70,6 +81,8 @@ class Background:
         out = np.zeros((size, size, 3))
         if where is not None:
             x, y = x[where], y[where]
+        if self.mirror:
+            x = -x
         # b_theta(p) = b(R^-1 p): the offset rotated clockwise on screen by theta
         cs, sn = self.rotation
         xs = cs * x - sn * y

@@ -48,6 +48,19 @@ class Scene:
             self.background.rotated(theta_deg),
         )
 
+    def mirrored(self) -> "Scene":
+        """The mirror image ``x -> -x`` of the whole scene (a left hand from a right one).
+
+        Vertices and light directions are mirrored, the faces' winding reversed (outward normals
+        stay outward), the background flipped. With a centred principal point the rendering is the
+        original one flipped left-right, to rounding: ``render(scene.mirrored()) ~= fliplr(render(scene))``
+        (tests/eqhand/render/test_render_mirror.py measures the difference).
+        """
+        v = np.array(self.vertices, dtype=np.float64, copy=True)
+        v[:, 0] = -v[:, 0]
+        faces = np.ascontiguousarray(np.asarray(self.faces)[:, [0, 2, 1]])
+        return Scene(v, faces, self.albedo, self.lighting.mirrored(), self.background.mirrored())
+
 
 @dataclass(frozen=True)
 class Rendering:

@@ -66,6 +66,12 @@ class Lighting:
         """The lights after rotating the scene so that the image turns CCW by ``theta_deg``."""
         return Lighting(self.ambient, rotate_directions(self.directions, theta_deg), self.intensities, self.colours)
 
+    def mirrored(self) -> "Lighting":
+        """The lights of the mirrored scene: directions ``d -> M d`` (``x -> -x``)."""
+        d = self.directions.copy()
+        d[:, 0] = -d[:, 0]
+        return Lighting(self.ambient, d, self.intensities, self.colours)
+
 
 def sample_lighting(rng: np.random.Generator) -> Lighting:
     """A key light from the camera's side (within 50 degrees of the optical axis) and a fill light.
