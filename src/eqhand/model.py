@@ -42,76 +42,21 @@ private copies of its escnn tensors, so an in-place cast does not poison escnn's
 from __future__ import annotations
 
 import copy
-import dataclasses
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 
+from eqhand.sizes import EqHandConfig, config_for
 from eqhand.stages.encoder import Encoder
 from eqhand.stages.frame import CameraFrame
 from eqhand.stages.vector_map import VectorMap
 
-__all__ = ["EqHandConfig", "EqHandModel", "MODEL_PRESETS", "model_config"]
+__all__ = ["EqHandConfig", "EqHandModel", "model_config"]
 
 
-@dataclass(frozen=True)
-class EqHandConfig:
-    """Sizes of :class:`EqHandModel`.
-
-    **Arguments:**
-
-    - ``image_size``: the size the preset is meant for (the encoder accepts any ``H = W``
-      divisible by ``2**num_blocks``; the latent grid is pooled away by the vector map).
-    - ``order``: C_N of the encoder (8). ``encoder_fields``: regular fields per layer (8 = 64
-      channels); ``latent_fields``: out of the final convolution; ``num_blocks``, ``kernel_size``.
-    - ``vector_pool``: the vector map's permutation-invariant pooling (``"mean"``, ``"max"``,
-      ``"mean+max"``); ``vectors``: the vector map's outputs (``None`` = one per field and pooling).
-    - ``projection_points``: k 3D points out of the projection; ``projection_hidden`` (V copies per
-      hidden layer), ``projection_layers``.
-    - ``decoder_hidden_vectors``, ``decoder_hidden_tensors`` (V and V(x)V copies per hidden layer),
-      ``decoder_layers`` (gated blocks before the final linear map); ``out_points`` (954 vertices).
-    - ``output_scale_mm``: millimetres per model unit.
-    """
-
-    image_size: int = 256
-    order: int = 8
-    encoder_fields: int = 8
-    latent_fields: int = 8
-    num_blocks: int = 5
-    kernel_size: int = 5
-    vector_pool: str = "mean"
-    vectors: int | None = 256
-    projection_points: int = 318
-    projection_hidden: int = 512
-    projection_layers: int = 2
-    decoder_hidden_vectors: int = 318
-    decoder_hidden_tensors: int = 10
-    # 2 gated blocks + the final linear map = the paper's "three layers", and the authors' code
-    # (EMLP(..., num_layers=2)): its free linear dimension is Table 3's 0.52 M.
-    decoder_layers: int = 2
-    out_points: int = 954
-    output_scale_mm: float = 100.0
-
-
-_SMALL = EqHandConfig(
-    image_size=64, encoder_fields=4, latent_fields=8, vectors=None, projection_points=32,
-    projection_hidden=32, decoder_hidden_vectors=32, decoder_hidden_tensors=2,
-)
-#: Size presets: ``paper`` (the authors' sizes: 8 fields, 256 vectors, EMLP(256 V -> 318 V + 318,
-#: 512 V hidden), decoder 318 V + 10 V^2 hidden) and ``small`` = ``cpu`` (trains on 2 CPU cores at 64 px).
-MODEL_PRESETS: dict[str, EqHandConfig] = {"paper": EqHandConfig(), "small": _SMALL, "cpu": _SMALL}
-
-
-def model_config(preset: str = "small", **overrides) -> EqHandConfig:
-    """The preset's :class:`EqHandConfig` with ``overrides`` (field name -> value) applied."""
-    if preset not in MODEL_PRESETS:
-        raise ValueError(f"unknown model preset {preset!r}; choose one of {sorted(MODEL_PRESETS)}")
-    names = {f.name for f in dataclasses.fields(EqHandConfig)}
-    bad = sorted(set(overrides) - names)
-    if bad:
-        raise ValueError(f"unknown EqHandModel settings {bad}; known settings are {sorted(names)}")
-    return dataclasses.replace(MODEL_PRESETS[preset], **overrides)
+def model_config(size: str = "small", **overrides) -> EqHandConfig:
+    """The :class:`EqHandConfig` of model size ``size`` (:data:`eqhand.sizes.SIZES`) with ``overrides``."""
+    return config_for("emlp", size, **overrides)
 
 
 class EqHandModel(nn.Module):
@@ -119,7 +64,7 @@ class EqHandModel(nn.Module):
 
     **Arguments:**
 
-    - ``config``: an :class:`EqHandConfig` (default: the ``paper`` preset).
+    - ``config``: an :class:`eqhand.sizes.EqHandConfig` (default: the ``paper`` size).
     - ``projection``, ``decoder``: optional prebuilt stage modules with the same interfaces as
       :class:`eqhand.stages.Projection3D` / :class:`eqhand.stages.Decoder` (``(B, v, 2) -> (B, k, 3)``
       and ``(B, k, 3) -> (B, out_points, 3)``, equivariant, declaring ``in_rep``/``out_rep``); by

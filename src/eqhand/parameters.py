@@ -1,4 +1,4 @@
-r"""The parameter table: per model (emlp, mlp, gnn), preset and component, next to the paper's Table 3.
+r"""The parameter table: per model, model size and component, next to the paper's Table 3.
 
 Components, as Table 3 splits them: **encoder** (EMLP: the C8 steerable CNN; baselines: the CNN
 with its MLP head), **reshaper** (EMLP: vector map + 3D projection; baselines: the MLP reshaper),
@@ -31,6 +31,9 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
+from eqhand.baselines import GNNBaseline, MLPBaseline, baseline_config
+from eqhand.registry import MODEL_NAMES, SIZE_NAMES, build_model, check_model, check_size
+
 __all__ = ["PAPER_TABLE3", "ParameterRow", "parameter_rows", "format_table", "main"]
 
 #: The paper's Table 3, in millions: {model: (encoder, reshaper, decoder, total)}.
@@ -44,7 +47,7 @@ COMPONENTS = ("encoder", "reshaper", "decoder")
 
 @dataclass(frozen=True)
 class ParameterRow:
-    """One row: ``model``, ``preset``, ``component`` (or ``"total"``) and its counts (see module doc)."""
+    """One row: ``model``, ``preset`` (the model size), ``component`` (or ``"total"``) and its counts."""
 
     model: str
     preset: str
@@ -64,6 +67,7 @@ def _numel(module: nn.Module) -> int:
 
 def _emlp_counts(stage: nn.Module) -> tuple[int, int, int]:
     """(stored, free, free linear) of an EMLP stage (projection or decoder)."""
+    # eqhand.nn imports emlp (jax): only the EMLP rows need it.
     from eqhand.nn.params import count_parameters
 
     c = count_parameters(stage)
@@ -71,19 +75,15 @@ def _emlp_counts(stage: nn.Module) -> tuple[int, int, int]:
 
 
 def _component_counts(name: str, preset: str) -> dict[str, tuple[int, int, int]]:
-    """{component: (stored, free, comparable)} for one model and preset."""
+    """{component: (stored, free, comparable)} for one model and size."""
     if name == "emlp":
-        from eqhand.model import EqHandModel, model_config
-
-        model = EqHandModel(model_config(preset))
+        model = build_model("emlp", preset)
         enc = _numel(model.encoder)
         vm = _numel(model.vector_map)
         ps, pf, pl = _emlp_counts(model.projection)
         ds, df, dl = _emlp_counts(model.decoder)
         return {"encoder": (enc, enc, enc), "reshaper": (vm + ps, vm + pf, vm + pl), "decoder": (ds, df, dl)}
-    from eqhand.baselines import BaselineConfig, GNNBaseline, MLPBaseline, baseline_config
-
-    config: BaselineConfig = baseline_config(preset)
+    config = baseline_config(preset)
     with torch.device("meta"):  # the paper preset has 294 M parameters: count them, allocate none
         if name == "mlp":
             model = MLPBaseline(config)
@@ -92,17 +92,13 @@ def _component_counts(name: str, preset: str) -> dict[str, tuple[int, int, int]]
     return {c: (n, n, n) for c in COMPONENTS for n in [_numel(getattr(model, c))]}
 
 
-def parameter_rows(models: Sequence[str] = ("emlp", "mlp", "gnn"), presets: Sequence[str] = ("paper", "small")) -> list[ParameterRow]:
-    """The table's rows: per model and preset, one row per component and a ``total`` row."""
-    from eqhand.registry import MODEL_NAMES, PRESET_NAMES
-
+def parameter_rows(models: Sequence[str] = MODEL_NAMES, presets: Sequence[str] = SIZE_NAMES) -> list[ParameterRow]:
+    """The table's rows: per model and model size (``presets``), one row per component and a ``total`` row."""
     rows = []
     for name in models:
-        if name not in MODEL_NAMES:
-            raise ValueError(f"unknown model {name!r}; choose from {list(MODEL_NAMES)}")
+        check_model(name)
         for preset in presets:
-            if preset not in PRESET_NAMES:
-                raise ValueError(f"unknown preset {preset!r}; choose from {list(PRESET_NAMES)}")
+            check_size(preset, name)
             counts = _component_counts(name, preset)
             paper = PAPER_TABLE3[name] if preset == "paper" else (None,) * 4
             for i, comp in enumerate(COMPONENTS):
@@ -135,8 +131,9 @@ def format_table(rows: Sequence[ParameterRow]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the parameter table (``--json`` for machine-readable rows)."""
     parser = argparse.ArgumentParser(prog="eqhand params", description=__doc__.split("\n")[0])
-    parser.add_argument("--models", nargs="+", default=["emlp", "mlp", "gnn"], choices=["emlp", "mlp", "gnn"])
-    parser.add_argument("--presets", nargs="+", default=["paper", "small"], choices=["paper", "small", "cpu"])
+    parser.add_argument("--models", nargs="+", default=list(MODEL_NAMES), choices=MODEL_NAMES)
+    parser.add_argument("--sizes", "--presets", dest="presets", nargs="+", default=list(SIZE_NAMES), choices=SIZE_NAMES,
+                        help="model sizes (default all)")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = parser.parse_args(argv)
     rows = parameter_rows(args.models, args.presets)

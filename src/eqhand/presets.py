@@ -1,4 +1,8 @@
-"""Training presets: the paper's schedule and a CPU schedule that trains in minutes.
+"""Training schedules (training presets): the paper's schedule and a CPU schedule that trains in minutes.
+
+A schedule says how a model is trained; the model's size is a separate name
+(:mod:`eqhand.sizes`) that each schedule picks (``model_preset``). :data:`SCHEDULES` is the one
+table of schedule names.
 
 ``paper`` (section 3.7): Adam, learning rate 1e-5 halved every 100 epochs, 1000 epochs, batch 8,
 256x256 images, no data augmentation, ``L = L_v + 10 L_l`` from the first epoch, the model's
@@ -20,7 +24,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["TrainConfig", "PRESETS", "AUTHORS_CODE", "get_preset", "preset_names", "apply_overrides"]
+from eqhand.errors import UsageError
+from eqhand.sizes import replace_fields, unknown_name
+
+__all__ = ["TrainConfig", "SCHEDULES", "SCHEDULE_NAMES", "AUTHORS_CODE", "get_preset", "preset_names",
+           "apply_overrides"]
 
 
 @dataclass
@@ -30,7 +38,8 @@ class TrainConfig:
     **Arguments:**
 
     - ``model``: ``emlp``, ``mlp`` or ``gnn`` (``eqhand.registry.build_model``'s names).
-    - ``model_preset``: the model's size preset (``paper`` or ``small``); ``model_overrides`` its kwargs.
+    - ``model_preset``: the model's size (a name of :data:`eqhand.sizes.SIZES`); ``model_overrides`` its
+      config fields. (Stored under this name in every checkpoint, so runs stay readable.)
     - ``epochs``, ``batch_size`` (global: split over DDP ranks), ``lr``, ``lr_step_epochs``,
       ``lr_gamma``: Adam with ``StepLR(step_size=lr_step_epochs, gamma=lr_gamma)`` stepped per epoch.
     - ``image_size``: square input size; data of another size is resized (exactly by area averaging
@@ -44,6 +53,8 @@ class TrainConfig:
     - ``max_train_samples``: use only the first n training samples; ``None`` = all.
     - ``val_split``: the split evaluated after each ``val_every`` epochs to choose the best checkpoint.
     - ``weight_decay``, ``grad_clip`` (max global norm or ``None``).
+    - ``preset``: the name of the schedule these settings came from (a name of :data:`SCHEDULES`,
+      or a free label such as ``"custom"``).
     """
 
     model: str = "emlp"
@@ -79,7 +90,7 @@ class TrainConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"TrainConfig: unknown fields {unknown}; known fields are {sorted(names)}")
+            raise UsageError(f"TrainConfig: unknown fields {unknown}; known fields are {sorted(names)}")
         return cls(**d)
 
     def validate(self) -> TrainConfig:
@@ -88,7 +99,7 @@ class TrainConfig:
             if v is None and allow_none:
                 return
             if v is None or v <= 0:
-                raise ValueError(f"TrainConfig.{name} must be > 0, got {name}={v!r}")
+                raise UsageError(f"TrainConfig.{name} must be > 0, got {name}={v!r}")
 
         for n in ("epochs", "batch_size", "lr", "lr_step_epochs", "lr_gamma", "image_size", "loss_unit_mm",
                   "val_every", "val_batch_size"):
@@ -96,7 +107,7 @@ class TrainConfig:
         for n in ("max_steps", "max_train_samples", "grad_clip"):
             positive(n, allow_none=True)
         if self.laplacian_from_epoch < 0 or self.num_workers < 0 or self.lambda_v < 0 or self.lambda_l < 0:
-            raise ValueError("TrainConfig: laplacian_from_epoch, num_workers, lambda_v and lambda_l must be >= 0, got "
+            raise UsageError("TrainConfig: laplacian_from_epoch, num_workers, lambda_v and lambda_l must be >= 0, got "
                              f"{self.laplacian_from_epoch}, {self.num_workers}, {self.lambda_v}, {self.lambda_l}")
         return self
 
@@ -104,8 +115,8 @@ class TrainConfig:
 #: The two settings where the authors' public code differs from the paper's text.
 AUTHORS_CODE: dict[str, Any] = {"laplacian_from_epoch": 50, "lr": 1e-3}
 
-# Base settings per preset, then per-model adjustments.
-PRESETS: dict[str, dict[str, Any]] = {
+#: The training schedules: base settings per schedule, then per-model adjustments.
+SCHEDULES: dict[str, dict[str, Any]] = {
     "paper": {
         "base": dict(model_preset="paper", epochs=1000, batch_size=8, lr=1e-5, lr_step_epochs=100,
                      lr_gamma=0.5, image_size=256, laplacian_from_epoch=0),
@@ -122,15 +133,20 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+SCHEDULE_NAMES: tuple[str, ...] = tuple(SCHEDULES)
+
+
 def preset_names() -> list[str]:
-    return sorted(PRESETS)
+    """The schedule names, sorted."""
+    return sorted(SCHEDULES)
 
 
 def get_preset(name: str, model: str = "emlp", **overrides: Any) -> TrainConfig:
-    """The :class:`TrainConfig` of preset ``name`` for ``model``, with ``overrides`` applied last."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown training preset {name!r}; choose one of {preset_names()}")
-    p = PRESETS[name]
+    """The :class:`TrainConfig` of schedule ``name`` for ``model``, with ``overrides`` applied last."""
+    if name not in SCHEDULES:
+        raise unknown_name("training preset", name, preset_names(),
+                           "a training preset is a schedule; model sizes (eqhand.sizes) are set with model_preset")
+    p = SCHEDULES[name]
     d: dict[str, Any] = {**p["base"], **p["per_model"].get(model, {}), "model": model, "preset": name}
     cfg = TrainConfig.from_dict(d)
     return apply_overrides(cfg, overrides)
@@ -138,9 +154,5 @@ def get_preset(name: str, model: str = "emlp", **overrides: Any) -> TrainConfig:
 
 def apply_overrides(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
     """A copy of ``cfg`` with ``overrides`` (field name -> value; ``None`` values are skipped)."""
-    names = {f.name for f in dataclasses.fields(TrainConfig)}
-    bad = sorted(k for k in overrides if k not in names)
-    if bad:
-        raise ValueError(f"unknown training settings {bad}; known settings are {sorted(names)}")
-    new = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    new = replace_fields(cfg, {k: v for k, v in overrides.items() if v is not None}, what="training")
     return new.validate()

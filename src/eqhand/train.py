@@ -43,6 +43,7 @@ from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_
 from eqhand.evaluate import collate, evaluate_model, open_split, resize_images
 from eqhand.losses import MeshLoss
 from eqhand.presets import TrainConfig
+from eqhand.registry import MODELS, build_model
 
 __all__ = [
     "TrainResult",
@@ -127,9 +128,6 @@ def _seed_worker(worker_id: int, base: int) -> None:
 # ---------------------------------------------------------------------------------------------
 # models and the mesh template
 
-REGISTRY_MODELS = ("emlp", "mlp", "gnn")
-
-
 def model_config_of(cfg: TrainConfig) -> dict[str, Any]:
     """The JSON-able model description stored in checkpoints: ``{"name", "preset", "overrides"}``.
 
@@ -137,15 +135,13 @@ def model_config_of(cfg: TrainConfig) -> dict[str, Any]:
     baselines' flatten layer is built for one image size); ``model_overrides`` win over it.
     """
     overrides = dict(cfg.model_overrides)
-    if cfg.model in REGISTRY_MODELS:
+    if cfg.model in MODELS:
         overrides = {"image_size": cfg.image_size, **overrides}
     return {"name": cfg.model, "preset": cfg.model_preset, "overrides": overrides}
 
 
 def build_model_from_config(model_config: Mapping[str, Any]) -> nn.Module:
-    """``eqhand.registry.build_model(name, preset, **overrides)``."""
-    from eqhand.registry import build_model
-
+    """``eqhand.registry.build_model(name, size, **overrides)`` (the size is stored as ``"preset"``)."""
     return build_model(model_config["name"], model_config["preset"], **dict(model_config.get("overrides", {})))
 
 

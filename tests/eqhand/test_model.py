@@ -14,7 +14,8 @@ from model_standins import StandinDecoder, StandinProjection, blob_images
 from eqcheck import check_equivariance, compare_precision
 from eqcheck.actions import FieldTypeAction, ImageRotation, ImageToMesh, PointsRotation, RepAction
 from eqcheck.groups import C
-from eqhand.model import MODEL_PRESETS, EqHandModel, model_config
+from eqhand.model import EqHandModel, model_config
+from eqhand.sizes import SIZES
 
 G = C(8)
 LAW = ImageToMesh(G)
@@ -38,7 +39,7 @@ def end_to_end_errors(model, x: torch.Tensor, elements, law=LAW) -> dict[int, fl
 @pytest.fixture(scope="module")
 def model() -> EqHandModel:
     torch.manual_seed(0)
-    return EqHandModel(model_config("cpu", **TINY)).eval()
+    return EqHandModel(model_config("small", **TINY)).eval()
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -133,7 +134,7 @@ def test_each_stage_satisfies_its_declared_law(model, k):
 
 def test_still_equivariant_after_optimiser_steps():
     torch.manual_seed(5)
-    m = EqHandModel(model_config("cpu", **TINY))
+    m = EqHandModel(model_config("small", **TINY))
     opt = torch.optim.Adam(m.parameters(), lr=1e-2)
     x = torch.rand(4, 3, 32, 32)
     for _ in range(3):
@@ -157,21 +158,21 @@ def test_output_shape_units_and_export(model):
 
 def test_dtype_casts_and_injected_stages():
     torch.manual_seed(6)
-    m = EqHandModel(model_config("cpu", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))
+    m = EqHandModel(model_config("small", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))
     m = copy.deepcopy(m.eval()).to(torch.float64)  # eval-mode deepcopy works (escnn's own would not)
     x = torch.rand(2, 3, 32, 32, dtype=torch.float64)
     errors = end_to_end_errors(m, x, [G.element(index=2)])
     assert m(x).dtype == torch.float64 and errors[2] < 1e-12
-    assert EqHandModel(model_config("cpu", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))(
+    assert EqHandModel(model_config("small", **TINY), projection=StandinProjection(2, 4), decoder=StandinDecoder(4))(
         torch.rand(1, 3, 32, 32)
     ).dtype == torch.float32
 
 
-def test_presets_and_bad_input(model):
-    assert MODEL_PRESETS["small"] == MODEL_PRESETS["cpu"] and MODEL_PRESETS["paper"].encoder_fields == 8
+def test_sizes_and_bad_input(model):
+    assert SIZES["paper"]["emlp"].encoder_fields == 8 and SIZES["small"]["emlp"].image_size == 64
     with pytest.raises(ValueError, match="unknown EqHandModel settings"):
-        model_config("cpu", fields=3)
-    with pytest.raises(ValueError, match="unknown model preset"):
+        model_config("small", fields=3)
+    with pytest.raises(ValueError, match="unknown model size"):
         model_config("huge")
     with pytest.raises(ValueError, match=r"expected \(B, 3, H, W\)"):
         model(torch.rand(1, 4, 32, 32))
@@ -184,7 +185,7 @@ def test_checkpoint_round_trip_with_weights_only(model):
     torch.save(model.state_dict(), buf)
     buf.seek(0)
     state = torch.load(buf, weights_only=True)
-    fresh = EqHandModel(model_config("cpu", **TINY))  # train mode: escnn's buffers differ by mode
+    fresh = EqHandModel(model_config("small", **TINY))  # train mode: escnn's buffers differ by mode
     fresh.load_state_dict(state)
     x = torch.rand(2, 3, 32, 32)
     with torch.no_grad():

@@ -1,5 +1,6 @@
-"""build_model: every name and preset builds a model with the common interface, overrides are
-validated, the GNN takes the template's topology (or faces=...), and devices are chosen."""
+"""build_model: every name and size builds a model with the common interface, overrides are
+validated, sizes and schedules are separate names, the GNN takes the template's topology (or
+faces=...), and devices are chosen."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import torch
 
 from eqhand.baselines import GNNBaseline, MLPBaseline
 from eqhand.model import EqHandModel
-from eqhand.registry import MODEL_NAMES, PRESET_NAMES, build_model, default_device, template_faces
+from eqhand.errors import UsageError
+from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES, build_model, default_device, template_faces
 
 TINY = {
     "emlp": dict(encoder_fields=1, latent_fields=1, projection_points=2, projection_hidden=2,
@@ -22,7 +24,7 @@ TINY = {
 @pytest.mark.parametrize("name, cls", [("emlp", EqHandModel), ("mlp", MLPBaseline), ("gnn", GNNBaseline)])
 def test_every_model_has_the_common_interface(name, cls):
     torch.manual_seed(0)
-    model = build_model(name, "cpu", **TINY[name])
+    model = build_model(name, "small", **TINY[name])
     assert isinstance(model, cls)
     with torch.no_grad():
         y = model.eval()(torch.rand(2, 3, 32, 32))
@@ -35,27 +37,31 @@ def test_gnn_uses_the_template_topology_or_given_faces():
     faces = template_faces()
     assert faces.dtype == torch.int64 and faces.shape[1] == 3 and int(faces.max()) == 953
     chain = np.array([[i, i + 1, i + 2] for i in range(0, 952)], dtype=np.int64)
-    a = build_model("gnn", "cpu", **TINY["gnn"])
-    b = build_model("gnn", "cpu", faces=chain, **TINY["gnn"])
+    a = build_model("gnn", "small", **TINY["gnn"])
+    b = build_model("gnn", "small", faces=chain, **TINY["gnn"])
     assert not torch.equal(a.decoder.laplacian.to_dense(), b.decoder.laplacian.to_dense())
 
 
-def test_names_presets_and_overrides_are_validated():
-    assert MODEL_NAMES == ("emlp", "mlp", "gnn") and PRESET_NAMES == ("paper", "small", "cpu")
-    with pytest.raises(ValueError, match="unknown model 'cnn'"):
+def test_names_sizes_and_overrides_are_validated():
+    assert MODEL_NAMES == ("emlp", "mlp", "gnn") and SIZE_NAMES == ("paper", "small")
+    assert SCHEDULE_NAMES == ("paper", "cpu")
+    with pytest.raises(UsageError, match="unknown model 'cnn'"):
         build_model("cnn")
-    with pytest.raises(ValueError, match="unknown preset 'large'"):
+    with pytest.raises(UsageError, match="unknown model size for model 'mlp' 'large'"):
         build_model("mlp", "large")
-    with pytest.raises(ValueError, match="unknown baseline settings \\['fields'\\]"):
+    # a schedule's name is not a size (it was an alias once): the error says which size it trains
+    with pytest.raises(UsageError, match="'cpu' is a training schedule; it trains the 'small' size"):
+        build_model("mlp", "cpu")
+    with pytest.raises(UsageError, match="unknown baseline settings \\['fields'\\]"):
         build_model("mlp", "small", fields=2)
-    with pytest.raises(ValueError, match="unknown EqHandModel settings \\['latent'\\]"):
+    with pytest.raises(UsageError, match="unknown EqHandModel settings \\['latent'\\]"):
         build_model("emlp", "small", latent=2)
-    with pytest.raises(ValueError, match="faces"):
+    with pytest.raises(UsageError, match="faces"):
         build_model("mlp", "small", faces=np.zeros((1, 3), dtype=np.int64))
 
 
 def test_device_selection():
     assert default_device().type == ("cuda" if torch.cuda.is_available() else "cpu")
-    model = build_model("mlp", "cpu", device="auto", **TINY["mlp"])
+    model = build_model("mlp", "small", device="auto", **TINY["mlp"])
     assert next(model.parameters()).device.type == default_device().type
-    assert next(build_model("mlp", "cpu", device="cpu", **TINY["mlp"]).parameters()).device.type == "cpu"
+    assert next(build_model("mlp", "small", device="cpu", **TINY["mlp"]).parameters()).device.type == "cpu"

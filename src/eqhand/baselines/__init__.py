@@ -5,11 +5,10 @@ from eqhand.baselines.chebyshev import ChebConv, chebyshev_laplacian
 from eqhand.baselines.cnn_encoder import CNNEncoder
 from eqhand.baselines.gnn_decoder import GNNDecoder
 from eqhand.baselines.mlp_decoder import MLPDecoder
-from eqhand.baselines.models import BASELINE_PRESETS, BaselineConfig, GNNBaseline, MLPBaseline, baseline_config
+from eqhand.baselines.models import BaselineConfig, GNNBaseline, MLPBaseline, baseline_config
 from eqhand.baselines.reshaper import MLPReshaper
 
 __all__ = [
-    "BASELINE_PRESETS",
     "BaselineConfig",
     "ChebConv",
     "CNNEncoder",

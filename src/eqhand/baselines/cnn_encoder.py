@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from eqhand.stages.encoder import check_image
+from eqhand.image_batch import check_image
 
 __all__ = ["CNNEncoder", "mlp"]
 

@@ -7,17 +7,15 @@ Both map ``(B, 3, H, W)`` float images in [0, 1] to ``(B, out_points, 3)`` root-
 camera-frame vertices in millimetres (docs/CONVENTIONS.md): the decoders work in O(1) units and
 the output is multiplied by ``output_scale_mm``. Neither is rotation-equivariant.
 
-Presets (:data:`BASELINE_PRESETS`): ``paper`` reproduces the sizes of the paper's Table 3
-(the widths are not given in the paper; these are chosen to match its per-component counts:
-encoder 236.04 M vs 235.73 M, reshaper 11.73 M vs 11.73 M, MLP decoder 45.81 M vs 45.80 M, GNN
-decoder 0.56 M vs 0.56 M); ``small`` (alias ``cpu``) trains on 2 CPU cores at 64x64. Count the
-paper preset on the meta device (``torch.device("meta")``): it has 294 M parameters.
+Sizes (:data:`eqhand.sizes.SIZES`, config :class:`eqhand.sizes.BaselineConfig`): ``paper``
+reproduces the sizes of the paper's Table 3 (the widths are not given in the paper; these are
+chosen to match its per-component counts: encoder 236.04 M vs 235.73 M, reshaper 11.73 M vs
+11.73 M, MLP decoder 45.81 M vs 45.80 M, GNN decoder 0.56 M vs 0.56 M); ``small`` trains on 2 CPU
+cores at 64x64. Count the paper size on the meta device (``torch.device("meta")``): it has 294 M
+parameters.
 """
 
 from __future__ import annotations
-
-import dataclasses
-from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -26,54 +24,14 @@ from eqhand.baselines.cnn_encoder import CNNEncoder
 from eqhand.baselines.gnn_decoder import GNNDecoder
 from eqhand.baselines.mlp_decoder import MLPDecoder
 from eqhand.baselines.reshaper import MLPReshaper
+from eqhand.sizes import BaselineConfig, config_for
 
-__all__ = ["BaselineConfig", "BASELINE_PRESETS", "MLPBaseline", "GNNBaseline", "baseline_config"]
-
-
-@dataclass(frozen=True)
-class BaselineConfig:
-    """Sizes of the baselines (both share the encoder and reshaper settings).
-
-    ``image_size`` fixes the encoder's flatten layer. ``encoder_widths`` / ``latent``: the CNN's MLP
-    head; ``reshaper_hidden`` / ``reshaper_out``: the reshaper (``reshaper_out`` = 318 points x 3 =
-    954, also one feature per vertex for the GNN); ``decoder_hidden``: the MLP decoder;
-    ``gnn_hidden`` / ``cheb_k``: the Chebyshev decoder.
-    """
-
-    image_size: int = 256
-    channels: int = 64
-    num_blocks: int = 5
-    kernel_size: int = 5
-    encoder_widths: tuple[int, ...] = (16384, 8192)
-    latent: int = 4096
-    reshaper_hidden: tuple[int, ...] = (2322,)
-    reshaper_out: int = 954
-    decoder_hidden: tuple[int, ...] = (12000,)
-    gnn_hidden: tuple[int, ...] = (304, 304, 304)
-    cheb_k: int = 3
-    out_points: int = 954
-    output_scale_mm: float = 100.0
+__all__ = ["BaselineConfig", "MLPBaseline", "GNNBaseline", "baseline_config"]
 
 
-_SMALL = BaselineConfig(
-    image_size=64, channels=16, encoder_widths=(256,), latent=256, reshaper_hidden=(256,),
-    reshaper_out=954, decoder_hidden=(512,), gnn_hidden=(32, 32),
-)
-#: Size presets: ``paper`` (Table 3's sizes), ``small`` and ``cpu`` (the same: 2 CPU cores, 64 px).
-BASELINE_PRESETS: dict[str, BaselineConfig] = {"paper": BaselineConfig(), "small": _SMALL, "cpu": _SMALL}
-
-
-def baseline_config(preset: str = "small", **overrides) -> BaselineConfig:
-    """The preset's :class:`BaselineConfig` with ``overrides`` (field name -> value) applied."""
-    if preset not in BASELINE_PRESETS:
-        raise ValueError(f"unknown baseline preset {preset!r}; choose one of {sorted(BASELINE_PRESETS)}")
-    names = {f.name for f in dataclasses.fields(BaselineConfig)}
-    bad = sorted(set(overrides) - names)
-    if bad:
-        raise ValueError(f"unknown baseline settings {bad}; known settings are {sorted(names)}")
-    # JSON round trips (checkpoints) turn tuples into lists: store tuples.
-    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
-    return dataclasses.replace(BASELINE_PRESETS[preset], **overrides)
+def baseline_config(size: str = "small", **overrides) -> BaselineConfig:
+    """The :class:`BaselineConfig` of model size ``size`` (:data:`eqhand.sizes.SIZES`) with ``overrides``."""
+    return config_for("cnn", size, **overrides)
 
 
 class _Baseline(nn.Module):

@@ -9,7 +9,6 @@ import torch
 from eqcheck.actions import ImageToMesh
 from eqcheck.groups import C
 from eqhand.baselines import (
-    BASELINE_PRESETS,
     CNNEncoder,
     GNNBaseline,
     MLPBaseline,
@@ -20,6 +19,7 @@ from eqhand.baselines import (
 )
 from eqhand.hand.template import template
 from eqhand.parameters import PAPER_TABLE3
+from eqhand.sizes import SIZES
 
 TINY = dict(image_size=32, channels=4, encoder_widths=(16,), latent=16, reshaper_hidden=(16,),
             decoder_hidden=(16,), gnn_hidden=(4,))
@@ -51,8 +51,8 @@ def test_shapes_units_and_large_rotation_error(kind, laplacian):
     assert min(errors) > 0.1, errors  # no symmetry built in: the check must see it
 
 
-def test_paper_preset_reproduces_table_3_on_the_meta_device():
-    cfg = BASELINE_PRESETS["paper"]
+def test_paper_size_reproduces_table_3_on_the_meta_device():
+    cfg = SIZES["paper"]["cnn"]
     with torch.device("meta"):
         mlp = MLPBaseline(cfg)
         gnn = GNNBaseline(cfg, laplacian=torch.empty(954, 954))
@@ -63,10 +63,10 @@ def test_paper_preset_reproduces_table_3_on_the_meta_device():
     assert abs(numel(mlp) / 1e6 / PAPER_TABLE3["mlp"][3] - 1) < 0.01
 
 
-def test_small_preset_is_small_and_trains(laplacian):
+def test_small_size_is_small_and_trains(laplacian):
     torch.manual_seed(2)
-    model = GNNBaseline(BASELINE_PRESETS["small"], laplacian=laplacian)
-    assert numel(model) < 1e6 and numel(MLPBaseline(BASELINE_PRESETS["small"])) < 5e6
+    model = GNNBaseline(SIZES["small"]["cnn"], laplacian=laplacian)
+    assert numel(model) < 1e6 and numel(MLPBaseline(SIZES["small"]["cnn"])) < 5e6
     x, target = torch.rand(2, 3, 64, 64), 50 * torch.randn(2, 954, 3)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     losses = []
