@@ -1,0 +1,157 @@
+r"""Checks on inputs rendered at the rotated pose: ``f(render(g))`` against ``rho_out(g) f(render(e))``.
+
+A **scene** is any callable ``render(g) -> input`` that draws the input *as it looks after* ``g``:
+a band-limited field sampled on the rotated grid (:class:`~eqcheck.inputs.BandLimitedField`), a
+mesh rotated by ``Rz(-theta)`` and rasterised, a simulator. ``render(g)`` is ``g . x`` exactly for
+every angle (nothing is interpolated), so the identity checked,
+
+.. math::  S(f(\mathrm{render}(g))) = \rho_S(g)\, S(f(\mathrm{render}(e))) ,
+
+carries no harness error on the input side. ``S`` is the comparison on the output side:
+
+* outputs on which ``g`` acts exactly (vectors, points, meshes, fibres without space: any
+  action with ``is_exact(g)``): ``S`` is the identity and the harness adds no error at all, so the
+  whole residual is the model's own discretisation error;
+* spatial fields at an odd multiple of 45 degrees: rotating them would interpolate. Pass a
+  ``summary``: :class:`~eqcheck.inputs.AngularMoment` (``sum_p w(r) ((x - i y) / R)^m F(p)``,
+  transforms by ``e^{-i m theta} rho(g)``: no interpolation), or a pooled/masked comparison of
+  your own. :func:`output_round_trip` measures the share that interpolating the output instead
+  would add (``||g^-1 . (g . y) - y|| / ||y||``).
+
+Tolerances: at elements that act exactly on the pixel grid (multiples of 90 degrees) the rounding
+tolerance of :mod:`eqcheck.tolerance`; at the others the model's own discretisation error remains
+and the bound is the caller's ``rtol`` (required; pick it from a refinement ladder,
+:mod:`eqcheck.refinement`, or the measured figures of a correct model), never a silent default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import torch
+
+from eqcheck import collect
+from eqcheck.actions.image import quarter_turns
+from eqcheck.check import _caller, _parts, measure_error
+from eqcheck.errors import InvalidArgument
+from eqcheck.groups import Element, Group
+from eqcheck.result import CheckResult, ElementError
+from eqcheck.summaries import angular_moment, expected_moment
+from eqcheck.tolerance import Tolerance, dtype_name, tolerance_for
+
+__all__ = ["AngularMoment", "check_rendered", "output_round_trip"]
+
+
+class AngularMoment:
+    """The output summary ``M_m`` of :mod:`eqcheck.summaries` for a field with fibre action ``fibre``.
+
+    ``fibre``: a :class:`~eqcheck.actions.FieldTypeAction` (its :meth:`fibre_matrix` gives
+    ``rho(g)``). Calling it on ``(B, C, n, n)`` gives the moments as a real ``(B, C, 2)`` tensor;
+    :meth:`act` applies ``e^{-i m theta} rho(g)`` to such a tensor.
+    """
+
+    def __init__(self, fibre: Any, order: int = 1) -> None:
+        if not hasattr(fibre, "fibre_matrix"):
+            raise InvalidArgument(
+                f"AngularMoment needs the field's fibre action (a FieldTypeAction), got {type(fibre).__name__}"
+            )
+        self.fibre, self.order = fibre, int(order)
+        self.name = f"angular moment m={order} of {fibre.name}"
+
+    def __call__(self, y: Any) -> torch.Tensor:
+        return torch.view_as_real(angular_moment(getattr(y, "tensor", y), self.order))
+
+    def act(self, g: Element, m: torch.Tensor) -> torch.Tensor:
+        mc = torch.view_as_complex(m.contiguous())
+        return torch.view_as_real(expected_moment(mc, self.fibre.fibre_matrix(g), float(g.radians), self.order))
+
+
+def _on_grid(g: Element) -> bool:
+    return quarter_turns(g) is not None
+
+
+def check_rendered(
+    fn: Callable[[Any], Any],
+    render: Callable[[Element | None], Any],
+    out_action: Any,
+    elements: Sequence[Any],
+    *,
+    group: Group | None = None,
+    summary: AngularMoment | None = None,
+    rtol: float | None = None,
+    dtype: Any = None,
+    name: str | None = None,
+    model: str | None = None,
+    stage: str | None = None,
+    expected: str | None = None,
+    record: bool = True,
+) -> CheckResult:
+    """``f(render(g))`` against ``out(g, f(render(e)))`` at each element (module docstring).
+
+    **Arguments:** ``fn`` (a module or function); ``render`` (``g -> input``, ``None`` or the identity
+    for the unrotated input); ``out_action`` (an eqcheck Action on the output, or, with ``summary``,
+    the action is ``summary.act`` and ``out_action`` only names it); ``elements`` (Elements, or indices
+    with ``group``); ``rtol`` (norm-relative bound at the off-grid elements: required when there are
+    any); ``dtype`` (label and tolerance table; default: the rendered input's dtype).
+    """
+    group = group or getattr(out_action, "group", None)
+    els = [group.element(index=e) if isinstance(e, int) and group is not None else e for e in elements]
+    if not els or not all(isinstance(g, Element) for g in els):
+        raise InvalidArgument(f"elements must be group Elements (or indices with group=), got {elements!r}")
+    off = [g for g in els if not _on_grid(g)]
+    if off and rtol is None:
+        raise InvalidArgument(
+            f"{', '.join(g.label for g in off)} are not pixel permutations: the model's own discretisation "
+            f"error remains even on a rendered input, so pass rtol= (from a refinement ladder, "
+            f"eqcheck.refinement, or a correct model's measured figure)"
+        )
+    if summary is None:
+        bad = [g.label for g in els if not out_action.is_exact(g)]
+        if bad:
+            raise InvalidArgument(
+                f"{out_action.name} interpolates at {', '.join(bad)}: compare a summary that transforms "
+                f"exactly instead (summary=AngularMoment(FieldTypeAction(out_type)))"
+            )
+    act = summary.act if summary is not None else out_action
+    view = summary if summary is not None else (lambda y: y)
+    call = _caller(fn)
+    with torch.no_grad():
+        x0 = render(None)
+        y0 = view(call(x0))
+    dname = dtype_name(dtype if dtype is not None else _parts(x0)[0].dtype)
+    out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
+    res = CheckResult(
+        name=name or f"{getattr(fn, '__name__', type(fn).__name__)}: rendered input -> {out_name}",
+        group=getattr(group, "name", "?"), in_action="rendered at the rotated pose (sampled, exact)",
+        out_action=out_name, dtype=dname, status="passed", model=model, stage=stage, expected=expected,
+    )
+    for g in els:
+        exact = _on_grid(g)
+        if exact:
+            tol = tolerance_for(dname, True, how="rendered input, pixel permutation on the grid")
+        else:
+            tol = Tolerance(atol=0.0, rtol=float(rtol), metric="norm", why=(
+                f"{dname}, off-grid element: input rendered at the rotated pose (no interpolation), output "
+                f"compared {'by ' + summary.name if summary else 'exactly'}; bound rtol={rtol:g} on the "
+                f"model's own discretisation error (caller's figure)"))
+        with torch.no_grad():
+            a = view(call(render(g)))
+            b = act(g, y0)
+        figs = measure_error(a, b, dname, tol)
+        passed = figs.pop("passed")
+        e = ElementError(label=g.label, radians=g.radians, exact=exact, status="passed" if passed else "failed",
+                         tolerance=tol, **figs)
+        res.elements.append(e)
+        res.group_elements.append(g)
+    res.status = "failed" if any(e.status == "failed" for e in res.elements) else "passed"
+    if record:
+        collect.record(res)
+    return res
+
+
+def output_round_trip(action: Any, g: Element, y: torch.Tensor) -> float:
+    """``||g^-1 . (g . y) - y|| / ||M y||``: what interpolating the output by ``action`` costs at ``g``."""
+    back = action(g.inverse(), action(g, y))
+    ref = action.mask(y)
+    return float(torch.linalg.vector_norm(back - ref) / torch.linalg.vector_norm(ref))
