@@ -1,4 +1,7 @@
-# Entry points. Every target creates the virtual environment when it is missing.
+# Entry points. Every target creates the virtual environment when it is missing, by the README's
+# documented install (the project with its `test` extra, pinned by requirements/stack.txt as a
+# constraints file, then escnn without its Fortran-only dependency py3nj), so every fresh-clone
+# run proves that path.
 #   make demo    the main job: synthetic data, train EMLP + baselines, evaluate, report
 #   make verify  the whole test suite (unit tests + equivariance property suites + browser test)
 #   make bench   pytest-benchmark suites (speed ratios, side by side)
@@ -14,9 +17,8 @@ export PYTHONHASHSEED := 0
 
 $(STAMP): requirements/stack.txt pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q -r requirements/stack.txt 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -m pip install -q --no-deps escnn==1.0.11
-	$(BIN)/python -m pip install -q --no-deps -e .
+	$(BIN)/python -m pip install -q -c requirements/stack.txt -e ".[test]" 2>&1 | grep -v "is ignored: it is neither" || true
+	$(BIN)/python -m pip install -q --no-deps escnn==1.0.11 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -c "import torch, escnn, emlp, eqcheck, eqhand; print('stack ok: torch', torch.__version__)"
 	@touch $(STAMP)
 
