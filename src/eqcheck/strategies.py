@@ -28,7 +28,7 @@ from eqcheck.actions.base import Action
 from eqcheck.errors import InvalidArgument, check_positive_int, check_type
 from eqcheck.groups import CyclicGroup, Element, Group, SO2Group, SO3Group
 
-__all__ = ["elements", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
+__all__ = ["elements", "generic_elements", "special_examples", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
 
 # Image sizes: odd ones keep the rotation centre on a pixel, even ones on a pixel corner.
 DEFAULT_SIZES = (5, 8, 9, 16, 17)
@@ -42,7 +42,9 @@ def elements(group: Group) -> SearchStrategy[Element]:
     - C_N: index ``0..N-1``, shrinking toward index 0 (the identity), then small rotations.
     - SO(2): first the special angles 0, 90, 180, 270 degrees, then near-identity angles
       (``|theta| <= 1e-3``, shrinking toward 0), then uniform angles in ``[0, 2*pi)``; shrinks
-      toward the earlier branches, i.e. toward the identity.
+      toward the earlier branches, i.e. toward the identity. A derandomised profile of a few
+      examples may draw only the special cases: property tests should draw
+      :func:`generic_elements` and list the special ones with ``@example``.
     - SO(3): first the identity and the 90/180/270-degree rotations about x, y and z, then
       near-identity rotations (angle ``<= 1e-3`` about any axis), then Haar-random rotations (a
       uniform point of the unit 4-ball normalised to a unit quaternion); shrinks likewise.
@@ -70,9 +72,54 @@ def elements(group: Group) -> SearchStrategy[Element]:
             .map(lambda q: group.element(quaternion=q))
         )
         return st.one_of(st.sampled_from(group.special_elements()), near, haar)
+    from eqcheck.group_strategies import group_elements  # D_N, O(2), O(3), S_n, E(n), products
+
+    more = group_elements(group)
+    if more is not None:
+        return more
     if group.is_finite:
         return st.sampled_from(group.elements())
     return _SEEDS.map(lambda s: group.sample(1, generator=s)[0])
+
+
+#: A generic element keeps at least this distance (radians) from the special ones (the identity,
+#: the quarter turns): a defect that only shows away from them is then visible.
+GENERIC_MARGIN = 0.05
+
+
+def _generic(group: Group, g: Element) -> bool:
+    if isinstance(group, SO2Group):
+        r = g.radians % (math.pi / 2)
+        return GENERIC_MARGIN < r < math.pi / 2 - GENERIC_MARGIN
+    w = abs(g.quaternion[0])  # cos(angle / 2); angle near 0 or a quarter turn about an axis is special
+    angle = 2 * math.acos(min(1.0, w))
+    axis_aligned = max(abs(c) for c in g.quaternion[1:]) > (1 - 1e-3) * math.sqrt(max(1e-300, 1 - w * w))
+    return angle > GENERIC_MARGIN and not axis_aligned
+
+
+def generic_elements(group: Group) -> SearchStrategy[Element]:
+    """Generic elements of SO(2) or SO(3) in every example: ``group.sample`` from a drawn seed
+    (uniform angles; Haar-random rotations), at least :data:`GENERIC_MARGIN` from the identity and the
+    quarter turns (and not about a coordinate axis, for SO(3)). Shrinks toward seed 0.
+
+    Why not :func:`elements`: its ``one_of`` tries the special cases first, and a derandomised
+    profile of a few examples (``EQCHECK_PROFILE=fast``: 8) can draw nothing else, so a defect that
+    vanishes at the special elements (``D(x) + 0.001 y^3`` on a decoder) passes. Put the special
+    elements in ``@example`` (:func:`special_examples`) and draw these.
+    """
+    check_type(group, Group, "group")
+    if not isinstance(group, (SO2Group, SO3Group)):
+        raise InvalidArgument(
+            f"generic_elements draws from SO(2) or SO(3); for a finite group such as {group.name} use "
+            f"elements(group), which can list every element"
+        )
+    return _SEEDS.map(lambda s: group.sample(1, generator=s)[0]).filter(lambda g: _generic(group, g))
+
+
+def special_examples(group: Group) -> list[Element]:
+    """The special elements of ``group`` (identity first), for ``@example`` decorators."""
+    check_type(group, Group, "group")
+    return list(group.special_elements()) if hasattr(group, "special_elements") else [group.identity()]
 
 
 def exact_elements(action: Action) -> SearchStrategy[Element]:

@@ -96,6 +96,17 @@ class Element:
         return self.group._quaternion(self)
 
     @property
+    def parity(self) -> int:
+        """``+1`` for rotations, ``-1`` for reflections and inversions (the sign of the determinant
+        of the orthogonal part; a permutation's sign for S_n)."""
+        return self.group._parity(self)
+
+    @property
+    def translation(self) -> torch.Tensor | None:
+        """The translation vector of a Euclidean motion (float64), ``None`` for other groups."""
+        return self.group._translation(self)
+
+    @property
     def label(self) -> str:
         """Human-readable text, e.g. ``"C8[1] (45°)"``, ``"SO(2) (30°)"``, ``"SO(3) (90° about x)"``."""
         return self.group._label(self)
@@ -241,6 +252,12 @@ class Group(ABC):
         if r is None:  # pragma: no cover - SO(3) overrides
             raise EqcheckError(f"{g.label} has no quaternion")
         return (math.cos(r / 2), 0.0, 0.0, math.sin(r / 2))
+
+    def _parity(self, g: Element) -> int:
+        return 1
+
+    def _translation(self, g: Element) -> torch.Tensor | None:
+        return None
 
     @abstractmethod
     def _matrix(self, g: Element) -> torch.Tensor: ...

@@ -117,9 +117,9 @@ class CyclicGroup(Group):
         return Element(self, k % self.N)
 
     def embeds_into(self, other: Group) -> bool:
-        if isinstance(other, CyclicGroup):
+        if isinstance(other, CyclicGroup) or type(other).__name__ == "DihedralGroup":
             return other.N % self.N == 0
-        return other.name in ("SO(2)", "SO(3)")
+        return other.name in ("SO(2)", "SO(3)", "O(2)", "O(3)")
 
     def _radians(self, g: Element) -> float:
         return 2 * math.pi * g.key / self.N

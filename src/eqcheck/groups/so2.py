@@ -91,7 +91,7 @@ class SO2Group(Group):
         return None if r is None else Element(self, normalise_angle(r))
 
     def embeds_into(self, other: Group) -> bool:
-        return other.name in ("SO(2)", "SO(3)")
+        return other.name in ("SO(2)", "SO(3)", "O(2)", "O(3)")
 
     def _radians(self, g: Element) -> float:
         return g.key

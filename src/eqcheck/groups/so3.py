@@ -200,6 +200,9 @@ class SO3Group(Group):
             return None
         return Element(self, canonical_quaternion((math.cos(r / 2), 0.0, 0.0, math.sin(r / 2))))
 
+    def embeds_into(self, other: Group) -> bool:
+        return other.name in ("SO(3)", "O(3)")
+
     def _radians(self, g: Element) -> float | None:
         w, x, y, z = g.key
         if abs(x) > AXIS_ATOL or abs(y) > AXIS_ATOL:
