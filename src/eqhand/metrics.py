@@ -14,6 +14,20 @@ mm, as the model outputs them) and return one value per sample, shape ``(B,)``, 
 
 MPVPE is invariant under a rotation applied to both meshes; the aligned metrics also under a
 similarity applied to the prediction alone.
+
+**Joint metrics** (``(B, 21, 3)`` joints in the order of :mod:`eqhand.hand.skeleton`, mm), the
+field's standard:
+
+* **MPJPE**: ``mean_k || (p_k - p_0) - (t_k - t_0) ||``, root-relative at the wrist (joint 0).
+* **PA-MPJPE**: the mean joint error after the similarity Procrustes alignment of the joints.
+* **3D PCK AUC 20-50 mm**: the area under the curve of the fraction of (root-relative) joints
+  closer than ``d``, for ``d`` over 20..50 mm, normalised to [0, 1] (31 thresholds, trapezoid rule).
+* **Orientation error**: the in-plane (image-plane, x-y) angle between the predicted and the true
+  wrist -> middle-MCP direction (joint 0 -> joint 9), in degrees in [0, 180]. A diagnosis of
+  whether the model read the hand's in-plane orientation.
+
+All are invariant under a rotation about the optical axis applied to both, and under the mirror
+``x -> -x`` applied to both (so left hands evaluated as mirrored right hands score the same).
 """
 
 from __future__ import annotations
@@ -31,7 +45,18 @@ __all__ = [
     "mesh_metrics",
     "MetricAccumulator",
     "F_THRESHOLDS_MM",
+    "AUC_RANGE_MM",
+    "mpjpe",
+    "pa_mpjpe",
+    "pck",
+    "pck_auc",
+    "orientation_error_deg",
+    "joint_metrics",
+    "JointMetricAccumulator",
 ]
+
+#: The 3D PCK AUC range of the field (Zimmermann and Brox; Ge et al.): 20..50 mm.
+AUC_RANGE_MM = (20.0, 50.0)
 
 #: The FreiHAND F-score thresholds (5 mm and 15 mm).
 F_THRESHOLDS_MM = (5.0, 15.0)
@@ -141,4 +166,85 @@ class MetricAccumulator:
             raise ValueError("MetricAccumulator.summary: no batch was added; call update(pred, target) first")
         out = {k: float(torch.cat(v).mean()) for k, v in self._values.items()}
         out["count"] = int(sum(x.numel() for x in self._values["mpvpe"]))
+        return out
+
+
+def _check_joints(pred: torch.Tensor, target: torch.Tensor, what: str) -> tuple[torch.Tensor, torch.Tensor]:
+    p, t = _check(pred, target, what)
+    if p.shape[1] != 21:
+        raise ValueError(f"{what}: expected 21 joints (B, 21, 3), got {tuple(pred.shape)}; regress them from the "
+                         f"mesh with eqhand.joints.default_regressor()")
+    return p - p[:, :1], t - t[:, :1]
+
+
+def mpjpe(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Root-relative (wrist) mean per-joint position error (mm): ``(B,)``."""
+    p, t = _check_joints(pred, target, "mpjpe")
+    return (p - t).norm(dim=-1).mean(-1)
+
+
+def pa_mpjpe(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean joint error after Procrustes alignment (mm): ``(B,)``."""
+    p, t = _check_joints(pred, target, "pa_mpjpe")
+    return mpvpe(procrustes_align(p, t), t)
+
+
+def pck(pred: torch.Tensor, target: torch.Tensor, thresholds_mm) -> torch.Tensor:
+    """Fraction of root-relative joints closer than each threshold: ``(B, T)``."""
+    p, t = _check_joints(pred, target, "pck")
+    d = (p - t).norm(dim=-1)                                   # (B, 21)
+    th = torch.as_tensor(thresholds_mm, dtype=torch.float64)
+    return (d[:, :, None] <= th[None, None, :]).to(torch.float64).mean(1)
+
+
+def pck_auc(pred: torch.Tensor, target: torch.Tensor, lo_mm: float = AUC_RANGE_MM[0], hi_mm: float = AUC_RANGE_MM[1],
+            steps: int = 31) -> torch.Tensor:
+    """Area under the 3D PCK curve over ``[lo_mm, hi_mm]``, normalised to [0, 1]: ``(B,)``."""
+    if not (0 <= lo_mm < hi_mm) or steps < 2:
+        raise ValueError(f"pck_auc: need 0 <= lo_mm < hi_mm and steps >= 2, got {lo_mm}, {hi_mm}, {steps}")
+    th = torch.linspace(lo_mm, hi_mm, steps, dtype=torch.float64)
+    curve = pck(pred, target, th)
+    return torch.trapezoid(curve, th, dim=-1) / (hi_mm - lo_mm)
+
+
+def orientation_error_deg(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """In-plane angle (degrees, [0, 180]) between predicted and true wrist -> middle MCP directions: ``(B,)``."""
+    p, t = _check_joints(pred, target, "orientation_error_deg")
+    a = torch.atan2(p[:, 9, 1], p[:, 9, 0])
+    b = torch.atan2(t[:, 9, 1], t[:, 9, 0])
+    d = torch.remainder(a - b + math.pi, 2 * math.pi) - math.pi
+    return d.abs() * (180.0 / math.pi)
+
+
+def joint_metrics(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+    """``mpjpe``, ``pa_mpjpe``, ``auc_20_50`` and ``orientation_deg`` per sample, each ``(B,)``."""
+    return {"mpjpe": mpjpe(pred, target), "pa_mpjpe": pa_mpjpe(pred, target), "auc_20_50": pck_auc(pred, target),
+            "orientation_deg": orientation_error_deg(pred, target)}
+
+
+class JointMetricAccumulator:
+    """:func:`joint_metrics` over batches; :meth:`summary` gives means, the median orientation error,
+    the share of samples whose orientation is more than 45 degrees off, and the count."""
+
+    def __init__(self) -> None:
+        self._values: dict[str, list[torch.Tensor]] = {}
+
+    def update(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+        batch = joint_metrics(pred, target)
+        for k, v in batch.items():
+            self._values.setdefault(k, []).append(v.cpu())
+        return batch
+
+    def per_sample(self) -> dict[str, torch.Tensor]:
+        return {k: torch.cat(v) for k, v in self._values.items()}
+
+    def summary(self) -> dict[str, float]:
+        if not self._values:
+            raise ValueError("JointMetricAccumulator.summary: no batch was added; call update(pred, target) first")
+        per = self.per_sample()
+        out = {k: float(v.mean()) for k, v in per.items()}
+        o = per["orientation_deg"]
+        out["orientation_median_deg"] = float(o.median())
+        out["orientation_over_45"] = float((o > 45.0).to(torch.float64).mean())
+        out["count"] = int(o.numel())
         return out

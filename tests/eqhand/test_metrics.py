@@ -118,3 +118,70 @@ def test_errors():
         f_score(torch.zeros(1, 3, 3), torch.zeros(1, 3, 3), -1.0)
     with pytest.raises(ValueError, match="update"):
         MetricAccumulator().summary()
+
+
+# ---------------------------------------------------------------------------- joint metrics
+
+from eqhand.metrics import (JointMetricAccumulator, mpjpe, orientation_error_deg, pa_mpjpe,  # noqa: E402
+                            pck_auc)
+
+
+def _joints(b=3, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    j = torch.randn(b, 21, 3, generator=g, dtype=torch.float64) * 40.0
+    j[:, 9] = torch.tensor([0.0, -90.0, 5.0], dtype=torch.float64)  # middle MCP up the image
+    return j - j[:, :1]
+
+
+def test_joint_metrics_zero_on_equal_and_root_relative():
+    j = _joints()
+    assert torch.all(mpjpe(j, j) == 0) and torch.all(pa_mpjpe(j, j) < 1e-9)
+    assert torch.all(pck_auc(j, j) == 1.0) and torch.all(orientation_error_deg(j, j) == 0)
+    shifted = j + torch.tensor([5.0, -7.0, 300.0], dtype=torch.float64)  # another root position
+    assert torch.allclose(mpjpe(shifted, j), torch.zeros(3, dtype=torch.float64), atol=1e-9)
+
+
+def test_mpjpe_and_auc_known_values():
+    j = _joints()
+    off = j.clone()
+    off[:, 1:] += torch.tensor([0.0, 0.0, 29.5], dtype=torch.float64)  # 20 of 21 joints 29.5 mm off
+    assert torch.allclose(mpjpe(off, j), torch.full((3,), 29.5 * 20 / 21, dtype=torch.float64))
+    # PCK is 1/21 below 29.5 mm and 1 from there on (31-point trapezoid over 20..50 mm)
+    th = torch.linspace(20, 50, 31, dtype=torch.float64)
+    curve = torch.where(th >= 30, 1.0, 1 / 21)
+    expect = torch.trapezoid(curve, th) / 30
+    assert torch.allclose(pck_auc(off, j), expect.expand(3))
+    assert 0.6 < float(expect) < 0.72
+
+
+def test_orientation_error_is_the_in_plane_angle():
+    j = _joints()
+    r = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)  # 90 deg about z
+    assert torch.allclose(orientation_error_deg(j @ r.T, j), torch.full((3,), 90.0, dtype=torch.float64))
+    assert torch.allclose(orientation_error_deg(-j, j), torch.full((3,), 180.0, dtype=torch.float64))
+    # the PA metric does not see a rotation of the prediction, MPJPE does
+    assert torch.all(pa_mpjpe(j @ r.T, j) < 1e-6) and torch.all(mpjpe(j @ r.T, j) > 10)
+
+
+def test_joint_metrics_invariant_under_joint_rotation_and_mirror():
+    p, t = _joints(seed=1), _joints(seed=2)
+    c, s = math.cos(0.7), math.sin(0.7)
+    rz = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    m = torch.tensor([-1.0, 1.0, 1.0], dtype=torch.float64)
+    for f in (lambda x: x @ rz.T, lambda x: x * m):
+        for metric in (mpjpe, pa_mpjpe, pck_auc, orientation_error_deg):
+            assert torch.allclose(metric(f(p), f(t)), metric(p, t), atol=1e-9), metric.__name__
+
+
+def test_joint_accumulator_and_errors():
+    acc = JointMetricAccumulator()
+    j = _joints()
+    acc.update(j, j)
+    r = torch.tensor([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    acc.update(j @ r.T, j)
+    s = acc.summary()
+    assert s["count"] == 6 and s["orientation_over_45"] == 0.5 and s["orientation_deg"] == pytest.approx(90.0)
+    with pytest.raises(ValueError, match="21 joints"):
+        mpjpe(torch.zeros(1, 20, 3), torch.zeros(1, 20, 3))
+    with pytest.raises(ValueError, match="no batch"):
+        JointMetricAccumulator().summary()
