@@ -1,7 +1,10 @@
 """Data: the synthetic generator, its on-disk format, torch Datasets, the real-world loader of
 Ge et al. 2019, the sample grid and the ``eqhand data`` subcommands.
 
-Heavy imports (torch) happen only in :mod:`.dataset` and :mod:`.realworld`.
+The data pipeline, one idea per module: :mod:`.samples` (record -> sample dict), :mod:`.resize`
+(exact block averaging), :mod:`.dataset` (synthetic datasets), :mod:`.realworld`, :mod:`.splits`
+(named splits), :mod:`.rotated` (exact 90-degree views), :mod:`.batches` (collate). torch is
+imported only by those modules, not by this package.
 """
 
 from .errors import DataError, DataFileError, IncompleteDatasetError

@@ -1,19 +1,7 @@
 """torch Datasets for the synthetic data (on disk or in memory) and a DataLoader helper.
 
-Every dataset yields the sample dict of docs/CONVENTIONS.md, as torch tensors::
-
-    image (3, H, W) float32 in [0, 1]   mask (H, W) bool
-    vertices (954, 3) float32 (mm, root-relative)   vertices_cam (954, 3) float32 (mm, camera)
-    joints3d (21, 3) float32   joints2d (21, 2) float32 (pixels, (u, v))   K (3, 3) float32
-    root (3,) float32   rotation_deg float   index int
-    extra_rotation_deg float (added: the turn on top of the upright range, 0 for train/val,
-                              90/180/270 in val_rotK, 45 k in val_rot45; per-angle evaluation)
-
-**Downsampling** (``size``, e.g. 64 for the CPU preset): images are reduced by exact ``k x k``
-block averaging of the stored 8-bit pixels (integer sums, so the result does not depend on the
-orientation and 90-degree rotations still commute exactly with it), the mask by majority over
-the block (``2 * count >= k * k``), and the intrinsics and 2D joints follow
-(:func:`eqhand.render.downsample_intrinsics`). ``size`` must divide the stored size.
+Every dataset yields the sample dict of :mod:`eqhand.data.samples` (docs/CONVENTIONS.md), block
+averaged exactly to ``size`` when asked (a divisor of the stored size).
 """
 
 from __future__ import annotations
@@ -22,62 +10,18 @@ import os
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from ..render import downsample_intrinsics, downsample_pixels
 from .errors import DataError, DataFileError
+from .realworld import RealWorldDataset
+from .resize import block_factor
+from .samples import SAMPLE_KEYS, downsample_record, record_to_sample
 from .storage import read_sample, read_split_manifest
 from .synthetic import SynthConfig, generate_sample
 
-SAMPLE_KEYS = ("image", "mask", "vertices", "vertices_cam", "joints3d", "joints2d", "K", "root",
-               "rotation_deg", "index", "extra_rotation_deg")
-"""The keys of every sample dict: docs/CONVENTIONS.md's, plus ``extra_rotation_deg``."""
-
-
-def downsample_record(record: dict, size: int | None) -> dict:
-    """A record reduced to ``size x size`` by exact block averaging (module docstring)."""
-    h = record["image"].shape[0]
-    if size is None or size == h:
-        return record
-    if int(size) != size or size < 1 or h % size:
-        raise DataError(f"size={size} must divide the stored image size {h} (exact block averaging); "
-                        f"valid sizes are the divisors of {h}, e.g. {h // 4} or {h // 2}")
-    k = h // int(size)
-    img = record["image"]
-    blocks = img.reshape(size, k, size, k, -1).astype(np.int64).sum(axis=(1, 3))
-    out = dict(record)
-    if img.dtype == np.uint8:
-        out["image_float"] = (blocks / float(k * k * 255)).astype(np.float32)
-    else:
-        raise DataError(f"downsampling expects uint8 images, got {img.dtype}")
-    count = record["mask"].reshape(size, k, size, k).sum(axis=(1, 3))
-    out["mask"] = 2 * count >= k * k
-    out["K"] = downsample_intrinsics(record["K"], k).astype(np.float32)
-    out["joints2d"] = downsample_pixels(record["joints2d"], k).astype(np.float32)
-    out["image"] = None
-    return out
-
-
-def record_to_sample(record: dict, size: int | None = None) -> dict:
-    """Convert a numpy record (``image (H, W, 3) uint8``) to the torch sample dict."""
-    rec = downsample_record(record, size)
-    if rec.get("image") is not None:
-        image = rec["image"].astype(np.float32) / np.float32(255.0)
-    else:
-        image = rec["image_float"]
-    sample = {
-        "image": torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
-        "mask": torch.from_numpy(np.ascontiguousarray(rec["mask"], dtype=bool)),
-    }
-    for key in ("vertices", "vertices_cam", "joints3d", "joints2d", "K", "root"):
-        sample[key] = torch.from_numpy(np.ascontiguousarray(rec[key], dtype=np.float32))
-    sample["rotation_deg"] = float(rec["rotation_deg"])
-    sample["index"] = int(rec["index"])
-    sample["extra_rotation_deg"] = float(rec.get("extra_rotation_deg", 0.0))
-    return sample
-
+__all__ = ["SAMPLE_KEYS", "SynthDataset", "HandMeshDataset", "InMemoryDataset", "downsample_record",
+           "record_to_sample", "synthetic_sample", "make_synthetic", "make_loader", "open_dataset"]
 
 class SynthDataset(Dataset):
     """A split folder written by ``eqhand data synth`` (e.g. ``data/synth/val``).
@@ -95,8 +39,8 @@ class SynthDataset(Dataset):
         self.manifest = read_split_manifest(self.folder)
         self.entries = self.manifest["samples"]
         stored = int(self.manifest["size"])
-        if size is not None and (int(size) != size or size < 1 or stored % int(size)):
-            raise DataError(f"size={size} must divide the stored image size {stored} of {self.folder}")
+        if size is not None:
+            block_factor(stored, size, f"the stored image size of {self.folder}")
         self.size = int(size) if size is not None else stored
         self.split = self.manifest["split"]
 
@@ -189,8 +133,6 @@ def open_dataset(path: str | os.PathLike, size: int | None = None, **kwargs) -> 
     if (p / "manifest.json").is_file():
         return SynthDataset(p, size=size)
     if (p / "params.mat").is_file() or (p / "images").is_dir():
-        from .realworld import RealWorldDataset
-
         return RealWorldDataset(p, size=size, **kwargs)
     if (p / "dataset.json").is_file():
         raise DataFileError(p, "is a synthetic dataset root: open one of its splits, e.g. "

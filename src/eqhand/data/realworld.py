@@ -44,6 +44,7 @@ from torch.utils.data import Dataset
 
 from ..render import project_with_K, rasterize
 from .errors import DataFileError
+from .samples import record_to_sample
 
 ARM_RANGE = (473, 529)
 N_TEMPLATE_WITH_ARM = 1010
@@ -306,8 +307,6 @@ class RealWorldDataset(Dataset):
         }
 
     def __getitem__(self, k: int) -> dict:
-        from .dataset import record_to_sample
-
         return record_to_sample(self.record(k), self.size)
 
 
