@@ -1,0 +1,187 @@
+"""One benchmark run, one record: ``reports/bench.json`` and ``reports/bench.md`` (docs/PERFORMANCE.md).
+
+The benchmark tests fill named sections of a :class:`BenchRecord` (the ``bench_record`` fixture of
+``benchmarks/conftest.py``) and state their targets with :meth:`BenchRecord.target`; at the end of
+the session the record is written atomically as JSON (schema ``eqhand.bench/1``) and summarised in
+Markdown. Every pytest-benchmark result of the session is also listed under ``benchmarks``, so a
+benchmark file that does not use the fixture still lands in the record.
+
+The record holds what was measured, never expected numbers: a section missing from a run is absent
+from its file (``complete`` says whether every standard section was measured).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SCHEMA", "SECTIONS", "BenchRecord", "machine_info", "to_markdown", "write_atomic"]
+
+SCHEMA = "eqhand.bench/1"
+#: The sections a full ``make bench`` run fills (docs/PERFORMANCE.md describes their keys).
+SECTIONS = ("ceiling", "emlp_vs_reference", "encoder_export", "training_steps")
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model, core count, torch version and thread setting, load average (shared machine)."""
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "torch_threads_default": torch.get_num_threads(),
+        "cuda": torch.cuda.is_available(),
+        "load_average": load,
+    }
+
+
+def _finite(x: Any) -> Any:
+    """JSON without NaN / inf (written as null)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+class BenchRecord:
+    """The results of one benchmark session, by section (see docs/PERFORMANCE.md for the keys)."""
+
+    def __init__(self, threads: int | None = None) -> None:
+        self.created = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        self.machine = machine_info()
+        self.threads = threads
+        self.sections: dict[str, dict[str, Any]] = {}
+        self.targets: list[dict[str, Any]] = []
+        self.benchmarks: list[dict[str, Any]] = []
+
+    def add(self, section: str, key: str, entry: dict[str, Any]) -> dict[str, Any]:
+        """Store ``entry`` as ``record[section][key]`` (a later add of the same key replaces it)."""
+        if not isinstance(entry, dict):
+            raise TypeError(f"expected a dict entry for {section}/{key}, got {type(entry).__name__}")
+        self.sections.setdefault(section, {})[key] = entry
+        return entry
+
+    def target(self, name: str, value: float, target: float, *, unit: str = "x", higher_is_better: bool = True) -> bool:
+        """Record a goal (``value`` against ``target``) and return whether it was met."""
+        met = bool(value >= target) if higher_is_better else bool(value <= target)
+        self.targets = [t for t in self.targets if t["name"] != name]
+        self.targets.append({"name": name, "value": float(value), "target": float(target), "unit": unit,
+                             "higher_is_better": higher_is_better, "met": met})
+        return met
+
+    def to_json(self) -> dict[str, Any]:
+        machine = dict(self.machine)
+        try:
+            machine["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+        except OSError:
+            machine["load_average_end"] = None
+        out: dict[str, Any] = {
+            "schema": SCHEMA,
+            "created": self.created,
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "complete": all(s in self.sections for s in SECTIONS),
+            "machine": machine,
+            "threads": self.threads,
+        }
+        for name in SECTIONS:
+            if name in self.sections:
+                out[name] = self.sections[name]
+        for name, body in self.sections.items():
+            out.setdefault(name, body)
+        out["targets"] = self.targets
+        out["benchmarks"] = self.benchmarks
+        return _finite(out)
+
+
+def write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _ms(x: Any) -> str:
+    return "-" if x is None else f"{1e3 * x:.2f}"
+
+
+def _num(x: Any, fmt: str = ".1f") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def to_markdown(rec: dict[str, Any]) -> str:
+    """A short Markdown summary of a record (the tables of docs/PERFORMANCE.md)."""
+    m = rec.get("machine", {})
+    lines = [f"# Benchmarks ({rec.get('created')})", "",
+             f"{m.get('cpu')}, {m.get('cores')} cores, torch {m.get('torch')}, {rec.get('threads')} thread(s) per "
+             f"side; load average {m.get('load_average')} at the start, {m.get('load_average_end')} at the end "
+             f"(a shared machine: timings are noisy, ratios are measured side by side).", ""]
+    c = rec.get("ceiling")
+    if c:
+        lines += [f"Machine ceiling: float32 matmul {c['n']}x{c['n']}: {c['gflops']:.1f} GFLOP/s "
+                  f"({c['threads']} thread(s), best of {c['rounds']}).", ""]
+    e = rec.get("emlp_vs_reference")
+    if e:
+        lines += ["| EMLP layers vs emlp.nn.pytorch | eqhand min (ms) | emlp min (ms) | speed-up (min) | speed-up (median) | rounds |",
+                  "|---|---|---|---|---|---|"]
+        for k, v in e.items():
+            lines.append(f"| {k} | {_ms(v.get('eqhand_min_s'))} | {_ms(v.get('emlp_min_s'))} | "
+                         f"{_num(v.get('speedup'), '.0f')}x | {_num(v.get('speedup_median'), '.0f')}x | {v.get('rounds')} |")
+        lines.append("")
+    x = rec.get("encoder_export")
+    if x:
+        lines += ["| encoder inference | live min (ms) | exported min (ms) | speed-up |", "|---|---|---|---|"]
+        for k, v in x.items():
+            lines.append(f"| {k} | {_ms(v.get('live_min_s'))} | {_ms(v.get('exported_min_s'))} | "
+                         f"{_num(v.get('speedup'), '.2f')}x |")
+        lines.append("")
+    t = rec.get("training_steps")
+    if t:
+        lines += ["| training step | batch | min (ms) | median (ms) | GFLOP per step | GFLOP/s | of ceiling |",
+                  "|---|---|---|---|---|---|---|"]
+        for k, v in t.items():
+            frac = v.get("ceiling_fraction")
+            lines.append(f"| {k} | {v.get('batch')} | {_ms(v.get('step_min_s'))} | {_ms(v.get('step_median_s'))} | "
+                         f"{_num((v.get('flops') or 0) / 1e9, '.3f')} | {_num(v.get('gflops'))} | "
+                         f"{'-' if frac is None else f'{100 * frac:.0f}%'} |")
+        lines.append("")
+    if rec.get("targets"):
+        lines += ["| target | measured | goal | met |", "|---|---|---|---|"]
+        for g in rec["targets"]:
+            op = ">=" if g["higher_is_better"] else "<="
+            lines.append(f"| {g['name']} | {g['value']:.3g} {g['unit']} | {op} {g['target']:g} {g['unit']} | "
+                         f"{'yes' if g['met'] else 'NO'} |")
+        lines.append("")
+    return "\n".join(lines)
