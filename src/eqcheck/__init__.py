@@ -58,6 +58,7 @@ _EXPORTS: dict[str, str] = {
     "PointsRotation": "eqcheck.actions",
     "Pair": "eqcheck.actions",
     "Trivial": "eqcheck.actions",
+    "Structured": "eqcheck.actions",
     "ImageToMesh": "eqcheck.actions",
     # errors
     "EqcheckError": "eqcheck.errors",

@@ -29,27 +29,21 @@ from typing import Any
 import torch
 
 from eqcheck import collect
-from eqcheck.check import (
-    _caller,
-    _cast,
-    _exception_text,
-    _first_float_dtype,
-    _is_escnn_module,
-    _module_device,
-    _module_dtype,
-    _name_of,
-    _nonfinite,
-    _parts,
-    _round_trip,
-    _unwrap,
-    as_action,
+from eqcheck.declarations import as_action, first_declared
+from eqcheck.measure import measure_error, round_trip
+from eqcheck.runtime import (
+    caller,
+    exception_text,
+    is_escnn_module,
+    module_device,
+    module_dtype,
+    module_mode,
+    name_of,
     safe_deepcopy,
     walk,
-    check_one_of,
-    measure_error,
-    module_mode,
 )
-from eqcheck.errors import EqcheckError, InvalidArgument
+from eqcheck.trees import cast, fields_of, first_float_dtype, named_parts, nonfinite, parts, unwrap
+from eqcheck.errors import EqcheckError, InvalidArgument, check_one_of
 from eqcheck.result import LayerError, TraceResult
 from eqcheck.tolerance import dtype_name, tolerance_for
 
@@ -63,23 +57,15 @@ def declared_actions(module: torch.nn.Module, inp: Any = None, out: Any = None) 
     ``kind`` is ``"escnn"``, ``"declared"`` or ``""`` (nothing known). Raises
     :class:`~eqcheck.errors.InvalidArgument` when a declaration exists but is not understood.
     """
-    if _is_escnn_module(module):
+    if is_escnn_module(module):
         return as_action(module.in_type, "in_type"), as_action(module.out_type, "out_type"), "escnn"
-    out_rep = _first_declared(module, ("out_rep", "out_type"))
+    out_rep = first_declared(module, ("out_rep", "out_type"))
     if out_rep is None:
         return None, None, ""
-    in_rep = _first_declared(module, ("in_rep", "in_type"))
-    first = _parts(out)[0] if out is not None else None
+    in_rep = first_declared(module, ("in_rep", "in_type"))
+    first = (out if fields_of(out) is not None else parts(out)[0]) if out is not None else None
     ia = None if in_rep is None else as_action(in_rep, "in_rep", like=inp)
     return ia, as_action(out_rep, "out_rep", like=first), "declared"
-
-
-def _first_declared(module: torch.nn.Module, attrs: tuple[str, ...]) -> Any:
-    for a in attrs:
-        v = getattr(module, a, None)
-        if v is not None:
-            return v
-    return None
 
 
 class _Recorder:
@@ -113,8 +99,8 @@ class _Recorder:
         if name not in self.ran:
             self.ran.append(name)
         if name in self.keep:
-            inp = _unwrap(args[0]) if args else None
-            self.calls.setdefault(name, []).append((inp, _unwrap(output)))
+            inp = unwrap(args[0]) if args else None
+            self.calls.setdefault(name, []).append((inp, unwrap(output)))
             if name not in self.order:
                 self.order.append(name)
 
@@ -165,23 +151,23 @@ def trace_equivariance(
         g = in_action.group.coerce(g)
     except EqcheckError as e:
         raise InvalidArgument(f"g: {e}") from None
-    x = _unwrap(x)
+    x = unwrap(x)
     if dtype is None:
         dtype = collect.get_default("dtype")  # the plugin's --eqcheck-dtype, if set
-    tdtype = _first_float_dtype(x) if dtype is None else getattr(torch, dtype_name(dtype))
+    tdtype = first_float_dtype(x) if dtype is None else getattr(torch, dtype_name(dtype))
     if not isinstance(tdtype, torch.dtype) or not tdtype.is_floating_point:
         raise InvalidArgument(f"dtype must be a floating-point torch dtype (or x floating), got dtype={dtype!r}")
     run = model
-    if _module_dtype(model) not in (None, tdtype) or mode == "train":
+    if module_dtype(model) not in (None, tdtype) or mode == "train":
         run = safe_deepcopy(model)
-        if _module_dtype(run) not in (None, tdtype):
+        if module_dtype(run) not in (None, tdtype):
             run = run.to(tdtype)
-    x = _cast(x, tdtype, _module_device(run))
+    x = cast(x, tdtype, module_device(run))
     in_action.validate(x)
     x = in_action.mask(x)
     dname = dtype_name(tdtype)
     input_exact = bool(in_action.is_exact(g))
-    input_floor = 0.0 if input_exact else _round_trip(in_action, g, x, in_action(g, x))
+    input_floor = 0.0 if input_exact else round_trip(in_action, g, x, in_action(g, x))
 
     names: dict[int, tuple[torch.nn.Module, str]] = {}  # by id: escnn's __hash__ is slow
     modules: dict[str, torch.nn.Module] = {}
@@ -201,7 +187,7 @@ def trace_equivariance(
 
     res = TraceResult(name=name or f"{type(model).__name__}, {g.label}", element=g.label, dtype=dname,
                       model=model_name)
-    call = _caller(run)
+    call = caller(run)
     runs: dict[str, _Recorder] = {}
     failed_run: dict[str, str] = {}
     with module_mode(run, mode), torch.no_grad():
@@ -215,7 +201,7 @@ def trace_equivariance(
             except Exception as e:  # noqa: BLE001 - a failing model is a result
                 culprit = rec.stack[-1] if rec.stack else "(model)"
                 failed_run[which] = culprit
-                failed_run[which + "_reason"] = f"the run on {'g.x' if which == 'gx' else 'x'} raised in {culprit}: {_exception_text(e)}"
+                failed_run[which + "_reason"] = f"the run on {'g.x' if which == 'gx' else 'x'} raised in {culprit}: {exception_text(e)}"
             finally:
                 rec.detach()
             runs[which] = rec
@@ -226,7 +212,7 @@ def trace_equivariance(
                 ia, oa, kind = declared_actions(modules[n], inp0, out0)
             except Exception:  # noqa: BLE001 - keep the unfitted declaration; the comparison reports
                 ia, oa, kind = declared[n]
-            layer = LayerError(module=n, kind=kind, status="passed", out_action=_name_of(oa))
+            layer = LayerError(module=n, kind=kind, status="passed", out_action=name_of(oa))
             res.layers.append(layer)
             exact = input_exact and bool(oa.is_exact(g))
             layer.exact = exact
@@ -240,20 +226,21 @@ def trace_equivariance(
                 continue
             out_gx = rgx.calls[n][0][1]
             try:
-                bad = _nonfinite(_parts(out_gx)) or _nonfinite(_parts(out_x))
+                bad = nonfinite(named_parts(out_gx)) or nonfinite(named_parts(out_x))
                 if bad:
                     layer.status, layer.reason = "error", f"output not finite: {bad}"
                     continue
                 b = oa(g, out_x)
                 a = oa.mask(out_gx)
                 if not exact:  # the interpolation of the data bounds what a correct prefix can do
-                    floor = input_floor + _round_trip(oa, g, out_x, b)
+                    floor = input_floor + round_trip(oa, g, out_x, b)
                     layer.tolerance = tolerance_for(dname, exact, how=how, interpolation_floor=floor, **over)
-                figs = measure_error(_parts(a), _parts(b), dname, layer.tolerance)
+                figs = measure_error(a, b, dname, layer.tolerance)
             except Exception as e:  # noqa: BLE001
-                layer.status, layer.reason = "error", f"comparing at this output failed: {_exception_text(e)}"
+                layer.status, layer.reason = "error", f"comparing at this output failed: {exception_text(e)}"
                 continue
             layer.rel_error, layer.rel_norm, layer.abs_error = figs["rel_max"], figs["rel_norm"], figs["abs_max"]
+            layer.fields = figs["fields"]
             layer.status = "passed" if figs["passed"] else "failed"
             if local and ia is not None:
                 _local(modules[n], rx.calls[n][0], ia, oa, g, dname, dict(atol=atol, rtol=rtol),
@@ -293,14 +280,14 @@ def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: An
     try:
         exact = bool(ia.is_exact(g)) and bool(oa.is_exact(g))
         gh = ia(g, h)
-        a = oa.mask(_caller(module)(gh))
+        a = oa.mask(caller(module)(gh))
         b = oa(g, y)
-        floor = None if exact else _round_trip(ia, g, h, gh) + _round_trip(oa, g, y, b)
+        floor = None if exact else round_trip(ia, g, h, gh) + round_trip(oa, g, y, b)
         tol = tolerance_for(dname, exact, interpolation_floor=floor, **(exact_over if exact else approx_over))
-        figs = measure_error(_parts(a), _parts(b), dname, tol)
+        figs = measure_error(a, b, dname, tol)
     except Exception as e:  # noqa: BLE001 - the local figure is extra; the accumulated one stands
         layer.local_status = "error"
-        layer.reason = (layer.reason + "; " if layer.reason else "") + f"local check: {_exception_text(e)}"
+        layer.reason = (layer.reason + "; " if layer.reason else "") + f"local check: {exception_text(e)}"
         return
     layer.local_rel_error = figs["rel_max"]
     layer.local_status = "passed" if figs["passed"] else "failed"

@@ -48,16 +48,8 @@ import torch
 import torch.nn.functional as F
 
 from eqcheck import collect
-from eqcheck.check import (
-    _caller,
-    _is_escnn_module,
-    _is_field_type,
-    _module_dtype,
-    _unwrap,
-    module_mode,
-    safe_deepcopy,
-    walk,
-)
+from eqcheck.runtime import caller, is_escnn_module, is_field_type, module_dtype, module_mode, safe_deepcopy, walk
+from eqcheck.trees import unwrap
 from eqcheck.errors import InvalidArgument, check_finite_float, check_floating, check_one_of
 from eqcheck.result import LieResult
 
@@ -121,7 +113,7 @@ class _Side:
 
 
 def _side(out: Any, fibre: Any) -> _Side:
-    if _is_field_type(out):
+    if is_field_type(out):
         fib, why = _escnn_fibre(out)
         if fib is None:
             raise InvalidArgument(f"out={out}: {why}")
@@ -154,18 +146,18 @@ REGIONS = ("disc", "all")
 
 def _lie(call: Callable[[Any], Any], x: torch.Tensor, in_side: _Side, out_side: _Side, step: float,
          padding: str) -> torch.Tensor:
-    plus = out_side(-step, _unwrap(call(in_side(step, x, padding))), padding)
-    minus = out_side(step, _unwrap(call(in_side(-step, x, padding))), padding)
+    plus = out_side(-step, unwrap(call(in_side(step, x, padding))), padding)
+    minus = out_side(step, unwrap(call(in_side(-step, x, padding))), padding)
     return (plus - minus) / (2 * step)
 
 
 def _prepare(fn: Any, x: Any, dtype: Any) -> tuple[Any, torch.Tensor]:
-    x = _unwrap(x)
+    x = unwrap(x)
     check_floating(x, "lie_derivative input")
     if dtype is not None:
         tdtype = getattr(torch, str(dtype).replace("torch.", ""))
         x = x.to(tdtype)
-    if isinstance(fn, torch.nn.Module) and _module_dtype(fn) not in (None, x.dtype):
+    if isinstance(fn, torch.nn.Module) and module_dtype(fn) not in (None, x.dtype):
         fn = safe_deepcopy(fn).to(x.dtype)  # never in place (escnn's shared cache)
     return fn, x
 
@@ -210,8 +202,8 @@ def lie_derivative(
     check_one_of(padding, PADDINGS, "padding")
     check_one_of(region, REGIONS, "region")
     if out is None:
-        out = fn.out_type if _is_escnn_module(fn) else "invariant"
-    if _is_escnn_module(fn):
+        out = fn.out_type if is_escnn_module(fn) else "invariant"
+    if is_escnn_module(fn):
         fib, why = _escnn_fibre(fn.in_type)
         if fib is None:
             raise InvalidArgument(f"the input type {fn.in_type}: {why}")
@@ -221,7 +213,7 @@ def lie_derivative(
     out_side = _side(out, fibre)
     run, x = _prepare(fn, x, dtype)
     with module_mode(run, mode), torch.no_grad():
-        lf = _lie(_caller(run), x, in_side, out_side, step, padding)
+        lf = _lie(caller(run), x, in_side, out_side, step, padding)
     disc = region == "disc" and out_side.spatial
     res = LieResult(model=model or type(fn).__name__, layer=layer, value=_value(lf, norm, disc),
                     kind=NORMS[norm], step=step, region="disc" if disc else "all")
@@ -232,7 +224,7 @@ def lie_derivative(
 
 def _layer_sides(m: torch.nn.Module, inp: Any, outp: Any, assume_scalar: bool) -> tuple[_Side, _Side] | str:
     """The continuous actions on a module's input and output, or the reason there are none."""
-    if _is_escnn_module(m):
+    if is_escnn_module(m):
         fi, why_i = _escnn_fibre(m.in_type)
         fo, why_o = _escnn_fibre(m.out_type)
         if fi is None or fo is None:
@@ -247,7 +239,7 @@ def _layer_sides(m: torch.nn.Module, inp: Any, outp: Any, assume_scalar: bool) -
                 sides.append(_Side(True, None, -3))
             elif kind == "Trivial":
                 sides.append(_Side(False, None, -1))
-            elif kind == "FieldTypeAction" and _is_field_type(getattr(rep, "field_type", None)):
+            elif kind == "FieldTypeAction" and is_field_type(getattr(rep, "field_type", None)):
                 fib, why = _escnn_fibre(rep.field_type)
                 if fib is None:
                     return why
@@ -297,12 +289,12 @@ def lie_derivative_layers(
     for n, m in walk(run):
         def hook(mod: torch.nn.Module, args: tuple[Any, ...], output: Any, n: str = n or "(model)") -> None:
             if n not in calls:
-                calls[n] = (mod, _unwrap(args[0]) if args else None, _unwrap(output))
+                calls[n] = (mod, unwrap(args[0]) if args else None, unwrap(output))
         handles.append(m.register_forward_hook(hook))
     results = []
     with module_mode(run, mode), torch.no_grad():
         try:
-            _caller(run)(x)
+            caller(run)(x)
         finally:
             for h in handles:
                 h.remove()
@@ -313,7 +305,7 @@ def lie_derivative_layers(
                                 reason=sides, step=step)
             else:
                 try:
-                    lf = _lie(_caller(m), inp, sides[0], sides[1], step, padding)
+                    lf = _lie(caller(m), inp, sides[0], sides[1], step, padding)
                     disc = region == "disc" and sides[1].spatial
                     res = LieResult(model=name, layer=n, value=_value(lf, norm, disc), kind=NORMS[norm],
                                     step=step, region="disc" if disc else "all")

@@ -24,9 +24,21 @@ from __future__ import annotations
 
 from typing import Any
 
-from eqcheck.result import CheckResult, Precision
+import torch
 
-__all__ = ["ROUNDING_RATIO", "STRUCTURAL_RATIO", "FLOAT64_FLOOR", "classify", "compare_precision"]
+from eqcheck.loop import run_check
+from eqcheck.result import CheckResult, Precision
+from eqcheck.runtime import tensors_of
+from eqcheck.settings import CheckSettings
+
+__all__ = [
+    "ROUNDING_RATIO",
+    "STRUCTURAL_RATIO",
+    "FLOAT64_FLOOR",
+    "STORED_FLOAT32_FLOOR",
+    "classify",
+    "compare_precision",
+]
 
 ROUNDING_RATIO = 1e4
 STRUCTURAL_RATIO = 10.0
@@ -88,31 +100,29 @@ def compare_precision(
     in_action: Any = None,
     out_action: Any = None,
     elements: Any = None,
-    **kwargs: Any,
+    *,
+    settings: CheckSettings | None = None,
+    **options: Any,
 ) -> Precision:
-    """Run :func:`eqcheck.check_equivariance` in float32 and in float64 (the module deep-copied
-    before each cast, never cast in place) and :func:`classify` the two errors.
+    """Run the check (:func:`eqcheck.loop.run_check`) in float32 and in float64 (the module
+    deep-copied before each cast, never cast in place) and :func:`classify` the two errors.
 
-    Keyword arguments go to :func:`~eqcheck.check_equivariance` (``mode``, ``seed``, ...); the two
-    inner checks are not recorded. When either run cannot be made (status error/untested, e.g. a
-    plain function that cannot run in float64) the verdict is ``"unavailable"`` with the reason.
+    ``settings`` / keyword options are those of :func:`eqcheck.check_equivariance` (``mode``,
+    ``seed``, ...); ``dtype``, ``precision`` and ``record`` are set here (the two inner checks are
+    not recorded). When either run cannot be made (status error/untested, e.g. a plain function
+    that cannot run in float64) the verdict is ``"unavailable"`` with the reason.
     """
-    from eqcheck.check import check_equivariance
-
-    kwargs = {k: v for k, v in kwargs.items() if k not in ("dtype", "precision", "record")}
+    options = {k: v for k, v in options.items() if k not in ("dtype", "precision", "record")}
+    base = CheckSettings.build(settings, **options)
     runs = {}
     for dt in ("float32", "float64"):
-        r = check_equivariance(fn, inputs, in_action, out_action, elements, dtype=dt,
-                               precision=False, record=False, **kwargs)
+        r = run_check(fn, inputs, in_action, out_action, elements,
+                      base.replace(dtype=dt, precision=False, record=False))
         if r.status not in ("passed", "failed"):
             return Precision(None, None, None, "unavailable",
                              reason=f"the {dt} run gave status {r.status}: {r.reason}")
         runs[dt] = r
     e32, e64, basis = _basis(runs["float32"], runs["float64"])
-    import torch
-
-    from eqcheck.check import tensors_of
-
     upcast = isinstance(fn, torch.nn.Module) and any(
         t.dtype in (torch.float32, torch.float16, torch.bfloat16) for t in tensors_of(fn) if t.is_floating_point()
     )

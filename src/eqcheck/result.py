@@ -4,8 +4,9 @@
   element ``g``.
 * :class:`CheckResult`: one check over many elements (exact and approximate ones kept apart).
 * :class:`Precision`: the float32-vs-float64 verdict (rounding or structural).
-* :class:`LayerError` / :class:`TraceResult`: per-layer blame of one element.
-* :class:`LieResult`: Lie derivative values, per model or per layer.
+* :class:`FieldError`: one field of a structured output (dict, named tuple, dataclass, tuple).
+* :class:`LayerError` / :class:`TraceResult`: per-layer blame of one element, and
+  :class:`LieResult`: Lie derivative values (defined in :mod:`eqcheck.layer_result`, re-exported).
 
 Every class has ``to_json() -> dict`` (plain JSON types, ready for ``json.dumps``) and
 ``from_json(dict)``; ``from_json(obj.to_json()) == obj``.
@@ -17,11 +18,15 @@ import dataclasses
 import json
 from typing import Any
 
+from eqcheck.jsonnum import num_from_json as _unnum
+from eqcheck.jsonnum import num_to_json as _num
+from eqcheck.layer_result import FieldError, LayerError, LieResult, TraceResult, fields_from_json, fields_to_json
 from eqcheck.tolerance import Tolerance
 
 __all__ = [
     "STATUSES",
     "ElementError",
+    "FieldError",
     "Precision",
     "CheckResult",
     "LayerError",
@@ -33,24 +38,6 @@ __all__ = [
 #: could not be made (with a reason; never a silent pass) / the module raised, returned NaN or Inf,
 #: or changed shape.
 STATUSES = ("passed", "failed", "untested", "error")
-
-
-def _num(x: float | None) -> float | None | str:
-    """JSON cannot hold inf/nan: write them as strings ("inf", "nan")."""
-    if x is None:
-        return None
-    x = float(x)
-    if x != x:
-        return "nan"
-    if x in (float("inf"), float("-inf")):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
-def _unnum(x: Any) -> float | None:
-    if x is None:
-        return None
-    return float(x)
 
 
 @dataclasses.dataclass
@@ -70,8 +57,11 @@ class ElementError:
     - ``worst_index``: the index of the worst entry in the output (prefixed with the part number
       when the output is a tuple).
 
-    When the output is a tuple (e.g. an image and a mesh), each figure is the maximum of the
-    figures of its parts, each part measured against its own scale.
+    When the output is a tuple, dict, named tuple or dataclass (e.g. an image and a mesh; positions,
+    energy and forces), each figure is the maximum of the figures of its fields, each field
+    measured against its own scale; ``fields`` then holds each field's figures
+    (:class:`FieldError`, keyed by the field's path: ``"0"``, ``"energy"``, ``"0.forces"``) and
+    ``worst_field`` names the field of ``worst_index``. Both are None for a single tensor.
     """
 
     label: str
@@ -88,6 +78,8 @@ class ElementError:
     worst_index: list[int] | None = None
     tolerance: Tolerance | None = None
     reason: str = ""
+    fields: dict[str, FieldError] | None = None
+    worst_field: str | None = None
 
     @property
     def passed(self) -> bool:
@@ -117,6 +109,8 @@ class ElementError:
             "worst_index": self.worst_index,
             "tolerance": None if self.tolerance is None else self.tolerance.to_json(),
             "reason": self.reason,
+            "fields": fields_to_json(self.fields),
+            "worst_field": self.worst_field,
         }
 
     @classmethod
@@ -137,6 +131,8 @@ class ElementError:
             worst_index=d.get("worst_index"),
             tolerance=None if tol is None else Tolerance.from_json(tol),
             reason=d.get("reason", ""),
+            fields=fields_from_json(d.get("fields")),
+            worst_field=d.get("worst_field"),
         )
 
 
@@ -269,8 +265,28 @@ class CheckResult:
             "worst": None if w is None else w.label,
         }
 
+    def field_summary(self) -> dict[str, dict[str, Any]] | None:
+        """Per field of a structured output, over the measured elements: ``count`` (elements
+        measuring it), ``failed``, the largest ``rel_max``, ``rel_norm``, ``abs_max``, ``ratio``
+        and the ``worst`` element's label; None when the output is a single tensor."""
+        out: dict[str, dict[str, Any]] = {}
+        for e in self.elements:
+            for name, f in (e.fields or {}).items():
+                s = out.setdefault(name, {"count": 0, "failed": 0, "rel_max": None, "rel_norm": None,
+                                          "abs_max": None, "ratio": None, "worst": None})
+                s["count"] += 1
+                s["failed"] += f.status != "passed"
+                for k in ("rel_max", "rel_norm", "abs_max"):
+                    v = getattr(f, k)
+                    if v is not None and (s[k] is None or v > s[k]):
+                        s[k] = v
+                if f.ratio is not None and (s["ratio"] is None or f.ratio > s["ratio"]):
+                    s["ratio"], s["worst"] = f.ratio, e.label
+        return out or None
+
     def to_json(self) -> dict[str, Any]:
         w = self.worst
+        fs = self.field_summary()
         return {
             "name": self.name,
             "test": self.test,
@@ -299,6 +315,8 @@ class CheckResult:
             },
             "exact": self.summary(True),
             "approximate": self.summary(False),
+            "fields": None if fs is None else {k: {kk: _num(vv) if isinstance(vv, float) else vv
+                                                  for kk, vv in v.items()} for k, v in fs.items()},
             "precision": None if self.precision is None else self.precision.to_json(),
         }
 
@@ -327,163 +345,4 @@ class CheckResult:
             mode=d.get("mode", "eval"),
             seed=d.get("seed"),
             expected=d.get("expected"),
-        )
-
-
-@dataclasses.dataclass
-class LayerError:
-    """The equivariance error at one module's output in a traced run (see :func:`trace_equivariance`).
-
-    ``rel_error`` is the ``rel_max`` of the module's output in the run on ``g.x`` against
-    ``g`` applied to its output in the run on ``x`` (the error accumulated up to this module).
-    ``local_rel_error`` is the module alone on its own recorded input: ``module(g . in)`` against
-    ``g . module(in)`` (None when its input representation is unknown), judged by ``local_status``.
-    """
-
-    module: str
-    kind: str
-    status: str
-    rel_error: float | None = None
-    rel_norm: float | None = None
-    abs_error: float | None = None
-    local_rel_error: float | None = None
-    local_status: str | None = None
-    exact: bool | None = None
-    out_action: str = ""
-    tolerance: Tolerance | None = None
-    reason: str = ""
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "module": self.module,
-            "kind": self.kind,
-            "status": self.status,
-            "rel_error": _num(self.rel_error),
-            "rel_norm": _num(self.rel_norm),
-            "abs_error": _num(self.abs_error),
-            "local_rel_error": _num(self.local_rel_error),
-            "local_status": self.local_status,
-            "exact": self.exact,
-            "out_action": self.out_action,
-            "tolerance": None if self.tolerance is None else self.tolerance.to_json(),
-            "reason": self.reason,
-        }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "LayerError":
-        tol = d.get("tolerance")
-        return cls(
-            module=d["module"],
-            kind=d.get("kind", ""),
-            status=d["status"],
-            rel_error=_unnum(d.get("rel_error")),
-            rel_norm=_unnum(d.get("rel_norm")),
-            abs_error=_unnum(d.get("abs_error")),
-            local_rel_error=_unnum(d.get("local_rel_error")),
-            local_status=d.get("local_status"),
-            exact=d.get("exact"),
-            out_action=d.get("out_action", ""),
-            tolerance=None if tol is None else Tolerance.from_json(tol),
-            reason=d.get("reason", ""),
-        )
-
-
-@dataclasses.dataclass
-class TraceResult:
-    """Per-layer blame for one group element: the layers in execution order, the first that breaks.
-
-    ``first_failure`` is the name of the first module (in the order the modules finished) whose
-    output error exceeds its tolerance, or whose call raised / returned NaN; None if none did.
-    ``skipped`` names the modules whose representation is unknown (not compared).
-    """
-
-    name: str
-    element: str
-    dtype: str
-    layers: list[LayerError] = dataclasses.field(default_factory=list)
-    first_failure: str | None = None
-    skipped: list[str] = dataclasses.field(default_factory=list)
-    test: str | None = None
-    model: str | None = None
-
-    def layer(self, module: str) -> LayerError:
-        """The entry of the module named ``module`` (KeyError listing the traced names otherwise)."""
-        for layer in self.layers:
-            if layer.module == module:
-                return layer
-        raise KeyError(f"no traced module named {module!r}; traced: {[l.module for l in self.layers]}")
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "test": self.test,
-            "model": self.model,
-            "element": self.element,
-            "dtype": self.dtype,
-            "layers": [l.to_json() for l in self.layers],
-            "first_failure": self.first_failure,
-            "skipped": list(self.skipped),
-        }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any] | str) -> "TraceResult":
-        if isinstance(d, str):
-            d = json.loads(d)
-        return cls(
-            name=d["name"],
-            element=d["element"],
-            dtype=d.get("dtype", ""),
-            layers=[LayerError.from_json(l) for l in d.get("layers", [])],
-            first_failure=d.get("first_failure"),
-            skipped=list(d.get("skipped", [])),
-            test=d.get("test"),
-            model=d.get("model"),
-        )
-
-
-@dataclasses.dataclass
-class LieResult:
-    """A Lie derivative figure (see :mod:`eqcheck.lie`) for a model or one of its layers.
-
-    ``kind`` names the norm: ``"mean |Lf|"`` (the released code of Gruver et al.) or
-    ``"||Lf||^2 / n"`` (the paper's normalised squared norm). ``status`` is ``"measured"`` or
-    ``"untested"`` (with ``reason``, e.g. a fibre representation with no continuous-angle action).
-    ``region``: ``"disc"`` (image outputs measured on the inscribed disc) or ``"all"``.
-    """
-
-    model: str
-    layer: str
-    value: float | None
-    kind: str
-    status: str = "measured"
-    reason: str = ""
-    step: float | None = None
-    region: str = "all"
-    test: str | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "model": self.model,
-            "layer": self.layer,
-            "value": _num(self.value),
-            "kind": self.kind,
-            "status": self.status,
-            "reason": self.reason,
-            "step": self.step,
-            "region": self.region,
-            "test": self.test,
-        }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "LieResult":
-        return cls(
-            model=d["model"],
-            layer=d["layer"],
-            value=_unnum(d.get("value")),
-            kind=d["kind"],
-            status=d.get("status", "measured"),
-            reason=d.get("reason", ""),
-            step=d.get("step"),
-            region=d.get("region", "all"),
-            test=d.get("test"),
         )

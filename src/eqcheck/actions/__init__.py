@@ -11,6 +11,7 @@ from eqcheck.actions.image_to_mesh import ImageToMesh
 from eqcheck.actions.pair import Pair
 from eqcheck.actions.points import PointsRotation
 from eqcheck.actions.reps import RepAction
+from eqcheck.actions.structured import Structured
 from eqcheck.actions.trivial import Trivial
 
 __all__ = [
@@ -21,5 +22,6 @@ __all__ = [
     "PointsRotation",
     "Pair",
     "Trivial",
+    "Structured",
     "ImageToMesh",
 ]
