@@ -26,7 +26,9 @@ from eqhand.data.resize import resize_images
 from eqhand.data.rotated import Rotated90, rz_camera
 from eqhand.data.splits import FIXED_SPLIT, ROTATED_SPLITS, SPLITS, available_splits, open_split
 from eqhand.losses import laplacian_loss, laplacian_matrix, vertex_loss
-from eqhand.metrics import MetricAccumulator
+from eqhand.hand.handedness import chirality, predict_hand
+from eqhand.joints import JointRegressor, default_regressor
+from eqhand.metrics import JointMetricAccumulator, MetricAccumulator
 
 __all__ = [
     "SPLITS",
@@ -39,6 +41,7 @@ __all__ = [
     "open_split",
     "available_splits",
     "predict",
+    "left_flags",
     "evaluate_model",
     "evaluate_splits",
     "summarise",
@@ -56,12 +59,24 @@ def _model_device(model: torch.nn.Module) -> torch.device:
     return torch.device("cpu")
 
 
+def left_flags(batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
+    """``(B,)`` bool: which samples are left hands (``is_left``, else the chirality of ``joints3d``, else none)."""
+    if "is_left" in batch:
+        return torch.as_tensor(batch["is_left"], dtype=torch.bool)
+    if "joints3d" in batch:
+        return torch.from_numpy(chirality(batch["joints3d"].detach().cpu().double().numpy()) < 0)
+    return torch.zeros(batch["image"].shape[0], dtype=torch.bool)
+
+
 @torch.no_grad()
 def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None = None, batch_size: int = 32,
             limit: int | None = None) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
     """Run ``model`` (in eval mode) over ``dataset``: ``(pred, target, extras)`` with meshes ``(n, 954, 3)``.
 
-    ``extras`` holds ``index``, ``rotation_deg`` and ``extra_rotation_deg`` when the samples have them.
+    ``model`` is a right-hand model: left hands (:func:`left_flags`) are predicted as mirrored right
+    hands and mirrored back (:func:`eqhand.hand.handedness.predict_hand`). ``extras`` holds ``index``,
+    ``rotation_deg``, ``extra_rotation_deg``, ``joints3d`` (true joints), ``is_left`` and ``has_mesh``
+    when the samples have them.
     """
     if limit is not None:
         dataset = Subset(dataset, range(min(limit, len(dataset))))  # type: ignore[arg-type]
@@ -78,9 +93,11 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
             images = batch["image"].to(device)
             if image_size is not None:
                 images = resize_images(images, image_size)
-            preds.append(model(images).float().cpu())
+            left = left_flags(batch)
+            preds.append(predict_hand(model, images, left.to(device)).float().cpu())
             targets.append(batch["vertices"])
-            for k in ("index", "rotation_deg", "extra_rotation_deg"):
+            extras.setdefault("is_left", []).append(left)
+            for k in ("index", "rotation_deg", "extra_rotation_deg", "joints3d", "has_mesh"):
                 if k in batch:
                     extras.setdefault(k, []).append(batch[k])
     finally:
@@ -90,30 +107,55 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
 
 def evaluate_model(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None = None,
                    batch_size: int = 32, neighbours: object | None = None, limit: int | None = None,
-                   per_angle: bool = False) -> dict[str, Any]:
-    """Metrics of ``model`` on ``dataset``: mpvpe, pa_mpvpe, f@5mm, f@15mm (means) and count.
+                   per_angle: bool = False, joint_regressor: JointRegressor | None = None) -> dict[str, Any]:
+    """Metrics of ``model`` on ``dataset``: mpvpe, pa_mpvpe, f@5mm, f@15mm (means) and count, and the
+    joint metrics mpjpe, pa_mpjpe, auc_20_50, orientation_deg (+ median, share over 45 degrees).
 
-    With ``neighbours`` also the losses ``vertex`` (Eq. 1) and ``laplacian`` (Eq. 2) in mm^2. With
+    Joints are regressed from the predicted mesh (``joint_regressor``, default
+    :func:`eqhand.joints.default_regressor`) and compared with the samples' ``joints3d``. Samples
+    without a mesh (``has_mesh`` False: joints-only data) get only the joint metrics. With
+    ``neighbours`` also the losses ``vertex`` (Eq. 1) and ``laplacian`` (Eq. 2) in mm^2. With
     ``per_angle`` the metrics are also broken down by the rotation the split applied to each sample
     (``extra_rotation_deg`` when the samples carry it, as in ``val_rot45``, else ``rotation_deg``;
     rounded to 1 degree).
     """
     pred, target, extras = predict(model, dataset, image_size=image_size, batch_size=batch_size, limit=limit)
-    acc = MetricAccumulator()
-    acc.update(pred, target)
-    out: dict[str, Any] = acc.summary()
-    if neighbours is not None:
-        lap = laplacian_matrix(neighbours, pred.shape[1], dtype=torch.float64)
-        out["vertex"] = float(vertex_loss(pred.double(), target.double()))
-        out["laplacian"] = float(laplacian_loss(pred.double(), target.double(), lap))
+    has_mesh = extras.get("has_mesh", torch.ones(len(pred), dtype=torch.bool))
+    out: dict[str, Any] = {}
+    per: dict[str, torch.Tensor] = {}
+    if bool(has_mesh.any()):
+        acc = MetricAccumulator()
+        acc.update(pred[has_mesh], target[has_mesh])
+        out.update(acc.summary())
+        per.update({k: v for k, v in acc.per_sample().items()})
+        if neighbours is not None:
+            lap = laplacian_matrix(neighbours, pred.shape[1], dtype=torch.float64)
+            p, t = pred[has_mesh].double(), target[has_mesh].double()
+            out["vertex"] = float(vertex_loss(p, t))
+            out["laplacian"] = float(laplacian_loss(p, t, lap))
+    if "joints3d" in extras:
+        reg = joint_regressor if joint_regressor is not None else default_regressor(int(pred.shape[1]))
+        jacc = JointMetricAccumulator()
+        jacc.update(reg(pred.double()), extras["joints3d"].double())
+        summary = jacc.summary()
+        count = summary.pop("count")
+        out.update(summary)
+        out.setdefault("count", count)
+        out["joint_count"] = count
+        jper = jacc.per_sample()
     key = "extra_rotation_deg" if "extra_rotation_deg" in extras else "rotation_deg"
     if per_angle and key in extras:
-        per = acc.per_sample()
         angles = torch.round(extras[key]) % 360
-        out["per_angle"] = {
-            f"{int(a)}": {k: float(v[angles == a].mean()) for k, v in per.items()} | {"count": int((angles == a).sum())}
-            for a in torch.unique(angles).tolist()
-        }
+        table = {}
+        for a in torch.unique(angles).tolist():
+            sel = angles == a
+            row = ({k: float(v[sel[has_mesh]].mean()) for k, v in per.items()}
+                   if per and bool(sel[has_mesh].any()) else {})
+            if "joints3d" in extras:
+                row.update({k: float(v[sel].mean()) for k, v in jper.items()})
+            row["count"] = int(sel.sum())
+            table[f"{int(a)}"] = row
+        out["per_angle"] = table
     return out
 
 

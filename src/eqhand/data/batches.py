@@ -32,4 +32,9 @@ def collate(samples: Sequence[Mapping[str, Any]]) -> dict[str, torch.Tensor]:
     for key in ("rotation_deg", "extra_rotation_deg"):
         if all(key in s for s in samples):
             out[key] = torch.as_tensor([float(s[key]) for s in samples], dtype=torch.float64)
+    if all("joints3d" in s for s in samples):  # (B, 21, 3) mm, root-relative: joint metrics and losses
+        out["joints3d"] = torch.stack([torch.as_tensor(s["joints3d"], dtype=torch.float32) for s in samples])
+    for key in ("is_left", "has_mesh"):  # handedness; False for joints-only data (vertices are NaN there)
+        if all(key in s for s in samples):
+            out[key] = torch.as_tensor([bool(s[key]) for s in samples], dtype=torch.bool)
     return out
