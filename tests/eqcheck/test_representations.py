@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import eqcheck.representations as R
 from eqcheck.errors import InvalidArgument
-from eqcheck.groups import SO2, SO3, C
+from eqcheck.groups import O2, O3, SO2, SO3, C, D, DirectProduct, E, S
 from eqcheck.representations import Representation, direct_sum, irrep, regular, tensor, trivial, vector
 from eqcheck.strategies import elements
 
@@ -30,6 +30,9 @@ REPS = [
     irrep(SO2(), 0), irrep(SO2(), 1), irrep(SO2(), 3), 3 * irrep(SO2(), 1) + trivial(SO2()),
     tensor(irrep(SO2(), 1), irrep(SO2(), 2)),
     irrep(SO3(), 0), irrep(SO3(), 1), vector(SO3()) + 2 * trivial(SO3()), tensor(vector(SO3()), vector(SO3())),
+    irrep(SO3(), 2), irrep(SO3(), 3, polar="z"), irrep(O3(), 1), irrep(O3(), 1, 1), irrep(O3(), 2, -1), irrep(O3(), 0, -1),
+    irrep(D(4), 1), irrep(D(4), 2, -1), irrep(D(4), 0, -1), irrep(D(5), 2), regular(D(3)), irrep(O2(), 3), vector(O2()),
+    vector(S(4)), regular(S(3)), vector(E(3)), irrep(E(3), 2, 1), vector(DirectProduct(SO3(), S(3))),
 ]
 
 
@@ -139,8 +142,8 @@ def test_invalid_representations():
         regular(SO2())
     with pytest.raises(InvalidArgument, match="C8 has irreps of frequency 0..4, got k=5"):
         irrep(C(8), 5)
-    with pytest.raises(InvalidArgument, match="irrep\\(SO\\(3\\), 2\\) is not implemented"):
-        irrep(SO3(), 2)
+    with pytest.raises(InvalidArgument, match="degree l of an SO\\(3\\) irrep must be in 0..20"):
+        irrep(SO3(), 21)
     with pytest.raises(InvalidArgument, match="irrep frequency must be >= 0"):
         irrep(SO2(), -1)
     with pytest.raises(InvalidArgument, match="all representations must be of one group, got C8"):
@@ -150,3 +153,13 @@ def test_invalid_representations():
     with pytest.raises(InvalidArgument, match="does not embed into C4"):
         regular(C(4))(C(8).element(index=1))
     assert math.isclose(irrep(SO2(), 2).character(SO2().element(degrees=45)), 0.0, abs_tol=1e-15)
+
+
+def test_str_round_trips_through_parse():
+    """``Representation.parse(str(rep))`` has the same matrices, for every rep above (the one
+    vocabulary in which stages declare their in_rep / out_rep)."""
+    for rep in REPS:
+        back = Representation.parse(str(rep))
+        assert back.dim == rep.dim and str(back) == str(rep), str(rep)
+        for g in rep.group.sample(3, generator=1) + rep.group.special_elements()[:3]:
+            assert torch.allclose(back(g), rep(g), atol=1e-12), (str(rep), g.label)
