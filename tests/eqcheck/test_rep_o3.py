@@ -1,0 +1,27 @@
+"""O(3) irreps with parity: vectors flip under the inversion, pseudo-vectors do not."""
+
+import doctest
+
+import torch
+
+import eqcheck.rep_o3
+from eqcheck.groups import O3
+from eqcheck.representations import irrep, vector
+
+
+def test_doctest():
+    r = doctest.testmod(eqcheck.rep_o3)
+    assert r.attempted > 0 and r.failed == 0
+
+
+def test_vector_pseudovector_and_cross_product():
+    G = O3()
+    g = G.element(degrees=70, axis=(1, 2, 0.5), parity=-1)
+    assert torch.equal(irrep(G, 1)(g), vector(G)(g)) and irrep(G, 1).name == "1o"
+    R = G.rotation_part(g).matrix
+    assert torch.allclose(irrep(G, 1, 1)(g), R)  # 1e: the inversion acts trivially
+    a, b = torch.randn(3, dtype=torch.float64), torch.randn(3, dtype=torch.float64)
+    M = g.matrix
+    # (M a) x (M b) = det(M) M (a x b): a cross product of vectors is a pseudo-vector (1e)
+    assert torch.allclose(torch.cross(M @ a, M @ b, dim=0), irrep(G, 1, 1)(g) @ torch.cross(a, b, dim=0), atol=1e-12)
+    assert irrep(G, 0, -1)(G.inversion()).item() == -1.0 and irrep(G, 2, 1)(G.inversion()).trace().item() == 5
