@@ -22,14 +22,18 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import random
 import tempfile
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from eqhand.errors import EqhandError
 
 __all__ = [
     "FORMAT_VERSION",
@@ -43,6 +47,9 @@ __all__ = [
     "save_checkpoint",
     "load_checkpoint",
     "check_compatible",
+    "checkpoint_problem",
+    "describe_checkpoint",
+    "clean_temporaries",
     "restore",
     "LATEST",
     "BEST",
@@ -53,7 +60,7 @@ LATEST = "latest.pt"
 BEST = "best.pt"
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(EqhandError, RuntimeError):
     """A checkpoint file is missing, unreadable or not an eqhand checkpoint."""
 
 
@@ -117,6 +124,18 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
             pass
         raise
     return path
+
+
+def clean_temporaries(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files an interrupted :func:`atomic_torch_save` / :func:`atomic_write_text`
+    left in ``folder`` (``.NAME.*.tmp``); returns them. Call before writing, never during."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    stale = [p for p in folder.glob(".*.tmp") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 # ---------------------------------------------------------------------------------------------
@@ -213,18 +232,76 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
                               f"(OUT/{LATEST} or OUT/{BEST})")
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - anything torch.load raises means "not loadable"
+    except pickle.UnpicklingError:
+        # torch's own message advises re-running with weights_only=False, which would execute whatever
+        # the file holds: never repeat that advice (nor any of torch's text here).
+        if not zipfile.is_zipfile(path):
+            raise CheckpointError(f"cannot load {path} as a checkpoint: it is not a torch file (or is damaged); "
+                                  f"use a checkpoint written by `eqhand train` (OUT/{LATEST} or OUT/{BEST})") from None
         raise CheckpointError(
-            f"cannot load {path} as a weights-only checkpoint ({type(exc).__name__}: {exc}). It is "
-            f"truncated, not a torch file, or holds pickled objects that eqhand refuses to load."
+            f"refused {path}: it holds pickled Python objects (classes or code) besides tensors, which "
+            f"eqhand never loads because loading them can run arbitrary code; use a checkpoint written by "
+            f"`eqhand train`, or retrain") from None
+    except Exception as exc:  # noqa: BLE001 - anything else torch.load raises means "not loadable"
+        first = str(exc).splitlines()[0][:160] if str(exc) else ""
+        raise CheckpointError(
+            f"cannot load {path} as a checkpoint ({type(exc).__name__}: {first}): it is truncated or not a "
+            f"torch file; use a checkpoint written by `eqhand train` (OUT/{LATEST} or OUT/{BEST})"
         ) from None
-    if not isinstance(ckpt, dict) or "format" not in ckpt or "model" not in ckpt:
-        raise CheckpointError(f"{path} is a torch file but not an eqhand checkpoint (no 'format'/'model' keys)")
-    if ckpt["format"] != FORMAT_VERSION:
-        raise CheckpointError(f"{path} has checkpoint format {ckpt['format']}, this eqhand reads format "
-                              f"{FORMAT_VERSION}; retrain or load it with the eqhand version that wrote it")
+    problem = checkpoint_problem(ckpt)
+    if problem:
+        raise CheckpointError(f"{path} is not a usable eqhand checkpoint: {problem}; use a checkpoint written by "
+                              f"`eqhand train` (format {FORMAT_VERSION})")
     ckpt["path"] = str(path)
     return ckpt
+
+
+#: The keys every checkpoint holds and their types (``None`` allowed where listed).
+_REQUIRED = {"format": int, "epoch": int, "global_step": int, "model_config": dict, "topology_hash": str,
+             "train_config": dict, "metrics": dict, "best": dict, "extra": dict, "model": dict}
+_OPTIONAL = {"optimizer": (dict, type(None)), "scheduler": (dict, type(None)), "rng": (dict, type(None)),
+             "eqhand_version": str}
+
+
+def checkpoint_problem(ckpt: Any) -> str | None:
+    """Why ``ckpt`` (what ``torch.load`` returned) is not an eqhand checkpoint, or ``None`` if it is."""
+    if not isinstance(ckpt, dict):
+        return f"it holds a {type(ckpt).__name__}, expected a dict"
+    missing = [k for k in _REQUIRED if k not in ckpt]
+    if "format" not in ckpt or "model" not in ckpt:
+        return "no 'format'/'model' keys (a torch file, but not an eqhand checkpoint)"
+    if ckpt["format"] != FORMAT_VERSION:
+        return (f"checkpoint format {ckpt['format']!r}, this eqhand reads format {FORMAT_VERSION} (load it with "
+                f"the eqhand version that wrote it)")
+    if missing:
+        return f"missing key(s) {missing}"
+    for key, kind in {**_REQUIRED, **_OPTIONAL}.items():
+        if key in ckpt and (not isinstance(ckpt[key], kind) or isinstance(ckpt[key], bool)):
+            return f"key {key!r} is a {type(ckpt[key]).__name__}"
+    if ckpt["epoch"] < 0 or ckpt["global_step"] < 0:
+        return f"negative epoch {ckpt['epoch']} or global_step {ckpt['global_step']}"
+    mc = ckpt["model_config"]
+    if not isinstance(mc.get("name"), str) or not isinstance(mc.get("preset", ""), (str, type(None))) \
+            or not isinstance(mc.get("overrides", {}), dict):
+        return "model_config needs a 'name' (str), a 'preset' and an 'overrides' dict"
+    size = ckpt["train_config"].get("image_size", 256)
+    if not isinstance(size, int) or isinstance(size, bool) or size <= 0:
+        return f"train_config.image_size is {size!r}, expected a positive integer"
+    bad = [k for k, v in ckpt["model"].items() if not isinstance(k, str) or not isinstance(v, torch.Tensor)]
+    if bad:
+        return f"model state has {len(bad)} entries that are not named tensors (e.g. {bad[0]!r:.40})"
+    return None
+
+
+def describe_checkpoint(ckpt: Mapping[str, Any]) -> str:
+    """One line naming the file, the model and the epoch a loaded checkpoint holds, and the best record."""
+    name = ckpt.get("model_config", {}).get("name", "?")
+    best = ckpt.get("best") or {}
+    line = f"evaluating {ckpt.get('path', 'the checkpoint')}: {name}, epoch {ckpt.get('epoch')}"
+    if best.get("epoch") is not None:
+        what = "this epoch" if best["epoch"] == ckpt.get("epoch") else f"epoch {best['epoch']}"
+        line += f" (best so far: {what}, {best.get('metric', 'metric')} {best.get('value', float('nan')):.4g})"
+    return line
 
 
 def _diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:

@@ -27,6 +27,8 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import Dataset, DistributedSampler
 
+from eqhand.errors import UsageError
+
 __all__ = [
     "DistContext",
     "init_from_env",
@@ -38,7 +40,31 @@ __all__ = [
     "all_reduce_sum",
     "barrier",
     "default_device",
+    "parse_device",
 ]
+
+
+def parse_device(text: str) -> torch.device:
+    """The torch device a user named (``cpu``, ``cuda``, ``cuda:N``, ``mps``), refused with a
+    :class:`eqhand.errors.UsageError` when it is not a device name or is not present on this machine."""
+    try:
+        dev = torch.device(text)
+    except (RuntimeError, TypeError, ValueError):
+        raise UsageError(f"--device {text!r} is not a torch device name", expected="cpu, cuda or cuda:N",
+                         fix="leave --device out to use cuda when present, else cpu") from None
+    if dev.type == "cuda":
+        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if n == 0:
+            raise UsageError(f"--device {text}: this machine has no usable CUDA GPU", found="torch.cuda.is_available() "
+                             "is False", fix="use --device cpu, or leave --device out")
+        if dev.index is not None and dev.index >= n:
+            raise UsageError(f"--device {text}: there is no GPU {dev.index}", found=f"{n} GPU(s): cuda:0..cuda:{n - 1}",
+                             fix="use one of those")
+    elif dev.type == "mps" and not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
+        raise UsageError(f"--device {text}: MPS is not available on this machine", fix="use --device cpu")
+    elif dev.type not in ("cpu", "mps"):
+        raise UsageError(f"--device {text}: eqhand runs on cpu or cuda, not {dev.type}", fix="use --device cpu or cuda")
+    return dev
 
 
 def default_device(local_rank: int = 0) -> torch.device:

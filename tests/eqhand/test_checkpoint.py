@@ -78,11 +78,12 @@ class Evil:
 def test_refuses_pickled_objects_and_garbage(tmp_path):
     evil = tmp_path / "evil.pt"
     torch.save({"format": 1, "model": {}, "x": Evil()}, evil)
-    with pytest.raises(ck.CheckpointError, match="weights-only"):
+    with pytest.raises(ck.CheckpointError, match="pickled Python objects") as refused:
         ck.load_checkpoint(evil)
+    assert "weights_only" not in str(refused.value)  # never torch's advice to load it unsafely
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint")
-    with pytest.raises(ck.CheckpointError, match="truncated, not a torch file"):
+    with pytest.raises(ck.CheckpointError, match="not a torch file"):
         ck.load_checkpoint(junk)
     plain = tmp_path / "plain.pt"
     torch.save({"a": torch.zeros(1)}, plain)

@@ -33,7 +33,10 @@ def _add_synth(sub) -> None:
                    help="in-plane rotation range +-DEG of train and val (default: 30)")
     p.add_argument("--supersample", type=int, default=1, help="anti-aliasing sub-pixels per axis (default: 1)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: number of CPUs)")
-    p.add_argument("--clean", action="store_true", help="delete an existing dataset in --out and start over")
+    p.add_argument("--clean", action="store_true",
+                   help="delete the files of an existing dataset in --out (only those it lists) and start over")
+    p.add_argument("--force", action="store_true",
+                   help="with --clean: go ahead although --out holds files the generator did not write (they are kept)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(_run=_run_synth, func=run)
 
@@ -65,7 +68,8 @@ def _run_synth(args) -> int:
     config = SynthConfig(size=args.size, rotation_range_deg=args.train_rotation, supersample=args.supersample)
     t0 = time.perf_counter()
     meta = generate_dataset(args.out, n_train=args.n_train, n_val=args.n_val, seed=args.seed, config=config,
-                            workers=args.workers, progress=not args.no_progress, clean=args.clean)
+                            workers=args.workers, progress=not args.no_progress, clean=args.clean,
+                            force=args.force)
     dt = time.perf_counter() - t0
     n = sum(v["n"] for v in meta["splits"].values())
     print(f"wrote {args.out}: {args.n_train} train + {args.n_val} val hands ({n} samples over "
@@ -89,11 +93,14 @@ def _run_check(args) -> int:
         from .realworld import RealWorldDataset
 
         ds = RealWorldDataset(args.real_world, mesh_dir=args.mesh_dir)
-        for k in range(len(ds)):
-            ds.record(k)
+        left = sum(bool(ds.record(k)["is_left"]) for k in range(len(ds)))
+        if not ds.has_meshes:  # the layout as the public repository ships it
+            print(f"ok: {args.real_world}: {len(ds)} samples, joints only (no {ds.mesh_dir.name}/: mesh metrics "
+                  f"and mesh losses are off; joints in mm), {left} left hands")
+            return 0
         print(f"ok: {args.real_world}: {len(ds)} samples, {ds.faces.shape[0]} faces, 954 vertices each")
         return 0
-    from .storage import verify_dataset
+    from .verification import verify_dataset
 
     root = args.data or "data/synth"
     problems, summary = verify_dataset(root, check_rotations=not args.no_rotations)
@@ -127,14 +134,11 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    """Execute parsed arguments from :func:`register` or :func:`main`'s parser."""
-    from .errors import DataError
+    """Execute parsed arguments from :func:`register` or :func:`main`'s parser.
 
-    try:
-        return int(args._run(args) or 0)
-    except DataError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    Errors propagate to the caller's error boundary (``eqhand.cli.main`` or :func:`main`).
+    """
+    return int(args._run(args) or 0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -147,8 +151,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run ``synth``, ``grid`` or ``check`` (as ``eqhand data`` would)."""
+    from ..errors import report_error
+
     args = build_parser().parse_args(argv)
-    return run(args)
+    try:
+        return run(args)
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the error boundary of this entry point
+        return report_error("eqhand data", exc, debug=False)
 
 
 if __name__ == "__main__":

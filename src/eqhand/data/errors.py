@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import os
 
+from ..errors import EqhandError
 
-class DataError(ValueError):
-    """A dataset on disk (or its arguments) is not what the loader expects."""
+__all__ = ["DataError", "DataFileError", "IncompleteDatasetError"]
+
+
+class DataError(EqhandError, ValueError):
+    """A dataset on disk (or its arguments) is not what the loader expects (a user error: exit 2)."""
 
 
 class DataFileError(DataError):

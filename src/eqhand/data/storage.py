@@ -32,13 +32,14 @@ the same bytes, whatever the number of workers.
 
 from __future__ import annotations
 
-import hashlib
+import collections
+import contextlib
 import io
 import json
 import os
-import shutil
+import re
 import time
-import zipfile
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,65 +47,13 @@ import numpy as np
 
 from ..hand import template
 from .errors import DataError, DataFileError, IncompleteDatasetError
+from .files import ManifestWriter, atomic_write_bytes, atomic_write_json, file_sha256, npz_bytes, png_bytes, sha256
 from .synthetic import GENERATOR_VERSION, VAL_SPLITS, SynthConfig, generate_sample, generate_val_family
 
 FORMAT = "eqhand-synth/1"
 SPLITS = ("train",) + VAL_SPLITS
 NPZ_KEYS = ("mask", "vertices", "vertices_cam", "joints3d", "joints2d", "K", "root", "rotation_deg",
             "extra_rotation_deg", "index", "png_sha256")
-_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
-
-
-# ---------------------------------------------------------------------- atomic files
-def atomic_write_bytes(path: str | os.PathLike, data: bytes, durable: bool = False) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
-
-    ``durable`` also fsyncs the file before the rename (used for the manifests). Samples skip it:
-    an interrupted process cannot leave a partial file under the final name either way, and after
-    a power loss the hash checks on resume catch a sample whose content did not reach the disk.
-    """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        if durable:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_json(path: str | os.PathLike, obj) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode(), durable=True)
-
-
-def png_bytes(image: np.ndarray) -> bytes:
-    """PNG bytes of an ``(H, W, 3)`` uint8 image (deterministic: no metadata; fast zlib level 1)."""
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(image), mode="RGB").save(buf, format="PNG", compress_level=1)
-    return buf.getvalue()
-
-
-def npz_bytes(arrays: dict) -> bytes:
-    """NPZ bytes with fixed zip timestamps (``numpy.savez_compressed`` stamps the current time)."""
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
-        for key in sorted(arrays):
-            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_TIME)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            arr_buf = io.BytesIO()
-            np.lib.format.write_array(arr_buf, np.asanyarray(arrays[key]), allow_pickle=False)
-            zf.writestr(info, arr_buf.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=6)
-    return buf.getvalue()
-
-
-def sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    return sha256(Path(path).read_bytes())
 
 
 # ---------------------------------------------------------------------- samples
@@ -191,11 +140,41 @@ def read_split_manifest(folder: str | os.PathLike) -> dict:
         )
     try:
         manifest = json.loads(path.read_text())
-    except Exception as exc:
-        raise DataFileError(path, f"is not valid JSON ({exc})") from None
+    except (OSError, ValueError) as exc:
+        raise DataFileError(path, f"is not valid JSON ({exc}); rerun `eqhand data synth` with --clean to rewrite it") from None
+    check_split_manifest(manifest, path)
+    return manifest
+
+
+_ENTRY_TYPES = {"stem": str, "index": int, "extra_rotation_deg": (int, float), "png_sha256": str, "npz_sha256": str}
+_STEM = re.compile(r"[0-9]{1,12}")
+
+
+def check_split_manifest(manifest, path: str | os.PathLike) -> None:
+    """Raise :class:`DataFileError` unless ``manifest`` has the split manifest's structure: format,
+    ``n``, ``size``, ``split`` and a ``samples`` list of entries with a numeric ``stem`` (never a
+    path), an ``index`` and both SHA-256 hashes."""
+    fix = "the manifest is damaged: rerun `eqhand data synth` with the same arguments and --clean"
+    if not isinstance(manifest, dict):
+        raise DataFileError(path, f"holds a JSON {type(manifest).__name__}, expected an object; {fix}")
     if manifest.get("format") != FORMAT:
         raise DataFileError(path, f"has format {manifest.get('format')!r}, expected {FORMAT!r}")
-    return manifest
+    for key, kind in (("n", int), ("size", int), ("split", str), ("samples", list)):
+        if not isinstance(manifest.get(key), kind) or isinstance(manifest.get(key), bool):
+            found = "no such key" if key not in manifest else f"{type(manifest[key]).__name__} {manifest[key]!r:.40}"
+            raise DataFileError(path, f"key {key!r}: expected a {kind.__name__}, found {found}; {fix}")
+    for i, e in enumerate(manifest["samples"]):
+        if not isinstance(e, dict):
+            raise DataFileError(path, f"samples[{i}] is a {type(e).__name__}, expected an object; {fix}")
+        for key, kind in _ENTRY_TYPES.items():
+            if key not in e or not isinstance(e[key], kind) or isinstance(e[key], bool):
+                found = "it is missing" if key not in e else f"found {e[key]!r:.40}"
+                raise DataFileError(path, f"samples[{i}] key {key!r}: expected a {getattr(kind, '__name__', 'number')}, "
+                                          f"{found}; {fix}")
+        if not _STEM.fullmatch(e["stem"]):
+            raise DataFileError(path, f"samples[{i}] stem {e['stem']!r:.40} is not a sample number like '00012'; {fix}")
+    if manifest["n"] != len(manifest["samples"]):
+        raise DataFileError(path, f"says n={manifest['n']} but lists {len(manifest['samples'])} samples; {fix}")
 
 
 @dataclass(frozen=True)
@@ -264,20 +243,76 @@ def _cleanup_temporaries(out: Path) -> int:
     return n
 
 
-def _prepare(out: Path, spec: RunSpec, clean: bool) -> None:
+def owned_files(out: Path, spec_dict: dict | None) -> set[Path]:
+    """Every path the generator writes under ``out`` for the run ``spec_dict`` (run.json's content):
+    the manifests, and each split's sample files ``stem.png`` / ``stem.npz`` for the stems its size
+    implies. Without a readable run.json only the manifests and the samples they list count."""
+    files = {out / "run.json", out / "dataset.json"}
+    for split in SPLITS:
+        files.add(out / split / "manifest.json")
+    sizes: dict[str, int] = {}
+    if isinstance(spec_dict, dict):
+        try:
+            spec = RunSpec(int(spec_dict["seed"]), int(spec_dict["n_train"]), int(spec_dict["n_val"]), SynthConfig())
+            sizes = spec.split_sizes()
+        except (KeyError, TypeError, ValueError):
+            sizes = {}
+    for split in SPLITS:
+        stems: set[str] = set()
+        if split in sizes:
+            n_hands = sizes[split] // 8 if split == "val_rot45" else sizes[split]
+            stems.update(st for i in range(n_hands) for st in _stems(split, i))
+        try:
+            stems.update(str(e["stem"]) for e in read_split_manifest(out / split)["samples"])
+        except DataError:
+            pass
+        files.update(out / split / f"{st}.{ext}" for st in stems for ext in ("png", "npz"))
+    return files
+
+
+def _read_json_or_none(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _clean(out: Path, force: bool) -> None:
+    """Delete the files this generator wrote in ``out`` (:func:`owned_files`), and the folders that end
+    up empty; refuse (unless ``force``) when ``out`` holds anything else, which is then kept."""
+    owned = owned_files(out, _read_json_or_none(out / "run.json"))
+    temporaries = set(out.rglob(".*.tmp-*"))
+    split_dirs = {out / s for s in SPLITS}
+    foreign = sorted(p for p in out.rglob("*") if p not in owned and p not in temporaries and p not in split_dirs
+                     and not (p.is_dir() and any(q.is_relative_to(p) for q in split_dirs)))
+    if foreign and not force:
+        shown = ", ".join(str(p.relative_to(out)) for p in foreign[:5]) + (" ..." if len(foreign) > 5 else "")
+        raise DataError(f"--clean refused: {out} holds {len(foreign)} file(s) the generator did not write ({shown})",
+                        fix="move them out, choose another --out, or add --force to delete only the dataset's "
+                            "own files and keep them")
+    for p in sorted(owned | temporaries):
+        if p.is_file() or p.is_symlink():
+            p.unlink()
+    for d in sorted(split_dirs, reverse=True):
+        if d.is_dir() and not any(d.iterdir()):
+            d.rmdir()
+
+
+def _prepare(out: Path, spec: RunSpec, clean: bool, force: bool = False) -> None:
     run_path = out / "run.json"
+    if out.exists() and not out.is_dir():
+        raise DataError(f"--out {out} is a file", expected="a folder for the dataset (new or empty)",
+                        fix="choose another --out")
+    is_dataset = run_path.is_file() or (out / "dataset.json").is_file()
     if out.exists() and clean:
-        if any(out.iterdir()) and not (run_path.is_file() or (out / "dataset.json").is_file()):
+        if any(out.iterdir()) and not is_dataset:
             raise DataError(f"--clean refused: {out} is not empty and is not an eqhand dataset "
                             "(no run.json / dataset.json); choose another --out")
-        shutil.rmtree(out)
+        _clean(out, force)
     if run_path.is_file():
-        try:
-            previous = json.loads(run_path.read_text())
-        except Exception:
-            previous = None
+        previous = _read_json_or_none(run_path)
         if previous != spec.to_dict():
-            diff = sorted(k for k in spec.to_dict() if previous is None or previous.get(k) != spec.to_dict()[k])
+            diff = sorted(k for k in spec.to_dict() if not isinstance(previous, dict) or previous.get(k) != spec.to_dict()[k])
             raise DataError(
                 f"{out} holds a dataset generated with different settings (differs in: {', '.join(diff)}); "
                 "rerun with --clean to regenerate it, or use another --out"
@@ -292,72 +327,99 @@ def _prepare(out: Path, spec: RunSpec, clean: bool) -> None:
         atomic_write_json(run_path, spec.to_dict())
 
 
+def task_stream(out: Path, spec_dict: dict, n_train: int, n_val: int) -> Iterator[tuple]:
+    """The generation tasks, lazily, hand by hand: ``(out, spec, "train" | "val", index)``; the more
+    expensive validation hands interleaved with training hands for load balance. Memory O(1) in n."""
+    for i in range(max(n_train, n_val)):
+        if i < n_train:
+            yield (str(out), spec_dict, "train", i)
+        if i < n_val:
+            yield (str(out), spec_dict, "val", i)
+
+
+def _ordered_bounded(pool, fn, tasks: Iterable, window: int) -> Iterator:
+    """``map(fn, tasks)`` on ``pool``, in order, with at most ``window`` tasks in flight (``Pool.imap``
+    would read the whole task iterator ahead)."""
+    pending: collections.deque = collections.deque()
+    for t in tasks:
+        pending.append(pool.apply_async(fn, (t,)))
+        if len(pending) >= window:
+            yield pending.popleft().get()
+    while pending:
+        yield pending.popleft().get()
+
+
 def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83, seed: int = 0,
                      config: SynthConfig | None = None, workers: int | None = None, progress: bool = True,
-                     clean: bool = False) -> dict:
+                     clean: bool = False, force: bool = False) -> dict:
     """Write (or resume) a synthetic dataset; returns the root manifest plus ``elapsed_s``.
 
-    ``workers``: processes (default: the number of CPUs; 1 runs in this process).
+    ``workers``: processes (default: the number of CPUs; 1 runs in this process). ``clean``: delete
+    the files of the dataset already in ``out`` first (refused if ``out`` holds other files, unless
+    ``force``, which keeps them). Tasks are streamed and manifests written entry by entry, so memory
+    does not grow with ``n_train`` / ``n_val``.
     """
     config = config or SynthConfig()
     if n_train < 0 or n_val < 0:
-        raise ValueError(f"n_train and n_val must be >= 0, got {n_train}, {n_val}")
+        raise DataError(f"n_train and n_val must be >= 0, got {n_train}, {n_val}")
     spec = RunSpec(int(seed), int(n_train), int(n_val), config)
     out = Path(out)
     t0 = time.perf_counter()
-    _prepare(out, spec, clean)
+    _prepare(out, spec, clean, force)
     spec_dict = spec.to_dict()
-    tasks = [(str(out), spec_dict, "train", i) for i in range(n_train)]
-    tasks += [(str(out), spec_dict, "val", i) for i in range(n_val)]
-    # interleave the more expensive validation hands with training hands for load balance
-    tasks.sort(key=lambda t: (t[3], t[2]))
-    workers = max(1, int(workers if workers is not None else (os.cpu_count() or 1)))
-    results: dict[str, dict[str, dict]] = {s: {} for s in SPLITS}
-    bar = _progress(len(tasks), progress)
-    try:
-        if workers == 1 or len(tasks) <= 1:
-            for t in tasks:
-                for split, e in _task(t):
-                    results[split][e["stem"]] = e
-                bar.update(1)
-        else:
-            import multiprocessing as mp
-
-            ctx = mp.get_context("spawn")
-            saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-            try:
-                for k in saved:
-                    os.environ[k] = "1"
-                pool = ctx.Pool(workers)
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
-            with pool:
-                for entries in pool.imap_unordered(_task, tasks, chunksize=2):
-                    for split, e in entries:
-                        results[split][e["stem"]] = e
-                    bar.update(1)
-    finally:
-        bar.close()
     sizes = spec.split_sizes()
     topo = spec_dict["topology_hash"]
-    for split in SPLITS:
-        entries = [results[split][k] for k in sorted(results[split])]
-        if len(entries) != sizes[split]:
-            raise DataError(f"split {split}: expected {sizes[split]} samples, generated {len(entries)}")
-        manifest = {"format": FORMAT, "split": split, "n": len(entries), "seed": spec.seed,
-                    "generator_version": GENERATOR_VERSION, "topology_hash": topo, "size": config.size,
-                    "n_vertices": config.n_vertices, "samples": entries}
-        atomic_write_json(out / split / "manifest.json", manifest)
+    writers = {split: ManifestWriter(out / split / "manifest.json", {
+        "format": FORMAT, "split": split, "n": sizes[split], "seed": spec.seed, "generator_version": GENERATOR_VERSION,
+        "topology_hash": topo, "size": config.size, "n_vertices": config.n_vertices}) for split in SPLITS}
+    workers = max(1, int(workers if workers is not None else (os.cpu_count() or 1)))
+    total = n_train + n_val
+    bar = _progress(total, progress)
+    complete = False
+    try:
+        tasks = task_stream(out, spec_dict, n_train, n_val)
+        if workers == 1 or total <= 1:
+            results = map(_task, tasks)
+            pool = contextlib.nullcontext()
+        else:
+            pool = _pool(workers)
+            results = _ordered_bounded(pool, _task, tasks, window=4 * workers)
+        with pool:
+            for entries in results:
+                for split, e in entries:
+                    writers[split].add(e)
+                bar.update(1)
+        for split in SPLITS:
+            if writers[split].n != sizes[split]:
+                raise DataError(f"split {split}: expected {sizes[split]} samples, generated {writers[split].n}")
+        complete = True
+    finally:
+        bar.close()
+        for w in writers.values():
+            w.close(keep=complete)
     root = dict(spec_dict)
     root["splits"] = {s: {"n": sizes[s], "dir": s} for s in SPLITS}
     atomic_write_json(out / "dataset.json", root)
     root = dict(root)
     root["elapsed_s"] = time.perf_counter() - t0
     return root
+
+
+def _pool(workers: int):
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    try:
+        for k in saved:
+            os.environ[k] = "1"
+        return ctx.Pool(workers)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 class _NoBar:
@@ -375,87 +437,3 @@ def _progress(total: int, enabled: bool):
 
     # disable=None: no bar when stderr is not a terminal (CI logs), one bar otherwise
     return tqdm(total=total, unit="hand", desc="eqhand data synth", disable=None, mininterval=0.5)
-
-
-# ---------------------------------------------------------------------- verification
-def verify_dataset(root: str | os.PathLike, check_rotations: bool = True) -> tuple[list[str], dict]:
-    """Check a dataset written by :func:`generate_dataset`; returns ``(problems, summary)``.
-
-    Checks: the root and split manifests exist and agree (format, seed, generator version, sizes),
-    every listed file exists with the recorded SHA-256, the topology hash matches the current
-    template, and (``check_rotations``) ``val_rot90/180/270`` and the even entries of ``val_rot45``
-    are the exact turns of ``val`` (pixels, mask and every coordinate array).
-    """
-    from .synthetic import rotate_record
-
-    root = Path(root)
-    problems: list[str] = []
-    summary: dict = {"root": str(root), "splits": {}}
-    path = root / "dataset.json"
-    if not path.is_file():
-        if (root / "manifest.json").is_file():
-            return [f"{root} is a split folder: pass the dataset root ({root.parent})"], summary
-        return [f"{path} is missing: the run did not finish (rerun `eqhand data synth` to resume)"], summary
-    try:
-        meta = json.loads(path.read_text())
-    except Exception as exc:
-        return [f"{path} is not valid JSON ({exc})"], summary
-    if meta.get("format") != FORMAT:
-        problems.append(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
-    if meta.get("generator_version") != GENERATOR_VERSION:
-        problems.append(f"{path}: generator version {meta.get('generator_version')} differs from this "
-                        f"code's {GENERATOR_VERSION}: regenerate with --clean for identical bytes")
-    n_vertices = int(meta.get("config", {}).get("n_vertices", 954))
-    topo = template(n_vertices).topology_hash()
-    if meta.get("topology_hash") != topo:
-        problems.append(f"{path}: topology hash {meta.get('topology_hash')} != current template's {topo}")
-    summary.update({k: meta.get(k) for k in ("seed", "generator_version", "topology_hash")})
-    for split, info in meta.get("splits", {}).items():
-        folder = root / info["dir"]
-        try:
-            m = read_split_manifest(folder)
-        except DataError as exc:
-            problems.append(str(exc))
-            continue
-        if m["n"] != info["n"] or len(m["samples"]) != info["n"]:
-            problems.append(f"{folder / 'manifest.json'}: {len(m['samples'])} samples, expected {info['n']}")
-        if m.get("seed") != meta.get("seed") or m.get("topology_hash") != meta.get("topology_hash"):
-            problems.append(f"{folder / 'manifest.json'}: seed/topology hash disagree with {path}")
-        bad = 0
-        for e in m["samples"]:
-            for ext, key in (("png", "png_sha256"), ("npz", "npz_sha256")):
-                f = folder / f"{e['stem']}.{ext}"
-                if not f.is_file():
-                    problems.append(f"{f} is missing")
-                    bad += 1
-                elif file_sha256(f) != e[key]:
-                    problems.append(f"{f}: SHA-256 differs from the manifest (modified or corrupt)")
-                    bad += 1
-        summary["splits"][split] = {"n": len(m["samples"]), "bad_files": bad}
-    rotated = [s for s in ("val_rot90", "val_rot180", "val_rot270", "val_rot45") if s in summary["splits"]]
-    if check_rotations and "val" in summary["splits"] and len(rotated) == 4:
-        val = read_split_manifest(root / "val")["samples"]
-        pairs = [(f"val_rot{90 * k}", k, lambda i: f"{i:05d}") for k in (1, 2, 3)]
-        pairs += [("val_rot45", k // 2, (lambda kk: (lambda i: f"{8 * i + kk:05d}"))(k)) for k in (0, 2, 4, 6)]
-        mismatches = 0
-        for e in val:
-            try:
-                base = read_sample(root / "val", e["stem"])
-            except DataError as exc:
-                problems.append(str(exc))
-                continue
-            for split, k, stem_of in pairs:
-                try:
-                    other = read_sample(root / split, stem_of(e["index"]))
-                except DataError as exc:
-                    problems.append(str(exc))
-                    continue
-                expect = rotate_record(base, k)
-                for key in ("image", "mask", "vertices", "vertices_cam", "joints3d", "root"):
-                    if not np.array_equal(expect[key], other[key]):
-                        problems.append(f"{root / split / stem_of(e['index'])}: {key} is not the exact "
-                                        f"{90 * k}-degree turn of val/{e['stem']}")
-                        mismatches += 1
-        summary["rotation_pairs_checked"] = len(val) * len(pairs)
-        summary["rotation_mismatches"] = mismatches
-    return problems, summary

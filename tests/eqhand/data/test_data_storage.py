@@ -7,7 +7,8 @@ import pytest
 from eqhand.data import storage
 from eqhand.data.dataset import SynthDataset
 from eqhand.data.errors import DataError, IncompleteDatasetError
-from eqhand.data.storage import generate_dataset, verify_dataset
+from eqhand.data.storage import generate_dataset
+from eqhand.data.verification import verify_dataset
 from eqhand.data.synthetic import SynthConfig
 
 CFG = SynthConfig(size=32)
@@ -60,7 +61,7 @@ def test_interrupted_run_leaves_nothing_loadable_and_resumes_to_the_same_bytes(r
 
     def crashing_write(path, data, durable=False):
         calls["n"] += 1
-        if calls["n"] == 9:  # in the middle of a sample: its PNG is written, its NPZ is not
+        if calls["n"] == 8:  # in the middle of a sample: its PNG is written, its NPZ is not
             tmp = path.with_name(f".{path.name}.tmp-999")
             tmp.write_bytes(data[: len(data) // 2])  # a half-written temporary file
             raise KeyboardInterrupt("simulated interruption")

@@ -1,0 +1,111 @@
+"""Files of the synthetic datasets, byte for byte deterministic and written atomically.
+
+``atomic_write_bytes(path, data)`` leaves either the old file or the new one under ``path``, never
+part of one (a temporary file in the same folder, then ``os.replace``); PNG and NPZ bytes depend
+only on the arrays (no metadata, fixed zip timestamps); :class:`ManifestWriter` streams a JSON
+manifest whose bytes equal ``atomic_write_json`` of the whole manifest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["atomic_write_bytes", "atomic_write_json", "png_bytes", "npz_bytes", "sha256", "file_sha256",
+           "ManifestWriter"]
+
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, durable: bool = False) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
+
+    ``durable`` also fsyncs the file before the rename (used for the manifests). Samples skip it:
+    an interrupted process cannot leave a partial file under the final name either way, and after
+    a power loss the hash checks on resume catch a sample whose content did not reach the disk.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        if durable:
+            fh.flush()
+            os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+
+def atomic_write_json(path: str | os.PathLike, obj) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode(), durable=True)
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """PNG bytes of an ``(H, W, 3)`` uint8 image (deterministic: no metadata; fast zlib level 1)."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image), mode="RGB").save(buf, format="PNG", compress_level=1)
+    return buf.getvalue()
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """NPZ bytes with fixed zip timestamps (``numpy.savez_compressed`` stamps the current time)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=6) as zf:
+        for key in sorted(arrays):
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            arr_buf = io.BytesIO()
+            np.lib.format.write_array(arr_buf, np.asanyarray(arrays[key]), allow_pickle=False)
+            zf.writestr(info, arr_buf.getvalue(), compress_type=zipfile.ZIP_DEFLATED, compresslevel=6)
+    return buf.getvalue()
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    return sha256(Path(path).read_bytes())
+
+
+
+class ManifestWriter:
+    """Writes one split manifest entry by entry (byte-identical to ``atomic_write_json`` of the whole
+    manifest): entries arrive in stem order, so memory does not grow with the split's size."""
+
+    def __init__(self, path: Path, header: dict) -> None:
+        self.path, self.n = path, 0
+        text = json.dumps({**header, "samples": ["\0"]}, indent=2, sort_keys=True) + "\n"
+        self.head, self.tail = text.split('"\\u0000"')
+        self.empty = json.dumps({**header, "samples": []}, indent=2, sort_keys=True) + "\n"
+        self.tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        self.fh = open(self.tmp, "w")
+        self.fh.write(self.head)
+
+    def add(self, entry: dict) -> None:
+        if self.n:
+            self.fh.write(",\n    ")
+        self.fh.write(json.dumps(entry, indent=2, sort_keys=True).replace("\n", "\n    "))
+        self.n += 1
+
+    def close(self, keep: bool) -> None:
+        if keep and self.n == 0:
+            self.fh.seek(0)
+            self.fh.truncate()
+            self.fh.write(self.empty)
+        elif keep:
+            self.fh.write(self.tail)
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+        self.fh.close()
+        if keep:
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)

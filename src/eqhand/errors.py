@@ -1,0 +1,123 @@
+"""The errors a user causes and can fix, apart from the bugs.
+
+Every exception raised because of what the user gave (an argument, a file, a folder) derives from
+:class:`EqhandError`; its message is one line naming what was expected, what was found and the
+fix. The command line (:mod:`eqhand.cli`) prints that line and exits with status 2; any other
+exception is a bug in eqhand and exits with status 1 and a pointer to report it.
+
+The identity the CLI keeps: ``exit status 2  <=>  isinstance(exc, EqhandError) or
+is_environment_error(exc)``, never "any ``ValueError``".
+
+Subclasses also derive from the builtin type older callers caught (``ValueError``,
+``FileExistsError``, ...), so ``except ValueError`` around a data loader keeps working.
+"""
+
+from __future__ import annotations
+
+import errno
+import sys
+
+__all__ = [
+    "EqhandError",
+    "UsageError",
+    "OutputError",
+    "OutputExistsError",
+    "ResourceLimitError",
+    "one_line",
+    "describe_environment_error",
+    "is_environment_error",
+    "report_error",
+]
+
+
+class EqhandError(Exception):
+    """A failure the user caused and can fix. ``str(exc)``: expected / found / fix, one line.
+
+    ``EqhandError(message)`` or ``EqhandError(what, expected=..., found=..., fix=...)``.
+    """
+
+    def __init__(self, message: str, *, expected: str | None = None, found: str | None = None,
+                 fix: str | None = None) -> None:
+        parts = [message]
+        if expected is not None:
+            parts.append(f"expected {expected}")
+        if found is not None:
+            parts.append(f"found {found}")
+        if fix is not None:
+            parts.append(fix)
+        super().__init__("; ".join(parts))
+
+
+class UsageError(EqhandError, ValueError):
+    """An argument value is out of range, of the wrong type or names nothing that exists."""
+
+
+class OutputError(EqhandError, OSError):
+    """An output path cannot be written: not a folder, not writable, or holding files eqhand did not write."""
+
+
+class OutputExistsError(OutputError, FileExistsError):
+    """An output already holds results and the command was not asked to replace them."""
+
+
+class ResourceLimitError(EqhandError, ValueError):
+    """An input is larger than the limit the command works within (e.g. ``--max-pixels``)."""
+
+
+#: errno values that describe the user's environment (a path, its permissions, the disk), not a bug.
+_ENVIRONMENT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOENT,
+                       errno.ENOTDIR, errno.EISDIR, errno.EEXIST, errno.ENAMETOOLONG, errno.ELOOP,
+                       errno.ENOTEMPTY, errno.EMFILE}
+
+
+def is_environment_error(exc: BaseException) -> bool:
+    """A missing / existing / protected path, or an ``OSError`` about a named path caused by the environment (permissions, a full disk,
+    a missing folder), which the user fixes, as opposed to one from a bug."""
+    if isinstance(exc, (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError)):
+        return True  # these name a path the user gave or must fix, with or without ``filename``
+    return isinstance(exc, OSError) and exc.errno in _ENVIRONMENT_ERRNOS and exc.filename is not None
+
+
+_FIXES = {
+    errno.EACCES: "make it writable or choose another path",
+    errno.EPERM: "the file or folder is protected (e.g. chattr +i); choose another path",
+    errno.EROFS: "the file system is read-only; choose another path",
+    errno.ENOSPC: "the disk is full; free space or choose another path",
+    errno.EDQUOT: "the disk quota is exceeded; free space or choose another path",
+    errno.ENOENT: "check the path",
+    errno.ENOTDIR: "a part of the path is a file, not a folder; choose another path",
+    errno.EISDIR: "it is a folder; give a file",
+    errno.EEXIST: "remove it or choose another path",
+}
+
+
+def describe_environment_error(exc: OSError) -> str:
+    """One line for an environment ``OSError``: the path, what went wrong, the fix."""
+    path = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+    fix = _FIXES.get(exc.errno, "check the path and its permissions")
+    return f"cannot use {path}: {exc.strerror or type(exc).__name__}; {fix}"
+
+
+def one_line(text: str) -> str:
+    """``text`` with its lines joined by `` | `` (a multi-line message printed as one line)."""
+    return " | ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
+def report_error(prog: str, exc: BaseException, debug: bool) -> int:
+    """The one error boundary: print one line for ``exc`` and return the exit status (2 user, 1 bug).
+
+    Re-raises under ``debug`` (the traceback is shown) for a bug.
+    """
+    if isinstance(exc, EqhandError):
+        print(f"{prog}: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    if is_environment_error(exc):
+        msg = describe_environment_error(exc) if exc.filename is not None else str(exc)  # type: ignore[attr-defined]
+        print(f"{prog}: error: {one_line(msg)}", file=sys.stderr)
+        return 2
+    if debug:
+        raise exc
+    text = one_line(str(exc))[:300] or "(no message)"
+    print(f"{prog}: internal error (a bug, please report it with the command line): {type(exc).__name__}: {text}; "
+          f"rerun with `{prog} --debug ...` for the traceback", file=sys.stderr)
+    return 1
