@@ -29,6 +29,19 @@ its optical axis passes through the crop's centre pixel, with ``K' = [[f, 0, c],
 ``R``. In that frame the data obey the convention of the synthetic data exactly: rotating the image
 by ``rot90`` and the points by ``Rz(-90 k)`` gives another valid sample.
 
+**Joints only** (the set as the public repository ships it: images, ``params.mat``,
+``pose_gt.mat``, no meshes). ``meshes=None`` (default) uses the meshes when the mesh folder exists
+and loads joints only otherwise; ``meshes=False`` never reads them, ``meshes=True`` requires them.
+Without meshes a sample has ``has_mesh = False``, ``vertices``/``vertices_cam`` filled with NaN
+(so that a mesh metric computed by mistake is NaN, never a number) and an all-False ``mask``;
+joints, intrinsics and the image are as with meshes. Every sample carries ``is_left``, from the
+chirality of its joints (:func:`eqhand.hand.handedness.chirality`; the photos of Ge et al.'s set
+are all left hands).
+
+**Splits.** ``indices="train"`` / ``"val"``: the paper's 500 / 83 (here the first 500 and the
+last 83; the paper does not say which) for the 583-sample set; for a set of another size the
+same proportion (:func:`split_indices`), so that small fixtures split the same way.
+
 Clear errors (:class:`~eqhand.data.errors.DataFileError`, naming the file) for a wrong path, a
 missing or corrupt file, a mesh with the wrong vertex count or NaNs.
 """
@@ -42,9 +55,14 @@ from pathlib import Path
 import numpy as np
 from torch.utils.data import Dataset
 
+from ..hand.handedness import chirality
 from ..render import project_with_K, rasterize
 from .errors import DataFileError
 from .samples import record_to_sample
+
+__all__ = ["ARM_RANGE", "N_PAPER", "N_TEMPLATE_WITH_ARM", "N_VERTICES", "RealWorldDataset", "TRAIN_INDICES",
+           "VAL_INDICES", "looks_like_ge2019", "read_obj", "remove_arm", "split_indices", "virtual_camera",
+           "warp_to_virtual"]
 
 ARM_RANGE = (473, 529)
 N_TEMPLATE_WITH_ARM = 1010
@@ -52,6 +70,15 @@ N_VERTICES = 954
 TRAIN_INDICES = range(0, 500)
 VAL_INDICES = range(500, 583)
 """The paper's split: 500 training and 83 validation pairs (here: the first 500 and the last 83)."""
+N_PAPER = 583
+
+
+def split_indices(name: str, n: int) -> range:
+    """``train`` / ``val`` indices of an ``n``-sample set: the paper's 500 / 83 for 583, else the same share."""
+    if name not in ("train", "val"):
+        raise ValueError(f"unknown split {name!r}: expected 'train' or 'val' (or pass a sequence of indices)")
+    n_train = 500 if n == N_PAPER else min(max(1, round(n * 500 / N_PAPER)), n - 1)
+    return range(0, n_train) if name == "train" else range(n_train, n)
 
 
 def _loadmat(path: Path) -> dict:
@@ -178,25 +205,31 @@ class RealWorldDataset(Dataset):
     ``indices``: a subset (``"train"``, ``"val"``, or a sequence of ints; default all);
     ``size``: block-average the 256 px crops down (a divisor of the crop size);
     ``recentre``: re-render through the virtual camera whose principal point is the image centre;
-    ``mesh_dir``: where the OBJ meshes are (default ``root/real_hand_3D_mesh``).
+    ``mesh_dir``: where the OBJ meshes are (default ``root/real_hand_3D_mesh``);
+    ``meshes``: ``None`` use them when ``mesh_dir`` exists, ``False`` joints only, ``True`` required.
     """
 
     def __init__(self, root: str | os.PathLike, indices=None, size: int | None = None, recentre: bool = False,
-                 mesh_dir: str | os.PathLike | None = None, fill: float = 0.0):
+                 mesh_dir: str | os.PathLike | None = None, fill: float = 0.0, meshes: bool | None = None):
         self.root = Path(root)
         if not self.root.is_dir():
             raise DataFileError(self.root, "does not exist or is not a folder: expected Ge et al.'s real-world "
                                            "test set (e.g. data/real_world_testset with images/, params.mat, "
                                            "pose_gt.mat)")
         self.mesh_dir = Path(mesh_dir) if mesh_dir is not None else self.root / "real_hand_3D_mesh"
+        if meshes is True and not self.mesh_dir.is_dir():
+            raise DataFileError(self.mesh_dir, "is missing: the meshes ship separately from the images; pass "
+                                               "mesh_dir= the folder that holds 00000.obj ..., or meshes=None to "
+                                               "load the joints only")
+        self.has_meshes = bool(meshes) if meshes is not None else self.mesh_dir.is_dir()
         self.params = self._read_params()
         n = len(self.params.image_paths)
         if indices is None:
             indices = range(n)
         elif isinstance(indices, str):
-            indices = {"train": TRAIN_INDICES, "val": VAL_INDICES}.get(indices)
-            if indices is None:
+            if indices not in ("train", "val"):
                 raise ValueError("indices must be 'train', 'val', None or a sequence of ints")
+            indices = split_indices(indices, n)
         self.indices = [int(i) for i in indices]
         bad = [i for i in self.indices if not 0 <= i < n]
         if bad:
@@ -242,6 +275,10 @@ class RealWorldDataset(Dataset):
         This is Ge et al.'s topology, not the synthetic template's: use it (and
         :meth:`topology_hash`) for the Laplacian loss and the GNN when training on this data.
         """
+        if not self.has_meshes:
+            raise DataFileError(self.mesh_dir, "is missing: this set is loaded with joints only, so it has no "
+                                               "mesh faces; pass mesh_dir= the folder of the separately shipped "
+                                               "real_hand_3D_mesh OBJs to train or evaluate on meshes")
         if self._faces is None:
             self.record(0)
         return self._faces
@@ -275,26 +312,33 @@ class RealWorldDataset(Dataset):
             raise DataFileError(img_path, f"is not a readable image ({exc})") from None
         if image.shape[0] != image.shape[1]:
             raise DataFileError(img_path, f"is {image.shape[1]}x{image.shape[0]}, expected a square crop")
-        mesh_path = self.mesh_dir / f"{i:05d}.obj"
-        v, f = read_obj(mesh_path)
-        v, f = remove_arm(v, f, mesh_path)
-        if not np.all(np.isfinite(v)):
-            raise DataFileError(mesh_path, "contains NaN/inf vertex coordinates")
-        if self._faces is None:
-            self._faces = f
         size = image.shape[0]
-        verts = v * 10.0
         joints = self.params.joints_cm[i] * 10.0
         K = self.crop_intrinsics(i, size)
+        verts, f = None, None
+        if self.has_meshes:
+            mesh_path = self.mesh_dir / f"{i:05d}.obj"
+            v, f = read_obj(mesh_path)
+            v, f = remove_arm(v, f, mesh_path)
+            if not np.all(np.isfinite(v)):
+                raise DataFileError(mesh_path, "contains NaN/inf vertex coordinates")
+            if self._faces is None:
+                self._faces = f
+            verts = v * 10.0
         if self.recentre:
             R, Kv = virtual_camera(K, size)
             image = np.clip(np.round(warp_to_virtual(image, K, R, Kv, fill=self.fill)), 0, 255).astype(np.uint8)
-            verts, joints, K = verts @ R.T, joints @ R.T, Kv
+            joints, K = joints @ R.T, Kv
+            verts = verts @ R.T if verts is not None else None
         root = joints[0]
-        frags = rasterize(verts, f, K, size)
+        if verts is not None:
+            mask = rasterize(verts, f, K, size).mask
+        else:
+            verts = np.full((N_VERTICES, 3), np.nan)
+            mask = np.zeros((size, size), dtype=bool)
         return {
             "image": image,
-            "mask": frags.mask,
+            "mask": mask,
             "vertices": (verts - root).astype(np.float32),
             "vertices_cam": verts.astype(np.float32),
             "joints3d": (joints - root).astype(np.float32),
@@ -304,10 +348,15 @@ class RealWorldDataset(Dataset):
             "rotation_deg": 0.0,
             "extra_rotation_deg": 0.0,
             "index": i,
+            "has_mesh": self.has_meshes,
+            "is_left": bool(chirality(joints) < 0),
         }
 
     def __getitem__(self, k: int) -> dict:
-        return record_to_sample(self.record(k), self.size)
+        rec = self.record(k)
+        sample = record_to_sample(rec, self.size)
+        sample["has_mesh"], sample["is_left"] = rec["has_mesh"], rec["is_left"]
+        return sample
 
 
 def looks_like_ge2019(path: str | os.PathLike) -> bool:

@@ -1,9 +1,12 @@
 """A small fixture in the on-disk layout of Ge et al. 2019's real-world set, written by the tests.
 
-Three samples: synthetic hands (eqhand.hand) placed in an original 640x480 camera with fx != fy and
+Three samples (``n``): synthetic hands (eqhand.hand) placed in an original 640x480 camera with fx != fy and
 an off-centre principal point, rendered straight into their 256x256 crop (the crop's intrinsics are
 [fx, fy, u0 - x, v0 - y] * 256 / w), with meshes saved as 1010-vertex OBJs in cm (56 fake arm
 vertices inserted at [473, 529)) and joints in cm. No real data is used or committed.
+
+``meshes=False`` writes the set as the public repository ships it (no ``real_hand_3D_mesh``);
+``left=True`` makes left hands, like every photo of the real set.
 """
 
 from __future__ import annotations
@@ -59,19 +62,21 @@ def with_arm(vertices, faces):
     return v, np.concatenate([f, arm_faces, [[0, a, a + 1]]])
 
 
-def write_ge2019_fixture(root):
+def write_ge2019_fixture(root, n=3, meshes=True, left=False):
     """Write the fixture under ``root``; returns the ground truth of each sample."""
     import scipy.io
     from PIL import Image
 
     (root / "images").mkdir()
-    (root / "real_hand_3D_mesh").mkdir()
-    cfg = SynthConfig(size=64)
+    if meshes:
+        (root / "real_hand_3D_mesh").mkdir()
+    cfg = SynthConfig(size=64, left_fraction=1.0 if left else 0.0)
     paths, cams, boxes, joints_all, truth = [], [], [], [], []
-    for i in range(3):
+    for i in range(n):
         up, _ = _state(5, "train", i, cfg)
-        verts = up.scene.vertices + [40.0 * (i - 1), -30.0, 180.0]  # off the optical axis
-        joints = up.joints_cam + [40.0 * (i - 1), -30.0, 180.0]
+        shift = [40.0 * ((i % 3) - 1), -30.0, 180.0]  # off the optical axis
+        verts = up.scene.vertices + shift
+        joints = up.joints_cam + shift
         fx, fy, u0, v0 = CAM
         uv = np.stack([fx * verts[:, 0] / verts[:, 2] + u0, fy * verts[:, 1] / verts[:, 2] + v0], 1)
         lo, hi = uv.min(0), uv.max(0)
@@ -81,8 +86,9 @@ def write_ge2019_fixture(root):
         faces = up.scene.faces
         img = shade(verts, faces, _crop_K(CAM, bbox), CROP)
         Image.fromarray(img).save(root / "images" / f"{i:05d}.jpg", quality=95)
-        v1010, f1010 = with_arm(verts / 10.0, faces)
-        write_obj(root / "real_hand_3D_mesh" / f"{i:05d}.obj", v1010, f1010)
+        if meshes:
+            v1010, f1010 = with_arm(verts / 10.0, faces)
+            write_obj(root / "real_hand_3D_mesh" / f"{i:05d}.obj", v1010, f1010)
         paths.append(f"images/{i:05d}.jpg")
         cams.append(CAM)
         boxes.append(bbox)

@@ -2,6 +2,7 @@ import shutil
 
 import numpy as np
 import pytest
+import torch
 
 from eqhand.data.errors import DataFileError
 from eqhand.data.realworld import RealWorldDataset, read_obj, remove_arm
@@ -107,3 +108,60 @@ def test_mesh_errors(ge2019_dir, tmp_path):
     # the arm removal keeps exactly 954 vertices and drops the arm faces
     vv, ff = remove_arm(np.zeros((1010, 3)), np.array([[0, 1, 2], [472, 473, 474], [600, 601, 602]]))
     assert vv.shape == (954, 3) and ff.tolist() == [[0, 1, 2], [544, 545, 546]]
+
+
+# ------------------------------------------------------------------ joints only (the public layout)
+
+from eqhand.data.realworld import split_indices  # noqa: E402
+from eqhand.hand.handedness import chirality  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def joints_only_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ge2019_joints_only")
+    return root, write_joints_only(root)
+
+
+def write_joints_only(root, n=7):
+    from ge2019_fixture import write_ge2019_fixture
+
+    return write_ge2019_fixture(root, n=n, meshes=False, left=True)
+
+
+def test_joints_only_layout_loads_as_shipped(joints_only_dir):
+    root, truth = joints_only_dir
+    assert not (root / "real_hand_3D_mesh").exists()
+    ds = RealWorldDataset(root)
+    assert not ds.has_meshes and len(ds) == 7
+    for k in (0, 3):
+        rec = ds.record(k)
+        assert not rec["has_mesh"] and rec["is_left"]
+        assert np.isnan(rec["vertices"]).all() and not rec["mask"].any()
+        assert np.allclose(rec["root"], truth[k]["joints_cam"][0], atol=1e-3)
+        assert np.allclose(rec["joints3d"] + rec["root"], truth[k]["joints_cam"], atol=1e-3)  # cm -> mm
+        assert chirality(rec["joints3d"]) == -1  # left hands, like the real photos
+    s = RealWorldDataset(root, recentre=True, size=64)[2]
+    assert s["image"].shape == (3, 64, 64) and s["has_mesh"] is False and s["is_left"] is True
+    assert torch.isnan(s["vertices"]).all() and torch.isfinite(s["joints3d"]).all()
+    with pytest.raises(DataFileError, match="joints only"):
+        ds.faces
+    with pytest.raises(DataFileError, match="real_hand_3D_mesh is missing"):
+        RealWorldDataset(root, meshes=True)
+
+
+def test_meshes_are_used_when_present_and_can_be_ignored(ge2019_dir):
+    root, _ = ge2019_dir
+    assert RealWorldDataset(root).has_meshes and RealWorldDataset(root).record(0)["has_mesh"]
+    ds = RealWorldDataset(root, meshes=False)
+    rec = ds.record(0)
+    assert not rec["has_mesh"] and np.isnan(rec["vertices"]).all()
+    assert np.allclose(rec["joints3d"], RealWorldDataset(root).record(0)["joints3d"])
+    assert not rec["is_left"]  # the mesh fixture has right hands
+
+
+def test_paper_split_and_its_proportional_version():
+    assert (len(split_indices("train", 583)), len(split_indices("val", 583))) == (500, 83)
+    assert split_indices("val", 583)[0] == 500
+    assert list(split_indices("train", 7)) == [0, 1, 2, 3, 4, 5] and list(split_indices("val", 7)) == [6]
+    with pytest.raises(ValueError, match="unknown split"):
+        split_indices("test", 7)
