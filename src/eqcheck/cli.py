@@ -8,6 +8,13 @@ and saves a screenshot
 
 Exit status: 0 on success, 2 when the results file is missing or does not follow the schema
 (the message says which key is wrong and how to fix it), 3 when Chromium fails.
+
+``eqcheck mutate --target Encoder [--target ...] [--kinds a,b] [--dtype float64] -- properties/``
+runs the test selection after ``--`` against every equivariance mutant that applies to the
+targets (:mod:`eqcheck.mutants`; one pytest subprocess per mutant and dtype, with a progress bar),
+prints the mutation score and the survivors, and writes ``reports/mutants.json`` atomically after
+every run (a second call resumes). Exit status: 0 when every mutant was killed, 1 when some
+survived or errored, 2 on bad arguments or when the unmutated selection fails.
 """
 
 from __future__ import annotations
@@ -44,7 +51,55 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--height", type=int, default=1800,
                      help="screenshot height in CSS pixels (default 1800; ignored with --full-page)")
     rep.add_argument("--full-page", action="store_true", help="screenshot the whole page, not the first screen")
+    _add_mutate(sub)
     return parser
+
+
+def _add_mutate(sub: argparse._SubParsersAction) -> None:
+    mut = sub.add_parser(
+        "mutate",
+        help="run a test selection against equivariance mutants of the target modules",
+        description="Mutation testing for equivariance tests: each mutant breaks one module's declared "
+        "law at some group elements (eqcheck.mutants.kinds); the selection should fail with each installed. "
+        "Usage: eqcheck mutate --target Encoder -- properties/",
+    )
+    mut.add_argument("--target", action="append", required=True, metavar="TARGET[=LABEL][@FIRST,...]",
+                     help="module class (or Class:submodule.path) to mutate; LABEL names it in the score; "
+                     "FIRST lists test paths run first for its mutants (repeatable)")
+    mut.add_argument("--kinds", default=None, metavar="KIND,KIND", help="only these mutant kinds (default: all that apply)")
+    mut.add_argument("--dtype", action="append", choices=("float32", "float64"), default=None,
+                     help="dtype of the checks (repeatable; default float32)")
+    mut.add_argument("--out", type=Path, default=Path("reports/mutants.json"), metavar="FILE",
+                     help="the JSON record (default reports/mutants.json), rewritten after every run")
+    mut.add_argument("--fresh", action="store_true", help="ignore an earlier record instead of resuming it")
+    mut.add_argument("--jobs", type=int, default=1, help="pytest subprocesses at a time (default 1)")
+    mut.add_argument("--timeout", type=float, default=600.0, help="seconds per pytest run (default 600)")
+    mut.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mut.add_argument("selection", nargs="*", metavar="PYTEST_ARGS", help="after --: the test selection")
+
+
+def _mutate(args: argparse.Namespace) -> int:
+    from eqcheck.mutants.runner import MutationRunError, parse_plan, run_mutation
+
+    try:
+        plans = [parse_plan(t) for t in args.target]
+        kinds = [k for k in args.kinds.split(",") if k] if args.kinds else None
+        if kinds:
+            from eqcheck.mutants import kind_named
+
+            for k in kinds:
+                kind_named(k)
+        if args.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+        record = run_mutation(plans, list(args.selection), dtypes=tuple(args.dtype or ["float32"]), kinds=kinds,
+                              out=args.out, fresh=args.fresh, jobs=args.jobs, timeout=args.timeout,
+                              progress=not args.no_progress)
+    except (ValueError, MutationRunError) as exc:
+        print(f"eqcheck mutate: {exc}", file=sys.stderr)
+        return 2
+    print(f"eqcheck mutate: wrote {args.out}")
+    bad = [r for r in record["runs"] if r["status"] in ("survived", "error")]
+    return 1 if bad else 0
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -55,6 +110,10 @@ def _report(args: argparse.Namespace) -> int:
         path = render(load_results(args.results), args.out)
     except EqcheckError as exc:
         print(f"eqcheck report: {exc}", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError:  # a binary file: not JSON at all
+        print(f"eqcheck report: {args.results} is not a results JSON (not UTF-8 text); pass the file the eqcheck "
+              f"pytest plugin wrote (`make verify` writes reports/results.json)", file=sys.stderr)
         return 2
     print(f"eqcheck report: wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     if args.screenshot is not None:
@@ -81,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "report":
         return _report(args)
+    if args.command == "mutate":
+        return _mutate(args)
     parser.error(f"unknown command {args.command!r}")  # exits with status 2
     return 2
 

@@ -21,6 +21,11 @@ Options (group ``eqcheck``; see ``pytest --help``):
 * ``--eqcheck-seed N``: the seed of checks that do not set one (default 0), also the
   ``eqcheck_seed`` fixture;
 * ``--eqcheck-no-report``: record nothing to disk (conflicts with ``--eqcheck-report-dir``).
+* ``--eqcheck-mutant=ID``: run the session with one equivariance mutant installed (e.g.
+  ``Encoder/fibre-pair-swap``; :mod:`eqcheck.mutants`): the suite should fail;
+  ``--eqcheck-mutant-survey=TARGET`` (repeatable) lists the mutants that apply to the modules the
+  tests run; ``--eqcheck-mutant-kinds=a,b`` limits the survey; ``--eqcheck-mutant-log=FILE``
+  writes what happened (mutated calls, failed tests, survey) as JSON, for ``eqcheck mutate``.
 
 In a conftest.py:
 
@@ -42,6 +47,7 @@ import pytest
 from eqcheck import collect
 
 _STATE = pytest.StashKey["_EqcheckState"]()
+_MUTATION = pytest.StashKey[Any]()
 
 
 class _EqcheckState:
@@ -90,6 +96,23 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         "--eqcheck-no-report", dest="eqcheck_no_report", action="store_true", default=False,
         help="do not write results.json (nor index.html)",
     )
+    group.addoption(
+        "--eqcheck-mutant", dest="eqcheck_mutant", default=None, metavar="ID",
+        help="install one equivariance mutant for the whole session, e.g. Encoder/fibre-pair-swap "
+             "(<target class>[:<submodule path>]/<kind>; kinds in eqcheck.mutants.kinds)",
+    )
+    group.addoption(
+        "--eqcheck-mutant-survey", dest="eqcheck_mutant_survey", action="append", default=None, metavar="TARGET",
+        help="record the mutants that apply to the modules matching TARGET that the tests run (repeatable)",
+    )
+    group.addoption(
+        "--eqcheck-mutant-kinds", dest="eqcheck_mutant_kinds", default=None, metavar="KIND,KIND",
+        help="limit --eqcheck-mutant-survey to these kinds",
+    )
+    group.addoption(
+        "--eqcheck-mutant-log", dest="eqcheck_mutant_log", default=None, metavar="FILE",
+        help="write the mutant's statistics, the failed tests and the survey to FILE (JSON, atomically)",
+    )
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -123,12 +146,40 @@ def pytest_configure(config: pytest.Config) -> None:
         report_dir = Path(config.invocation_params.dir) / report_dir_opt
     config.stash[_STATE] = _EqcheckState(report_dir, seed, dtype)
     collect.set_defaults(seed=seed, dtype=dtype)
+    _configure_mutation(config)
+
+
+def _configure_mutation(config: pytest.Config) -> None:
+    mutant = config.getoption("eqcheck_mutant", None)
+    survey = config.getoption("eqcheck_mutant_survey", None)
+    kinds = config.getoption("eqcheck_mutant_kinds", None)
+    log = config.getoption("eqcheck_mutant_log", None)
+    if not (mutant or survey or log):
+        return
+    if hasattr(config, "workerinput") and log:  # an xdist worker: the controller logs
+        log = None
+    from eqcheck.mutants.session import MutationSession
+
+    try:
+        session = MutationSession(mutant, survey, kinds.split(",") if kinds else None, log)
+    except ValueError as e:
+        raise pytest.UsageError(str(e)) from None
+    config.stash[_MUTATION] = session
+    if mutant:  # a kill needs one failing example, not a shrunk one: shrinking costs minutes per mutant
+        from hypothesis import Phase, settings
+
+        settings.register_profile("eqcheck-mutant", parent=settings.get_profile(settings.get_current_profile_name()),
+                                  phases=[Phase.explicit, Phase.generate], database=None)
+        settings.load_profile("eqcheck-mutant")
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     state = config.stash.get(_STATE, None)
     if state is not None:  # an in-process inner session (pytester) must not leak its defaults
         collect.set_defaults(**state.saved_defaults)
+    mutation = config.stash.get(_MUTATION, None)
+    if mutation is not None:  # the global hooks must not outlive the session
+        mutation.close()
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -150,6 +201,9 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Any:
     outcome = yield
     state = item.config.stash.get(_STATE, None)
     report = outcome.get_result()
+    mutation = item.config.stash.get(_MUTATION, None)
+    if mutation is not None:
+        mutation.outcome(item.nodeid, report.when, report.outcome)
     if state is not None and (report.when == "call" or report.outcome != "passed"):
         previous = state.outcomes.get(item.nodeid)
         if previous in (None, "passed"):  # the first non-passing phase wins
@@ -163,6 +217,9 @@ def eqcheck_seed(request: pytest.FixtureRequest) -> int:
 
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    mutation = session.config.stash.get(_MUTATION, None)
+    if mutation is not None:
+        mutation.finish(exitstatus)
     state = session.config.stash.get(_STATE, None)
     if state is None or state.report_dir is None or len(state.collector) == 0:
         return
@@ -196,6 +253,10 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
 
 
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    mutation = config.stash.get(_MUTATION, None)
+    line = mutation.summary() if mutation is not None else None
+    if line:
+        terminalreporter.write_line(line)
     state = config.stash.get(_STATE, None)
     if state is None or state.written is None:
         return
