@@ -11,6 +11,7 @@ import torch
 from PIL import Image
 
 import eqhand.evaluate as evaluate_mod
+import eqhand.inference as inference_mod
 import eqhand.train as train_mod
 from eqhand.cli import build_parser, main
 from eqhand.compare import compare, count_parameters
@@ -39,6 +40,8 @@ def standins(monkeypatch, tmp_path):
     info = {"neighbours": neighbours(), "faces": faces(), "topology_hash": TOPOLOGY_HASH}
     monkeypatch.setattr(train_mod, "build_model_from_config", build)
     monkeypatch.setattr(train_mod, "template_info", lambda: info)
+    monkeypatch.setattr(inference_mod, "build_model_from_config", build)  # eval and predict load through it
+    monkeypatch.setattr(inference_mod, "template_info", lambda: info)
     monkeypatch.setattr(train_mod, "open_split", open_split)
     monkeypatch.setattr(evaluate_mod, "open_split", open_split)
     data = tmp_path / "data"
@@ -106,7 +109,7 @@ def test_clear_errors(standins, tmp_path, capsys):
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["train", "--model", "emlp", "--data", str(standins), "--out", str(tmp_path / "r"),
                  "--set", "no_such_field=1", *TINY]) == 2
-    assert "unknown training settings ['no_such_field']" in capsys.readouterr().err
+    assert "no training setting 'no_such_field'" in capsys.readouterr().err
     txt = tmp_path / "a.txt"
     txt.write_text("not an image")
     run = tmp_path / "run"
@@ -125,7 +128,7 @@ def test_predict_from_the_command_line(standins, tmp_path, capsys):
     assert main(["predict", str(img), "-o", str(tmp_path / "pred"), "--checkpoint", str(run), "--formats", "obj"]) == 0
     out = capsys.readouterr().out
     assert "converted to RGB" in out and "centre-cropped" in out
-    assert sorted(p.name for p in (tmp_path / "pred").iterdir()) == ["grey.obj", "grey_overlay.png"]
+    assert sorted(p.name for p in (tmp_path / "pred").iterdir()) == [".eqhand-predict.json", "grey.obj", "grey_overlay.png"]
 
 
 def test_compare_writes_tables_in_three_formats(standins, tmp_path):
