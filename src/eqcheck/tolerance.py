@@ -17,6 +17,17 @@ elements,
 (``metric="norm"``: the norm-relative error, which does not blow up on the few border pixels that an
 interpolated rotation cannot reproduce).
 
+**Unit-free.** The defaults have no absolute floor (``atol = 0``): the bound is a multiple of the
+output's own scale (``max|b|`` or ``||b||``, per field of a structured output), so an output
+scaled by ``c`` (millimetres instead of metres) gets a bound scaled by ``c`` and the same
+verdict. An absolute floor would hide a real defect on small outputs (a bias 1000x smaller than
+the outputs passed under ``atol = 1e-6`` once the outputs were below ~1e-3) and flag rounding on
+large ones. **Zero rule:** where ``b`` is exactly zero the bound is zero: only an exact zero
+agrees, anything else is an infinite relative error; a check whose outputs are exactly zero on
+both sides at every element measured nothing and is ``untested``. Outputs that should be zero but
+carry rounding noise are judged relative to that noise: pass ``atol`` (in output units) when you
+mean an absolute floor, and the ``why`` says it is yours.
+
 The tolerance depends on two things, and the :attr:`Tolerance.why` text says both:
 
 * the dtype (rounding of a correct network grows with its depth; the defaults allow roughly
@@ -57,11 +68,12 @@ _EPS = {
 
 #: Defaults for exact elements: (atol, rtol) per dtype. rtol is about 1e3 eps (float32), 5e5 eps
 #: (float64: float64 checks often involve bases computed numerically, e.g. emlp's, to ~1e-12).
+#: atol is 0: the bound scales with the output (unit-free, see the module docstring).
 EXACT: dict[str, tuple[float, float]] = {
-    "float16": (1e-3, 2e-2),
-    "bfloat16": (1e-2, 1e-1),
-    "float32": (1e-6, 1e-4),
-    "float64": (1e-12, 1e-10),
+    "float16": (0.0, 2e-2),
+    "bfloat16": (0.0, 1e-1),
+    "float32": (0.0, 1e-4),
+    "float64": (0.0, 1e-10),
 }
 
 #: Defaults for approximate elements (interpolated rotations): (atol, rtol), metric "norm".
@@ -71,10 +83,10 @@ EXACT: dict[str, tuple[float, float]] = {
 #: ``floor`` is the actions' own round-trip error on the data checked (see :func:`tolerance_for`).
 #: This only flags gross breakage: pass ``approx_rtol`` when you know your network's floor.
 APPROXIMATE: dict[str, tuple[float, float]] = {
-    "float16": (1e-3, 0.5),
-    "bfloat16": (1e-2, 0.5),
-    "float32": (1e-6, 0.5),
-    "float64": (1e-12, 0.5),
+    "float16": (0.0, 0.5),
+    "bfloat16": (0.0, 0.5),
+    "float32": (0.0, 0.5),
+    "float64": (0.0, 0.5),
 }
 
 #: Approximate elements may err by this multiple of the actions' round-trip interpolation error.
@@ -171,8 +183,10 @@ def tolerance_for(
       network cannot beat the interpolation of the data it is checked on, so the default ``rtol``
       becomes ``max(rtol, INTERPOLATION_FACTOR * floor)`` (a user's ``rtol`` is kept as given).
 
-    >>> tolerance_for("float32", True).why
-    'float32, exact element: rounding only (default atol=1e-06, rtol=0.0001, about 839 eps)'
+    >>> print(tolerance_for("float32", True).why)  # doctest: +NORMALIZE_WHITESPACE
+    float32, exact element: rounding only (default atol=0, rtol=0.0001, about 839 eps); bound
+    rtol*max|g.f(x)| of each output field, no absolute floor (unit-free: scaling the output scales
+    the bound); an exactly zero field must match exactly
     """
     name = dtype_name(dtype)
     eps = machine_epsilon(name)
@@ -203,5 +217,11 @@ def tolerance_for(
     r = d_rtol if rtol is None else check_finite_float(rtol, "rtol")
     source = "user override of " + " and ".join(overridden) if overridden else "default"
     in_eps = f", about {r / eps:.0f} eps" if exact else ""
-    why = f"{name}, {kind}: {reason} ({source} atol={a:g}, rtol={r:g}{in_eps}){upcast if exact else ''}"
+    scale = "max|g.f(x)|" if exact else "||g.f(x)||"
+    if a == 0:
+        rule = (f"; bound rtol*{scale} of each output field, no absolute floor (unit-free: scaling the output "
+                "scales the bound); an exactly zero field must match exactly")
+    else:
+        rule = f"; bound atol + rtol*{scale}: atol={a:g} is an absolute floor in output units, not unit-free"
+    why = f"{name}, {kind}: {reason} ({source} atol={a:g}, rtol={r:g}{in_eps}){upcast if exact else ''}{rule}"
     return Tolerance(atol=a, rtol=r, why=why, metric="max" if exact else "norm")

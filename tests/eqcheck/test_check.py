@@ -395,3 +395,28 @@ def test_bare_representations_act_on_the_trailing_axes_that_fit():
     r = check_equivariance(Points(), x, n_samples=2, precision=True)
     assert r.passed and "shape" not in r.reason
     assert r.precision.verdict == "rounding"
+
+
+# ------------------------------------------------------------------------------ never pass on nothing
+def test_an_empty_batch_is_refused_and_the_same_module_fails_on_a_real_one():
+    noise = lambda t: torch.randn_like(t)  # noqa: E731 - the issue's reproduction, as typed
+    with pytest.raises(InvalidArgument, match="inputs have no entries.*cannot pass"):
+        check_equivariance(noise, torch.rand(0, 1, 9, 9), ROT4, ROT4)
+    assert check_equivariance(noise, _img(), ROT4, ROT4).status == "failed"  # negative control
+
+
+def test_a_zero_size_output_is_untested_never_passed():
+    r = check_equivariance(lambda t: t[:, :0], _img(), ROT4, ROT4)
+    assert r.status == "untested" and "has no entries" in r.reason
+    with pytest.raises(AssertionError, match="UNTESTED"):
+        assert_equivariant(lambda t: t[:, :0], _img(), ROT4, ROT4)
+    assert check_equivariance(lambda t: t[:, :1], _img(), ROT4, ROT4).status == "passed"  # same, non-empty
+
+
+def test_element_indices_that_would_wrap_are_refused_with_the_fix():
+    with pytest.raises(InvalidArgument, match=r"elements\[0\]=7: expected an index 0 <= k < 4 of C4.*C4\[3\].*pass 3"):
+        check_equivariance(lambda x: x, _img(), ROT4, ROT4, elements=[7, -1, 4])
+    with pytest.raises(InvalidArgument, match=r"elements\[0\]=-1.*wrap to C4\[3\]"):
+        check_equivariance(lambda x: x, _img(), ROT4, ROT4, elements=[-1])
+    r = check_equivariance(lambda x: x, _img(), ROT4, ROT4, elements=[3, 3, 0])
+    assert [e.label for e in r.elements] == ["C4[3] (270°)", "C4[3] (270°)", "C4[0] (0°)"]

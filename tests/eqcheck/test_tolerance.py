@@ -93,3 +93,13 @@ def test_check_uses_the_floor_so_noise_does_not_fail_a_correct_network():
     assert all("round-trip" in e.tolerance.why for e in r.approximate_elements)
     # The floor is measured, not assumed: noise interpolates far worse than a smooth image.
     assert max(e.tolerance.rtol for e in r.approximate_elements) > APPROXIMATE["float32"][1]
+
+
+def test_defaults_have_no_absolute_floor_and_say_the_zero_rule():
+    for dtype in ("float32", "float64"):
+        for exact in (True, False):
+            t = tolerance_for(dtype, exact)
+            assert t.atol == 0.0
+            assert "no absolute floor" in t.why and "exactly zero field must match exactly" in t.why
+            assert t.bound(1e-9) == pytest.approx(t.bound(1.0) * 1e-9)  # scales with the output
+    assert "absolute floor in output units" in tolerance_for("float32", True, atol=1e-6).why
