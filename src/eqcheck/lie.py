@@ -23,7 +23,12 @@ figures at the same step and dtype, or run in float64.
 **Which norm.** The paper reports a normalised squared norm, the released code a mean absolute
 value. ``norm="mean_abs"`` (default) gives ``mean_i |Lf(x)_i|`` (kind ``"mean |Lf|"``, the released
 code's figure); ``norm="sq"`` gives ``||Lf(x)||_2^2 / n``, the squared norm divided by the number
-``n`` of output entries (kind ``"||Lf||^2 / n"``). Both are in output units per radian.
+``n`` of output entries (kind ``"||Lf||^2 / n"``). Both are in output units per radian
+(``value``, absolute). **Relative.** ``relative = value / scale`` divides by the same norm of the
+output itself, ``mean_i |f(x)_i|`` or ``||f(x)||^2 / n``, over the same region: unit-free
+(per radian), so models whose outputs differ in magnitude (millimetres against metres, a
+normalised head against a raw one) compare; scaling ``f`` by ``c`` leaves it unchanged. It is
+None when ``f(x)`` is exactly zero there.
 
 **Where.** At the border of a finite image the rotation flow leaves the grid: the resampled output
 there (reflected or zero-padded) does not move as the content does, and ``|Lf|`` of even a blur is
@@ -144,6 +149,16 @@ def _value(lf: torch.Tensor, norm: str, disc: bool) -> float:
 REGIONS = ("disc", "all")
 
 
+def _measured(model: str, layer: str, lf: torch.Tensor, y: Any, norm: str, disc: bool, step: float) -> LieResult:
+    """The LieResult of ``lf = Lf(x)``: the absolute ``value`` and, relative to the same norm of the
+    output ``y = f(x)`` over the same region, the unit-free ``relative`` (None if ``f(x) = 0``)."""
+    value = _value(lf, norm, disc)
+    scale = _value(y, norm, disc) if isinstance(y, torch.Tensor) and y.shape == lf.shape else None
+    relative = value / scale if scale else None
+    return LieResult(model=model, layer=layer, value=value, kind=NORMS[norm], step=step,
+                     region="disc" if disc else "all", relative=relative, scale=scale)
+
+
 def _lie(call: Callable[[Any], Any], x: torch.Tensor, in_side: _Side, out_side: _Side, step: float,
          padding: str) -> torch.Tensor:
     plus = out_side(-step, unwrap(call(in_side(step, x, padding))), padding)
@@ -213,10 +228,11 @@ def lie_derivative(
     out_side = _side(out, fibre)
     run, x = _prepare(fn, x, dtype)
     with module_mode(run, mode), torch.no_grad():
-        lf = _lie(caller(run), x, in_side, out_side, step, padding)
+        call = caller(run)
+        lf = _lie(call, x, in_side, out_side, step, padding)
+        y = unwrap(call(x))
     disc = region == "disc" and out_side.spatial
-    res = LieResult(model=model or type(fn).__name__, layer=layer, value=_value(lf, norm, disc),
-                    kind=NORMS[norm], step=step, region="disc" if disc else "all")
+    res = _measured(model or type(fn).__name__, layer, lf, y, norm, disc, step)
     if record:
         collect.record(res)
     return res
@@ -307,8 +323,7 @@ def lie_derivative_layers(
                 try:
                     lf = _lie(caller(m), inp, sides[0], sides[1], step, padding)
                     disc = region == "disc" and sides[1].spatial
-                    res = LieResult(model=name, layer=n, value=_value(lf, norm, disc), kind=NORMS[norm],
-                                    step=step, region="disc" if disc else "all")
+                    res = _measured(name, n, lf, outp, norm, disc, step)
                 except Exception as e:  # noqa: BLE001 - one layer's failure must not stop the others
                     res = LieResult(model=name, layer=n, value=None, kind=NORMS[norm], status="untested",
                                     reason=f"{type(e).__name__}: {e}", step=step)

@@ -131,3 +131,24 @@ def test_bad_arguments():
 def test_lie_result_round_trip():
     r = lie_derivative(nn.Identity(), _smooth(), out="image", record=False)
     assert LieResult.from_json(r.to_json()) == r
+
+
+def test_the_relative_value_does_not_depend_on_the_output_scale():
+    x = _smooth()
+    rand = _random_conv()
+    small = lie_derivative(rand, x, out="image", record=False)
+    big = lie_derivative(lambda t: 1000.0 * rand(t), x, out="image", record=False)
+    assert big.value == pytest.approx(1000 * small.value, rel=1e-9)  # absolute: output units per radian
+    assert big.relative == pytest.approx(small.relative, rel=1e-9)  # relative: unit-free
+    assert small.relative == pytest.approx(small.value / small.scale)
+    sq = lie_derivative(rand, x, out="image", norm="sq", record=False)
+    sq_big = lie_derivative(lambda t: 1000.0 * rand(t), x, out="image", norm="sq", record=False)
+    assert sq_big.relative == pytest.approx(sq.relative, rel=1e-9)
+    # Still telling models apart: the isotropic blur is far below the random kernel, relatively too.
+    blur = lie_derivative(_gaussian_conv(), x, out="image", record=False)
+    assert small.relative > 20 * blur.relative
+    # Nothing to be relative to: an exactly zero output.
+    zero = lie_derivative(lambda t: 0 * t, x, out="image", record=False)
+    assert zero.value == 0 and zero.relative is None
+    layers = lie_derivative_layers(nn.Sequential(_gaussian_conv(), _random_conv()), x, record=False)
+    assert all(r.relative is not None and r.relative == pytest.approx(r.value / r.scale) for r in layers)
