@@ -24,7 +24,6 @@ import json
 import os
 import pickle
 import random
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from eqcheck.atomic import atomic_open, atomic_write_text, temp_file
 from eqhand.errors import EqhandError
 
 __all__ = [
@@ -79,51 +79,11 @@ def _jsonable(value: Any, what: str) -> Any:
         ) from None
 
 
-def temp_file(prefix: str, suffix: str, dir: str | os.PathLike) -> tuple[int, str]:
-    """``tempfile.mkstemp`` in ``dir``, but with the mode a plain ``open()`` would give (0o666 minus the
-    umask) rather than 0o600, so that files moved into place with ``os.replace`` are readable as usual."""
-    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=dir)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.fchmod(fd, 0o666 & ~mask)
-    return fd, tmp
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder + ``os.replace``
-    (a reader sees the old file or the new one, never half of one); creates the folder."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save(obj, path)`` through a temporary file + ``os.replace`` (never a half-written file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    """``torch.save(obj, path)`` atomically and fsynced (:mod:`eqcheck.atomic`): never a half-written file."""
+    with atomic_open(path, "wb", fsync=True) as fh:
+        torch.save(obj, fh)
+    return Path(path)
 
 
 def clean_temporaries(folder: str | os.PathLike) -> list[Path]:
@@ -231,7 +191,9 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         raise CheckpointError(f"checkpoint not found: {path}; pass the .pt file written by `eqhand train` "
                               f"(OUT/{LATEST} or OUT/{BEST})")
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+        with warnings.catch_warnings():  # torch's note on a file's pickle protocol is noise to a user
+            warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
+            ckpt = torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError:
         # torch's own message advises re-running with weights_only=False, which would execute whatever
         # the file holds: never repeat that advice (nor any of torch's text here).

@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import jinja2
 
+from eqcheck.atomic import atomic_write_bytes as _atomic_write_bytes
 from eqcheck.report import figures as F
 from eqcheck.report.paper import PAPER_TABLES
 from eqcheck.report.schema import NONFINITE, is_finite, validate_results
@@ -278,21 +277,7 @@ def render_html(results: dict) -> str:
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    _atomic_write_bytes(path, data, fsync=True)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

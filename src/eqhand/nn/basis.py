@@ -31,7 +31,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import warnings
 from functools import lru_cache
 from pathlib import Path
@@ -40,6 +39,8 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from emlp.reps import Scalar, V
+
+from eqcheck.atomic import atomic_open
 
 __all__ = [
     "BASIS_FORMAT",
@@ -227,18 +228,8 @@ def _load(path: Path, key: str, group: Any, rank_in: int, rank_out: int) -> np.n
 
 
 def _save(path: Path, key: str, basis: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, basis=basis, key=np.array(key))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb", fsync=True) as fh:
+        np.savez(fh, basis=basis, key=np.array(key))
 
 
 def hom_basis(group: Any, rank_in: int, rank_out: int) -> np.ndarray:
