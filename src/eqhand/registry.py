@@ -38,6 +38,7 @@ import torch
 from torch import nn
 
 from eqhand.baselines import GNNBaseline, MLPBaseline, chebyshev_laplacian
+from eqhand.distributed import default_device
 from eqhand.errors import UsageError
 from eqhand.hand.template import template
 from eqhand.presets import SCHEDULE_NAMES, SCHEDULES
@@ -58,11 +59,6 @@ class ModelSpec:
     summary: str
     build: Callable[[Any, Any], nn.Module]
     takes_faces: bool = False
-
-
-def default_device() -> torch.device:
-    """CUDA when available, else the CPU."""
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
 def template_faces() -> torch.Tensor:
