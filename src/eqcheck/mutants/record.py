@@ -20,13 +20,16 @@ stage is ``killed / (killed + survived + error)``; *not reached* mutants are lis
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import tempfile
 import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SCHEMA", "STATUSES", "load_record", "save_record", "score_table", "format_score"]
+__all__ = ["SCHEMA", "STATUSES", "load_record", "save_record", "write_json_atomic", "score_table", "format_score"]
 
 SCHEMA = "eqcheck.mutants/1"
 STATUSES = ("killed", "survived", "not reached", "error")
@@ -49,12 +52,29 @@ def load_record(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def save_record(path: str | Path, record: dict[str, Any]) -> Path:
-    """Write ``record`` atomically (temporary file in the same folder, then ``os.replace``)."""
-    from eqcheck.collect import write_results
+def write_json_atomic(path: str | Path, payload: Any) -> Path:
+    """``payload`` as JSON at ``path``: a temporary file in the same folder, then ``os.replace``
+    (a reader never sees half a file; an interrupted write leaves the old one)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(payload, indent=1, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
 
+
+def save_record(path: str | Path, record: dict[str, Any]) -> Path:
+    """Write ``record`` atomically (:func:`write_json_atomic`), stamped with the time."""
     record["updated"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    return write_results(path, record)
+    return write_json_atomic(path, record)
 
 
 def score_table(runs: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:

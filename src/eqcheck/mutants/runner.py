@@ -125,9 +125,12 @@ def run_mutation(
     cwd, out = Path(cwd), Path(out)
     t_start = time.perf_counter()
     record = {"schema": "eqcheck.mutants/1", "baselines": {}, "runs": []} if fresh else load_record(out)
-    from eqcheck.collect import environment
+    try:
+        from eqcheck.collect import environment
 
-    record["environment"] = environment(cwd=cwd)
+        record["environment"] = environment(cwd=cwd)
+    except Exception as e:  # noqa: BLE001 - the score does not depend on the environment block
+        record["environment"] = {"python": sys.version.split()[0], "problem": f"{type(e).__name__}: {e}"}
     env = _env(jobs)
     survey_args = [f"--eqcheck-mutant-survey={p.target}" for p in plans]
     if kinds:

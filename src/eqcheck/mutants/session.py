@@ -47,7 +47,7 @@ class MutationSession:
     def finish(self, exitstatus: int) -> None:
         if self.log is None:
             return
-        from eqcheck.collect import write_results
+        from eqcheck.mutants.record import write_json_atomic
 
         payload: dict[str, Any] = {
             "mutant": self.mutant.mutant.id if self.mutant else None,
@@ -58,7 +58,7 @@ class MutationSession:
             "survey": self.survey.found if self.survey else None,
             "modules": {k: sorted(v) for k, v in self.survey.modules.items()} if self.survey else None,
         }
-        write_results(self.log, payload)
+        write_json_atomic(self.log, payload)
 
     def summary(self) -> str | None:
         if self.mutant is not None:
