@@ -1,4 +1,5 @@
-"""How group elements act on data: images, escnn field tensors, feature vectors, points, tuples.
+"""How group elements act on data: images (rotations, reflections), voxel grids, escnn field tensors,
+feature vectors, points, tuples.
 
 Every :class:`Action` has ``group``, ``name``, ``action(g, x)`` (pure), ``is_exact(g)``,
 ``validate(x)``, ``exact_elements()`` and ``mask(y)``; see :mod:`eqcheck.actions.base`.
@@ -10,9 +11,11 @@ from eqcheck.actions.image import ImageRotation
 from eqcheck.actions.image_to_mesh import ImageToMesh
 from eqcheck.actions.pair import Pair
 from eqcheck.actions.points import PointsRotation
+from eqcheck.actions.reflection import ImageReflection
 from eqcheck.actions.reps import RepAction
 from eqcheck.actions.structured import Structured
 from eqcheck.actions.trivial import Trivial
+from eqcheck.actions.voxel import VoxelRotation
 
 __all__ = [
     "Action",
@@ -24,4 +27,6 @@ __all__ = [
     "Trivial",
     "Structured",
     "ImageToMesh",
+    "ImageReflection",
+    "VoxelRotation",
 ]

@@ -1,19 +1,23 @@
-"""The action of a planar rotation on escnn feature fields: :class:`FieldTypeAction`.
+"""The action of a gspace's group on escnn feature fields: :class:`FieldTypeAction`.
 
-For an escnn ``FieldType`` of a 2D rotation gspace (``gspaces.rot2dOnR2(N)``: C_N;
-``rot2dOnR2(-1)``: SO(2)) with fibre representation ``rho`` (read from the FieldType itself), a
-feature map ``x`` of shape ``(B, C, H, W)`` transforms as
+For an escnn ``FieldType`` with fibre representation ``rho`` (read from the FieldType itself)
+over a gspace whose group moves space by ``M_g``, a feature map ``x`` of shape ``(B, C, *grid)``
+transforms as
 
-.. math::  (g.x)(p) = \\rho(g)\\, x(g^{-1} p),
+.. math::  (g.x)(p) = \\rho(g)\\, x(M_g^{-1} p),
 
-i.e. the channels are mixed by ``rho(g)`` and the grid is rotated counter-clockwise on screen
-(:class:`~eqcheck.actions.image.ImageRotation`). This is escnn's own
-``GeometricTensor(x, field_type).transform(g).tensor`` (equal at multiples of 90 degrees; other
-angles are interpolated). Tensors without spatial axes, ``(B, C)``, get the channel part only;
-escnn ``GeometricTensor`` inputs give ``GeometricTensor`` outputs.
+i.e. the channels are mixed by ``rho(g)`` and the grid is moved: rotated counter-clockwise on
+screen (:class:`~eqcheck.actions.image.ImageRotation`; ``rot2dOnR2``), flipped left-right then
+rotated (:class:`~eqcheck.actions.reflection.ImageReflection`; ``flipRot2dOnR2``, D_N and O(2)),
+or rotated / inverted on a voxel grid (:class:`~eqcheck.actions.voxel.VoxelRotation`;
+``rot3dOnR3``, ``flipRot3dOnR3``, ``octaOnR3``, ``fullOctaOnR3``, ``icoOnR3``, ...). This is escnn's
+own ``GeometricTensor(x, field_type).transform(g).tensor`` (equal at exact elements: multiples of
+90 degrees, the cube's symmetries; other elements are interpolated). Tensors without spatial
+axes, ``(B, C)``, get the channel part only; escnn ``GeometricTensor`` inputs give
+``GeometricTensor`` outputs.
 
-The eqcheck element of angle ``theta`` (C_N index ``k``: ``2*pi*k/N``) is mapped to the escnn
-element of the same angle (``fibergroup.element(k)`` / ``fibergroup.element(theta)``).
+The eqcheck group and the element map come from :mod:`eqcheck.interop.escnn` (the escnn element
+that moves space as ``g`` does).
 
 >>> from escnn import gspaces, nn  # doctest: +SKIP
 >>> act = FieldTypeAction(nn.FieldType(gspaces.rot2dOnR2(8), 4 * [gspaces.rot2dOnR2(8).regular_repr]))  # doctest: +SKIP
@@ -31,8 +35,10 @@ import torch
 
 from eqcheck.actions.base import Action
 from eqcheck.actions.image import ImageRotation
+from eqcheck.actions.reflection import ImageReflection
+from eqcheck.actions.voxel import VoxelRotation
 from eqcheck.errors import InvalidArgument, ShapeMismatch
-from eqcheck.groups import SO2, C, Element, Group
+from eqcheck.groups import DihedralGroup, Element, Group, O2Group
 
 __all__ = ["FieldTypeAction", "describe_field_type"]
 
@@ -64,22 +70,19 @@ def describe_field_type(field_type: Any) -> str:
 
 
 def _eqcheck_group(field_type: Any) -> Group:
-    G = field_type.fibergroup
-    gspace = field_type.gspace
-    if getattr(gspace, "dimensionality", None) != 2:
-        raise InvalidArgument(
-            f"FieldTypeAction handles 2D gspaces (rot2dOnR2), got a gspace of dimensionality "
-            f"{getattr(gspace, 'dimensionality', '?')} ({gspace})"
-        )
-    kind = type(G).__name__
-    if kind == "CyclicGroup":
-        return C(int(G.order()))
-    if kind == "SO2":
-        return SO2()
-    raise InvalidArgument(
-        f"FieldTypeAction handles rotation gspaces (C_N: rot2dOnR2(N), SO(2): rot2dOnR2(-1)); got fibre "
-        f"group {G.name} ({kind}). Reflection groups are not supported yet"
-    )
+    from eqcheck.interop.escnn import eqcheck_group
+
+    return eqcheck_group(field_type.gspace)
+
+
+def _spatial_action(group: Group, dim: int, interpolation: str, mask: str | None) -> Action:
+    if dim == 3:
+        if mask is not None:
+            raise InvalidArgument(f"mask={mask!r} is for 2D images; voxel grids take no mask")
+        return VoxelRotation(group, interpolation="bilinear" if interpolation == "bicubic" else interpolation)
+    if isinstance(group, (DihedralGroup, O2Group)):
+        return ImageReflection(group, interpolation=interpolation, mask=mask)
+    return ImageRotation(group, interpolation=interpolation, mask=mask)
 
 
 class FieldTypeAction(Action):
@@ -87,9 +90,10 @@ class FieldTypeAction(Action):
 
     **Arguments:**
 
-    - ``field_type``: an ``escnn.nn.FieldType`` of ``gspaces.rot2dOnR2(N)`` or ``rot2dOnR2(-1)``.
-    - ``interpolation``, ``mask``: for the spatial part, as in :class:`ImageRotation`.
-    - ``spatial``: ``None`` (default) accepts ``(B, C)`` and ``(B, C, H, W)``; ``True`` only the
+    - ``field_type``: an ``escnn.nn.FieldType`` of a 2D or 3D gspace (see the module docstring).
+    - ``interpolation``, ``mask``: for the spatial part, as in :class:`ImageRotation` (``mask``:
+      2D only).
+    - ``spatial``: ``None`` (default) accepts ``(B, C)`` and ``(B, C, *grid)``; ``True`` only the
       latter; ``False`` only the former (then every element acts exactly).
     """
 
@@ -104,16 +108,17 @@ class FieldTypeAction(Action):
             raise InvalidArgument(f"spatial must be None, True or False, got spatial={spatial!r}")
         self.field_type = field_type
         self.spatial = spatial
-        self.image = ImageRotation(self.group, interpolation=interpolation, mask=mask)
+        self.grid_dim = int(field_type.gspace.dimensionality)
+        self.image = _spatial_action(self.group, self.grid_dim, interpolation, mask)
         self.always_exact = spatial is False
         self.name = f"FieldTypeAction({self.group.name}: {describe_field_type(field_type).split(' fields')[0]})"
         self._cache: OrderedDict = OrderedDict()
 
     def escnn_element(self, g: Element) -> Any:
-        """The escnn fibre-group element of the same angle as ``g``."""
-        g = self.group.coerce(g)
-        G = self.field_type.fibergroup
-        return G.element(g.index) if self.group.is_finite else G.element(g.radians)
+        """The escnn fibre-group element that moves space as ``g`` does (same angle for C_N / SO(2))."""
+        from eqcheck.interop.escnn import escnn_element
+
+        return escnn_element(self.field_type.gspace, self.group.coerce(g))
 
     def fibre_matrix(self, g: Element) -> torch.Tensor:
         """``rho(g)`` read from the FieldType: float64 ``(C, C)``, cached per element."""
@@ -130,7 +135,8 @@ class FieldTypeAction(Action):
         return m
 
     def is_exact(self, g: Element) -> bool:
-        """True when the spatial part is exact (multiples of 90 degrees), always without one."""
+        """True when the spatial part is exact (multiples of 90 degrees, the cube's symmetries),
+        always without spatial axes."""
         g = self.group.coerce(g)
         return True if self.spatial is False else self.image.is_exact(g)
 
@@ -147,9 +153,10 @@ class FieldTypeAction(Action):
                 f"{self.name}: expected a torch.Tensor (B, C, H, W) / (B, C) or an escnn GeometricTensor, "
                 f"got {type(x).__name__}"
             )
-        allowed = {None: (2, 4), True: (4,), False: (2,)}[self.spatial]
+        full = 2 + self.grid_dim
+        allowed = {None: (2, full), True: (full,), False: (2,)}[self.spatial]
         if x.dim() not in allowed:
-            layouts = " or ".join({2: "(B, C)", 4: "(B, C, H, W)"}[d] for d in allowed)
+            layouts = " or ".join({2: "(B, C)", 4: "(B, C, H, W)", 5: "(B, C, D, H, W)"}[d] for d in allowed)
             raise ShapeMismatch(f"{self.name}: expected a tensor of shape {layouts}, got shape {tuple(x.shape)}")
         C_ = self.field_type.size
         if x.shape[1] != C_:
@@ -157,7 +164,7 @@ class FieldTypeAction(Action):
                 f"{self.name}: expected {C_} channels = {describe_field_type(self.field_type)}, got "
                 f"{x.shape[1]} (shape {tuple(x.shape)}); channels are axis 1"
             )
-        if x.dim() == 4:
+        if x.dim() == full:
             self.image.validate(x)
         if not x.is_floating_point():
             raise InvalidArgument(f"{self.name}: expected a floating-point tensor, got dtype {x.dtype}")
@@ -169,11 +176,11 @@ class FieldTypeAction(Action):
             return GeometricTensor(self.apply(g, x.tensor), x.type)
         rho = self.fibre_matrix(g).to(dtype=x.dtype, device=x.device)
         y = torch.einsum("ij,bj...->bi...", rho, x)
-        return self.image(g, y) if y.dim() == 4 else y
+        return self.image(g, y) if y.dim() == 2 + self.grid_dim else y
 
     def mask(self, y: Any) -> Any:
         if _is_geometric_tensor(y):
             from escnn.nn import GeometricTensor
 
             return GeometricTensor(self.mask(y.tensor), y.type)
-        return self.image.mask(y) if y.dim() == 4 else y
+        return self.image.mask(y) if y.dim() == 2 + self.grid_dim else y

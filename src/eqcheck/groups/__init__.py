@@ -20,9 +20,10 @@ from eqcheck.groups.o3 import O3, O3Group
 from eqcheck.groups.symmetric import S, SymmetricGroup
 from eqcheck.groups.euclidean import E, EuclideanGroup
 from eqcheck.groups.product import DirectProduct, DirectProductGroup
+from eqcheck.groups.finite3d import MatrixGroup, Octahedral
 from eqcheck.groups.names import parse_group
 
-__all__ = ["C", "SO2", "SO3", "D", "O2", "O3", "S", "E", "DirectProduct", "parse_group", "Group", "Element",
+__all__ = ["C", "SO2", "SO3", "D", "O2", "O3", "S", "E", "DirectProduct", "Octahedral", "MatrixGroup", "parse_group", "Group", "Element",
            "CyclicGroup", "SO2Group", "SO3Group", "DihedralGroup", "O2Group", "O3Group", "SymmetricGroup",
            "EuclideanGroup", "DirectProductGroup", "embed"]
 

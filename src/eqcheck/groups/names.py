@@ -17,7 +17,8 @@ from eqcheck.groups.base import Group
 
 __all__ = ["parse_group", "split_top_level"]
 
-KNOWN = "C<N>, D<N>, S<n>, SO(2), SO(3), O(2), O(3), E(2), E(3), SE(2), SE(3) (E(3, box=2)), 'A x B'"
+KNOWN = ("C<N>, D<N>, S<n>, SO(2), SO(3), O(2), O(3), Octahedral, FullOctahedral, E(2), E(3), SE(2), SE(3) "
+         "(E(3, box=2)), 'A x B'")
 
 
 def split_top_level(text: str, sep: str) -> list[str]:
@@ -52,7 +53,8 @@ def parse_group(name: str) -> Group:
     m = re.fullmatch(r"([CDS])(\d+)", text)
     if m:
         return {"C": g.C, "D": g.D, "S": g.S}[m.group(1)](int(m.group(2)))
-    simple = {"SO(2)": g.SO2, "SO(3)": g.SO3, "O(2)": g.O2, "O(3)": g.O3}
+    simple = {"SO(2)": g.SO2, "SO(3)": g.SO3, "O(2)": g.O2, "O(3)": g.O3, "Octahedral": g.Octahedral,
+              "FullOctahedral": lambda: g.Octahedral(reflections=True)}
     if text in simple:
         return simple[text]()
     m = re.fullmatch(r"(S?E)\(([23])(?:,\s*box=([^)]+))?\)", text)

@@ -104,6 +104,8 @@ class O3Group(Group):
             m3 = torch.eye(3, dtype=torch.float64)
             m3[:2, :2] = g.matrix
             return self.element(matrix=m3)
+        if g.group.matrix_size == 3 and g.group.embeds_into(self) and g.group.is_finite:  # the cube's symmetries
+            return self.element(matrix=g.matrix)
         r = g.radians
         if r is None:
             return None

@@ -197,6 +197,8 @@ class SO3Group(Group):
     def _from_other(self, g: Element) -> Element | None:
         r = g.radians
         if r is None:
+            if g.group.matrix_size == 3 and g.group.embeds_into(self):  # finite subgroups (the cube's rotations)
+                return Element(self, matrix_to_quaternion(g.matrix))
             return None
         return Element(self, canonical_quaternion((math.cos(r / 2), 0.0, 0.0, math.sin(r / 2))))
 

@@ -9,7 +9,7 @@ from escnn import gspaces, nn  # noqa: E402
 from eqcheck.actions import FieldTypeAction  # noqa: E402
 from eqcheck.actions.fields import describe_field_type  # noqa: E402
 from eqcheck.errors import InvalidArgument, ShapeMismatch  # noqa: E402
-from eqcheck.groups import SO2, C  # noqa: E402
+from eqcheck.groups import O2, SO2, SO3, C, D, Octahedral  # noqa: E402
 
 
 def field_types(N):
@@ -108,6 +108,58 @@ def test_channel_count_message():
         FieldTypeAction(nn.FieldType(gs, 4 * [gs.regular_repr]), spatial=True).validate(torch.zeros(1, 32))
     with pytest.raises(InvalidArgument, match="expects an escnn.nn.FieldType"):
         FieldTypeAction(gs.regular_repr)
-    with pytest.raises(InvalidArgument, match="Reflection groups are not supported"):
-        fl = gspaces.flipRot2dOnR2(4)
-        FieldTypeAction(nn.FieldType(fl, [fl.regular_repr]))
+    with pytest.raises(InvalidArgument, match="no group for the continuous escnn group"):
+        cyl = gspaces.rot2dOnR3()
+        FieldTypeAction(nn.FieldType(cyl, [cyl.trivial_repr]))
+
+
+@pytest.mark.parametrize("N", [4, 8])
+@pytest.mark.parametrize("S", [7, 8])
+def test_dihedral_fields_match_escnn_transform(N, S):
+    gs = gspaces.flipRot2dOnR2(N)
+    ft = nn.FieldType(gs, [gs.regular_repr, gs.irrep(1, 1), gs.trivial_repr, gs.quotient_repr((None, N // 2))]
+                      if N == 4 else [gs.regular_repr, gs.irrep(1, 2), gs.irrep(1, 0)])
+    act = FieldTypeAction(ft)
+    assert act.group == D(N) and len(act.exact_elements()) == 8
+    x = torch.randn(2, ft.size, S, S, generator=torch.Generator().manual_seed(N + S), dtype=torch.float64)
+    for g in act.exact_elements():
+        theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
+        assert (act(g, x) - theirs).abs().max() < 1e-12, g.label
+    # the escnn element of a reflection is a reflection, with escnn's (flip, rotation) pair
+    assert act.escnn_element(D(N).element(index=1, flip=True)).value == (1, 1)
+
+
+def test_o2_fields_match_escnn_transform():
+    gs = gspaces.flipRot2dOnR2(-1, maximum_frequency=2)
+    ft = nn.FieldType(gs, [gs.irrep(1, 1), gs.irrep(1, 0), gs.irrep(1, 2)])
+    act = FieldTypeAction(ft)
+    assert act.group == O2()
+    x = torch.randn(1, ft.size, 6, 6, dtype=torch.float64)
+    for g in [O2().element(degrees=90, flip=True), O2().element(degrees=180), O2().element(degrees=270, flip=True)]:
+        theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
+        assert (act(g, x) - theirs).abs().max() < 1e-12, g.label
+
+
+@pytest.mark.parametrize("make", ["octaOnR3", "fullOctaOnR3"])
+def test_3d_fields_match_escnn_transform(make):
+    gs = getattr(gspaces, make)()
+    ft = nn.FieldType(gs, [gs.trivial_repr, gs.basespace_action, gs.regular_repr])
+    act = FieldTypeAction(ft)
+    assert act.group == (Octahedral() if make == "octaOnR3" else Octahedral(reflections=True))
+    x = torch.randn(1, ft.size, 5, 5, 5, dtype=torch.float64)
+    for g in act.exact_elements():
+        theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
+        assert (act(g, x) - theirs).abs().max() < 1e-12, g.label
+    assert len(act.exact_elements()) == act.group.order
+
+
+def test_so3_fields_on_voxels():
+    gs = gspaces.rot3dOnR3(maximum_frequency=1)
+    ft = nn.FieldType(gs, [gs.irrep(1), gs.trivial_repr])
+    act = FieldTypeAction(ft)
+    assert act.group == SO3()
+    x = torch.randn(1, ft.size, 5, 5, 5, dtype=torch.float64)
+    g = SO3().element(degrees=90, axis=(0, 1, 0))
+    theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
+    assert act.is_exact(g) and (act(g, x) - theirs).abs().max() < 1e-12
+    assert not act.is_exact(SO3().element(degrees=30, axis=(1, 1, 0)))
