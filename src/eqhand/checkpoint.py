@@ -24,6 +24,7 @@ import json
 import os
 import pickle
 import random
+import warnings
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path

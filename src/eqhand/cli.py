@@ -2,8 +2,11 @@
 
 ``main(argv=None) -> int``; ``eqhand SUBCOMMAND --help`` explains every option. Distributed
 training: ``torchrun --nproc-per-node=N -m eqhand.cli train ...`` (gloo on CPU, nccl on CUDA).
-Errors the user can fix (a missing file, a mismatched checkpoint, a file that is not an image)
-print one ``eqhand: error: ...`` line and exit with status 2 (``EQHAND_DEBUG=1`` shows the traceback).
+One error boundary (:func:`main`): an error the user can fix (an :class:`eqhand.errors.EqhandError`
+such as a missing file, a mismatched checkpoint, a file that is not an image, or an environment
+``OSError`` such as a folder that cannot be written) prints one ``eqhand: error: ...`` line and
+exits with status 2. Any other exception is a bug: one ``eqhand: internal error`` line asking for a
+report, status 1; ``eqhand --debug ...`` (or ``EQHAND_DEBUG=1``) shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -17,11 +20,13 @@ from pathlib import Path
 from typing import Any
 
 from eqhand import __version__
+from eqhand.errors import UsageError, report_error
+from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES
 
 __all__ = ["main", "build_parser"]
 
-MODEL_CHOICES = ("emlp", "mlp", "gnn")
-PRESET_CHOICES = ("cpu", "paper")
+MODEL_CHOICES = MODEL_NAMES
+PRESET_CHOICES = SCHEDULE_NAMES
 
 
 def _parse_value(text: str) -> Any:
@@ -45,10 +50,36 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
             o.setdefault(k, v)
     for item in getattr(args, "set", None) or []:
         if "=" not in item:
-            raise ValueError(f"--set expects KEY=VALUE (e.g. --set lr_gamma=0.7), got {item!r}")
+            raise UsageError(f"--set expects KEY=VALUE (e.g. --set lr_gamma=0.7), got {item!r}")
         k, v = item.split("=", 1)
-        o[k.strip()] = _parse_value(v)
+        o[k.strip()] = _check_setting(k.strip(), _parse_value(v))
     return o
+
+
+def _check_setting(key: str, value: Any) -> Any:
+    """``value`` if it has the type of TrainConfig's field ``key``; else a UsageError naming both."""
+    import dataclasses
+    import types
+    import typing
+
+    from eqhand.presets import TrainConfig
+
+    hints = typing.get_type_hints(TrainConfig)
+    if key not in hints:
+        raise UsageError(f"--set {key}=...: no training setting {key!r}",
+                         expected=f"one of {sorted(f.name for f in dataclasses.fields(TrainConfig))}")
+    hint = hints[key]
+    allowed = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
+    allowed = tuple(typing.get_origin(a) or a for a in allowed)
+    ok = any(a is type(None) and value is None or
+             a is float and isinstance(value, (int, float)) and not isinstance(value, bool) or
+             a is int and isinstance(value, int) and not isinstance(value, bool) or
+             a not in (float, int, type(None)) and isinstance(value, a) for a in allowed)
+    if not ok:
+        names = " or ".join("null" if a is type(None) else a.__name__ for a in allowed)
+        raise UsageError(f"--set {key}={json.dumps(value)}: wrong type", expected=f"a JSON {names}",
+                         found=f"a {type(value).__name__}", fix=f"e.g. --set {key}={json.dumps(getattr(TrainConfig(), key))}")
+    return value
 
 
 def _add_schedule_options(p: argparse.ArgumentParser) -> None:
@@ -66,7 +97,7 @@ def _add_schedule_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-train-samples", type=int, help="train on the first N training samples only")
     g.add_argument("--num-workers", type=int, help="DataLoader worker processes (seeded)")
     g.add_argument("--val-every", type=int, help="evaluate on the validation split every N epochs")
-    g.add_argument("--model-preset", choices=("small", "paper"), help="the model's size preset")
+    g.add_argument("--model-preset", choices=SIZE_NAMES, help="the model's size (default: the preset's)")
     g.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="any other TrainConfig field (JSON value), e.g. --set lr_gamma=0.7; repeatable")
 
@@ -78,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "and rotated validation sets, the paper's comparison tables, and prediction.",
     )
     parser.add_argument("--version", action="version", version=f"eqhand {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an unexpected error (also EQHAND_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -104,6 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt exactly where it stopped")
     p.add_argument("--overwrite", action="store_true", help="start again even if OUT holds a run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-epoch lines")
+    p.add_argument("--split", default="train",
+                   help="the split of DATA to train on (default train; Ge et al.'s real set: its 500-sample train split, "
+                        "joints only when its meshes are absent)")
+    p.add_argument("--init", type=Path, metavar="CHECKPOINT",
+                   help="start from this checkpoint's weights (fine-tune, e.g. a synthetic-trained model on real data)")
     _add_schedule_options(p)
     p.set_defaults(func=_cmd_train)
 
@@ -146,7 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--formats", nargs="+", default=["ply", "obj", "glb"], choices=("ply", "obj", "glb"),
                    help="mesh formats to write (default all three)")
     p.add_argument("--no-overlay", action="store_true", help="do not write the overlay PNG")
-    p.add_argument("--device", help="torch device (default cuda when present, else cpu)")
+    p.add_argument("--device", help="torch device: cpu, cuda or cuda:N (default cuda when present, else cpu)")
+    p.add_argument("--batch-size", type=int, default=8, help="images per forward pass (default 8)")
+    p.add_argument("--max-pixels", type=int, default=None,
+                   help="refuse images with more pixels than this (default 64 megapixels, e.g. 8000x8000)")
+    p.add_argument("--force", action="store_true",
+                   help="write into -o even where it holds files eqhand predict did not write (they are kept "
+                        "unless a prediction has the same name)")
     p.set_defaults(func=_cmd_predict)
 
     # params (engineer D's table)
@@ -157,26 +201,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _UserError(Exception):
-    pass
-
-
 def _fail(msg: str) -> int:
-    raise _UserError(msg)
+    raise UsageError(msg)
+
+
+def _at_least(value: int | None, low: int, option: str) -> None:
+    if value is not None and value < low:
+        raise UsageError(f"{option} {value}: out of range", expected=f"an integer >= {low}",
+                         fix=f"e.g. {option} {max(low, 1)}" + (" or leave it out for all" if option == "--limit" else ""))
+
+
+def _train_config(args: argparse.Namespace) -> Any:
+    """The TrainConfig from the preset and the options; a ValueError/TypeError while building it is
+    the options' fault (an out-of-range or mistyped value), so it becomes a UsageError here."""
+    from eqhand.presets import get_preset
+
+    overrides = _overrides(args)
+    try:
+        return get_preset(args.preset, args.model, **overrides).validate()
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"invalid training settings: {exc}", fix="correct the option or --set value") from None
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from eqhand.presets import get_preset
+    from eqhand.distributed import init_from_env, shutdown
     from eqhand.train import train
 
-    from eqhand.distributed import init_from_env, shutdown
-
-    cfg = get_preset(args.preset, args.model, **_overrides(args))
+    cfg = _train_config(args)
     out = args.out or Path("runs") / args.preset / args.model
     ctx = init_from_env()
     try:
         res = train(cfg, out_dir=out, data=args.data, resume=args.resume, overwrite=args.overwrite,
-                    progress=not args.no_progress, ctx=ctx)
+                    progress=not args.no_progress, ctx=ctx, train_split=args.split, init_checkpoint=args.init)
     finally:
         shutdown(ctx)
     if res.history:
@@ -187,14 +243,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
+    from eqhand.checkpoint import describe_checkpoint, load_checkpoint
     from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
-    from eqhand.train import model_from_checkpoint, template_info
+    from eqhand.inference import model_from_checkpoint, template_info
 
+    _at_least(args.limit, 1, "--limit")
+    _at_least(args.batch_size, 1, "--batch-size")
+    ck = load_checkpoint(args.checkpoint)
+    print(describe_checkpoint(ck), flush=True)  # which file and epoch, before the (slow) model build
     info = template_info()
-    model, ck = model_from_checkpoint(args.checkpoint, topology_hash=info["topology_hash"])
+    model, ck = model_from_checkpoint(ck, topology_hash=info["topology_hash"])
     res = evaluate_splits(model, args.data, splits=args.splits or SPLITS, image_size=ck["train_config"]["image_size"],
                           batch_size=args.batch_size, neighbours=info["neighbours"], limit=args.limit)
-    print(f"{ck['model_config']['name']} (epoch {ck['epoch']}), {ck['path']}")
     print(f"{'split':<12}{'n':>6}{'MPVPE mm':>11}{'PA-MPVPE':>11}{'F@5mm':>8}{'F@15mm':>8}")
     for split, r in res.items():
         print(f"{split:<12}{r['count']:>6}{r['mpvpe']:>11.2f}{r['pa_mpvpe']:>11.2f}{r['f@5mm']:>8.3f}{r['f@15mm']:>8.3f}")
@@ -223,10 +283,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
+    from eqhand.distributed import parse_device
     from eqhand.predict import predict_files
 
+    _at_least(args.batch_size, 1, "--batch-size")
+    _at_least(args.max_pixels, 1, "--max-pixels")
+    device = parse_device(args.device) if args.device else None
     predict_files(args.checkpoint, args.images, args.out, formats=args.formats, with_overlay=not args.no_overlay,
-                  device=args.device)
+                  device=device, max_pixels=args.max_pixels, batch_size=args.batch_size, force=args.force)
     return 0
 
 
@@ -239,26 +303,49 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return int(rc or 0)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
-    from eqhand.checkpoint import CheckpointError
-    from eqhand.predict import NotAnImage
+_INTERRUPT_HINTS = {
+    "train": "nothing is lost: the same command with --resume continues from the last completed epoch",
+    "synth": "nothing is lost: rerun the same command to resume (finished samples are kept)",
+}
 
+
+def _interrupt_hint(args: argparse.Namespace) -> str:
+    key = getattr(args, "data_command", None) or getattr(args, "command", None)
+    return _INTERRUPT_HINTS.get(key or "", "outputs are written atomically, so no file is left half-written")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 bug, 2 user error, 130 interrupted)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = bool(os.environ.get("EQHAND_DEBUG"))
+    while argv[:1] == ["--debug"]:
+        debug, argv = True, argv[1:]
     if argv[:1] == ["params"]:  # forwarded whole: argparse's REMAINDER drops leading options
-        args = argparse.Namespace(func=_cmd_params, rest=argv[1:])
+        args = argparse.Namespace(func=_cmd_params, rest=argv[1:], command="params")
     else:
         args = build_parser().parse_args(argv)
+    _quiet_known_warnings()
     try:
         return int(args.func(args) or 0)
-    except (_UserError, FileNotFoundError, FileExistsError, CheckpointError, NotAnImage, ValueError) as exc:
-        if os.environ.get("EQHAND_DEBUG"):
-            raise
-        print(f"eqhand: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
-        print("eqhand: interrupted (a run resumes with --resume)", file=sys.stderr)
+        print(f"eqhand: interrupted; {_interrupt_hint(args)}", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - the boundary: every exception ends in one line and a status
+        return report_error("eqhand", exc, debug or getattr(args, "debug", False))
+
+
+def _quiet_known_warnings() -> None:
+    """Warnings eqhand knows are harmless for what it does, silenced before escnn is imported.
+
+    escnn 1.0.11 (escnn/group/groups/so3group.py) warns on import that py3nj is missing and that it
+    will compute SO(3) Clebsch-Gordan coefficients numerically. eqhand asks escnn only for C8
+    steerable convolutions (rot2dOnR2(8)); its SO(2)/SO(3) stages are EMLP's, so those coefficients
+    are never computed and the two lines are noise on every command. Only that message is matched;
+    every other warning is still shown.
+    """
+    import warnings
+
+    warnings.filterwarnings("ignore", message=r"`py3nj` package not found", category=UserWarning)
 
 
 if __name__ == "__main__":

@@ -27,39 +27,98 @@ import numpy as np
 import torch
 
 from eqhand.checkpoint import temp_file
+from eqhand.data.resize import block_average_uint8
+from eqhand.inference import load_predictor
+from eqhand.errors import EqhandError, ResourceLimitError
+from eqhand.outputs import OutputFolder
+from eqhand.render.overlay import MAX_OVERLAY_PX, overlay_image, overlay_size
 
-__all__ = ["NotAnImage", "load_image", "overlay", "export_mesh", "predict_files", "MESH_FORMATS"]
+__all__ = ["NotAnImage", "DEFAULT_MAX_PIXELS", "check_image_header", "read_square", "load_image", "overlay", "export_mesh", "predict_files", "MESH_FORMATS"]
 
 MESH_FORMATS = ("ply", "obj", "glb")
-_DEFAULT_CAMERA = {"fx_over_width": 1.2, "centroid_depth_mm": 400.0}
 
 
-class NotAnImage(ValueError):
+class NotAnImage(EqhandError, ValueError):
     """A file given to ``eqhand predict`` is not an image Pillow can read."""
 
 
-def load_image(path: str | os.PathLike, size: int) -> tuple[torch.Tensor, Any, list[str]]:
+#: Images with more pixels than this are refused unless ``max_pixels`` (``--max-pixels``) allows them.
+DEFAULT_MAX_PIXELS = 40_000_000
+
+
+def load_image(path: str | os.PathLike, size: int,
+               max_pixels: int | None = None) -> tuple[torch.Tensor, Any, list[str]]:
     """Read ``path`` as RGB, centre-crop to a square, resize to ``size``.
 
-    Returns ``(tensor (3, size, size) float32 in [0, 1], the square RGB PIL image before resizing,
-    notices)``; raises :class:`NotAnImage` for a file that is not an image.
+    Returns ``(tensor (3, size, size) float32 in [0, 1], the square RGB PIL image, reduced to at most
+    :data:`eqhand.render.overlay.MAX_OVERLAY_PX` a side, notices)``; raises :class:`NotAnImage` for a
+    file that is not an image and :class:`eqhand.errors.ResourceLimitError` for one with more than
+    ``max_pixels`` (default :data:`DEFAULT_MAX_PIXELS`) pixels, before decoding it.
     """
-    from PIL import Image, ImageOps, UnidentifiedImageError
+    from PIL import Image
+
+    img, notices = read_square(path, max_pixels)
+    square = img if img.size[0] <= MAX_OVERLAY_PX else img.resize((MAX_OVERLAY_PX, MAX_OVERLAY_PX),
+                                                                   Image.Resampling.BOX)
+    n = img.size[0]
+    if n != size:
+        notices.append(f"resized {n}x{n} to {size}x{size} (the model's input size)")
+    if n > size and n % size == 0:
+        # an integer factor: exact block averaging of the 8-bit pixels, as the training data loader does
+        arr = block_average_uint8(np.asarray(img, dtype=np.uint8), size)
+    else:
+        if n != size:
+            img = img.resize((size, size), Image.Resampling.LANCZOS if n > size else Image.Resampling.BILINEAR)
+        arr = np.asarray(img, dtype=np.float64) / 255.0
+    return torch.from_numpy(arr.astype(np.float32)).permute(2, 0, 1).contiguous(), square, notices
+
+
+def check_image_header(path: str | os.PathLike, max_pixels: int | None = None) -> tuple[int, int]:
+    """``(width, height)`` from the file's header, without decoding the pixels; the errors of
+    :func:`load_image` for a missing file, a folder, a non-image or too many pixels."""
+    from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"image not found: {path}")
     if path.is_dir():
         raise NotAnImage(f"{path} is a directory; give image files (PNG, JPEG, BMP, TIFF, WebP, GIF)")
+    limit = DEFAULT_MAX_PIXELS if max_pixels is None else int(max_pixels)
+    try:
+        with Image.open(path) as opened:
+            w, h = opened.size
+    except Image.DecompressionBombError as exc:
+        raise ResourceLimitError(f"{path}: {exc}", fix="shrink the image") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError) as exc:
+        raise NotAnImage(f"{path} is not an image file Pillow can read ({type(exc).__name__}: {exc}); give a PNG, "
+                         f"JPEG, BMP, TIFF, WebP or GIF image") from None
+    if w * h > limit:
+        raise ResourceLimitError(f"{path} is {w}x{h} ({w * h / 1e6:.1f} megapixels), more than the limit of "
+                                 f"{limit / 1e6:.1f} megapixels", fix=f"shrink it, or allow it with --max-pixels {w * h}")
+    return w, h
+
+
+def read_square(path: str | os.PathLike, max_pixels: int | None = None) -> tuple[Any, list[str]]:
+    """``path`` as a square RGB PIL image at its own resolution (EXIF orientation applied, converted,
+    centre-cropped) and the notices of those changes; see :func:`load_image` for the errors."""
+    from PIL import Image, ImageOps, UnidentifiedImageError
+
+    path = Path(path)
+    check_image_header(path, max_pixels)
     notices: list[str] = []
     try:
         with Image.open(path) as opened:
+            if opened.format == "PNG" and opened.mode in ("RGB", "RGBA") and any(
+                    ";16" in str(t.args) for t in opened.tile if t.args):
+                notices.append(f"{opened.mode} PNG with 16 bits per channel: read at 8 bits per channel")
             frames = getattr(opened, "n_frames", 1)
             opened.seek(0)
             opened.load()
             orientation = opened.getexif().get(0x0112, 1)
             img = opened.copy()
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+    except Image.DecompressionBombError as exc:
+        raise ResourceLimitError(f"{path}: {exc}", fix="shrink the image") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError) as exc:
         raise NotAnImage(
             f"{path} is not an image file Pillow can read ({type(exc).__name__}: {exc}); give a PNG, JPEG, BMP, "
             f"TIFF, WebP or GIF image"
@@ -76,19 +135,7 @@ def load_image(path: str | os.PathLike, size: int) -> tuple[torch.Tensor, Any, l
         left, top = (w - s) // 2, (h - s) // 2
         img = img.crop((left, top, left + s, top + s))
         notices.append(f"{w}x{h} is not square: centre-cropped to {s}x{s}")
-    square = img
-    n = img.size[0]
-    if n != size:
-        notices.append(f"resized {n}x{n} to {size}x{size} (the model's input size)")
-    if n > size and n % size == 0:
-        # an integer factor: exact block averaging of the 8-bit pixels, as the training data loader does
-        k = n // size
-        arr = np.asarray(img, dtype=np.float64).reshape(size, k, size, k, 3).mean(axis=(1, 3)) / 255.0
-    else:
-        if n != size:
-            img = img.resize((size, size), Image.Resampling.LANCZOS if n > size else Image.Resampling.BILINEAR)
-        arr = np.asarray(img, dtype=np.float64) / 255.0
-    return torch.from_numpy(arr.astype(np.float32)).permute(2, 0, 1).contiguous(), square, notices
+    return img, notices
 
 
 def _to_rgb(img: Any, notices: list[str]) -> Any:
@@ -116,42 +163,19 @@ def _to_rgb(img: Any, notices: list[str]) -> Any:
 
 
 def overlay(image: Any, vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.ndarray,
-            camera: dict[str, float] | None = None, alpha: float = 0.6, supersample: int = 4) -> Any:
-    """The mesh drawn over ``image`` (a square RGB PIL image): shaded triangles, far to near.
+            camera: dict[str, float] | None = None, alpha: float = 0.6) -> Any:
+    """The mesh drawn over ``image`` (a square RGB PIL image) as a PIL image of at most
+    :data:`eqhand.render.overlay.MAX_OVERLAY_PX` a side: :func:`eqhand.render.overlay.overlay_image`
+    (z-buffered, shaded, antialiased; rotating the mesh by ``Rz(-90deg)`` rotates the overlay by 90
+    degrees exactly). ``vertices``: ``(N, 3)`` root-relative camera-frame mm."""
+    from PIL import Image
 
-    ``vertices``: ``(N, 3)`` root-relative camera-frame mm. The mesh's centroid is placed at
-    ``(0, 0, centroid_depth_mm)`` and projected with ``fx = fy = fx_over_width * width`` and the
-    principal point at the image centre ``((W-1)/2, (H-1)/2)``. Triangles are drawn at
-    ``supersample`` times the resolution and box-filtered down (antialiasing; it also makes the
-    overlay of a mesh turned by ``Rz(-90deg)`` the 90-degree rotation of the overlay, up to edge pixels).
-    """
-    from PIL import Image, ImageDraw
-
-    cam = {**_DEFAULT_CAMERA, **(camera or {})}
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    w, h = image.size
-    v = v - v.mean(0) + np.array([0.0, 0.0, cam["centroid_depth_mm"]])
-    z = np.maximum(v[:, 2], 1e-3)
-    fx = cam["fx_over_width"] * w
-    uv = np.stack([fx * v[:, 0] / z + (w - 1) / 2, fx * v[:, 1] / z + (h - 1) / 2], axis=1)
-    tri = v[f]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    view = -tri.mean(1)
-    shade = np.abs((normal * view).sum(1)) / (np.linalg.norm(normal, axis=1) * np.linalg.norm(view, axis=1) + 1e-12)
-    order = np.argsort(-tri[:, :, 2].mean(1))  # far to near (painter's algorithm)
-    ss = max(1, int(supersample))
-    uv = (uv + 0.5) * ss - 0.5  # pixel centres of the supersampled grid
-    layer = Image.new("RGBA", (w * ss, h * ss), (0, 0, 0, 0))
-    draw = ImageDraw.Draw(layer)
-    a = int(round(255 * alpha))
-    for i in order:
-        c = int(60 + 180 * shade[i])
-        pts = [(float(x), float(y)) for x, y in uv[f[i]]]
-        draw.polygon(pts, fill=(c, int(c * 0.8), int(c * 0.65), a))
-    if ss > 1:
-        layer = layer.resize((w, h), Image.Resampling.BOX)
-    return Image.alpha_composite(image.convert("RGBA"), layer).convert("RGB")
+    side = overlay_size(image.size[0])
+    if image.size != (side, side):
+        image = image.resize((side, side), Image.Resampling.BOX if image.size[0] > side else Image.Resampling.BILINEAR)
+    arr = overlay_image(np.asarray(image.convert("RGB")), np.asarray(vertices, dtype=np.float64),
+                        np.asarray(faces, dtype=np.int64), camera, alpha=alpha)
+    return Image.fromarray(arr, mode="RGB")
 
 
 def export_mesh(vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.ndarray, path: str | os.PathLike) -> Path:
@@ -187,54 +211,69 @@ def _unique_stem(path: Path, used: set[str]) -> str:
 def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathLike], out_dir: str | os.PathLike, *,
                   formats: Iterable[str] = MESH_FORMATS, with_overlay: bool = True, device: str | None = None,
                   model_fn: Callable | None = None, topology_hash: str | None = None,
-                  faces: torch.Tensor | None = None, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+                  faces: torch.Tensor | None = None, log: Callable[[str], None] = print,
+                  max_pixels: int | None = None, batch_size: int = 8, force: bool = False) -> list[dict[str, Any]]:
     """Predict a mesh for each image; returns one record per image (paths written, notices).
 
-    All images are checked first, so a non-image fails before anything is written.
+    All images are checked first (decoded, then kept only at the model's size), so a non-image, an
+    image over ``max_pixels`` or an output that would replace a file eqhand did not write
+    (:class:`eqhand.outputs.OutputFolder`; ``force`` allows it) fails before anything is written.
+    The model runs on ``batch_size`` images at a time; overlays are drawn at most 1024 px a side.
     """
-    from eqhand.train import model_from_checkpoint, template_info
-
     formats = [f.lower().lstrip(".") for f in formats]
     bad = [f for f in formats if f not in MESH_FORMATS]
     if bad:
         raise ValueError(f"unknown mesh formats {bad}; choose from {list(MESH_FORMATS)}")
     if not images:
         raise ValueError("eqhand predict: give at least one image file")
-    if faces is None or topology_hash is None:
-        info = template_info()
-        faces = info["faces"] if faces is None else faces
-        topology_hash = info["topology_hash"] if topology_hash is None else topology_hash
-    model, ck = model_from_checkpoint(checkpoint, device=device, model_fn=model_fn, topology_hash=topology_hash)
-    size = int(ck["train_config"].get("image_size", 256))
-    loaded = [(Path(p), *load_image(p, size)) for p in images]
-    camera = ck.get("extra", {}).get("camera") or None
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    dev = next(model.parameters()).device
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    folder = OutputFolder(out_dir, "predict", force=force)  # a bad -o fails before the model is loaded
+    for p in images:  # so do a missing file, a non-image and one over the pixel limit (header only)
+        check_image_header(p, max_pixels)
     used: set[str] = set()
+    stems = [_unique_stem(Path(p), used) for p in images]
+    folder.claim([f"{st}.{fmt}" for st in stems for fmt in formats]  # and a file eqhand did not write
+                 + ([f"{st}_overlay.png" for st in stems] if with_overlay else []))
+    predictor = load_predictor(checkpoint, device=device, model_fn=model_fn, topology_hash=topology_hash, faces=faces)
+    model, faces, size, camera = predictor.model, predictor.faces, predictor.image_size, predictor.camera
+    loaded = [(Path(p), *_checked_image(p, size, max_pixels)) for p in images]
+    out = folder.path
+    dev = next(model.parameters()).device
     records = []
-    for path, tensor, square, notices in loaded:
-        for n in notices:
-            log(f"{path}: {n}")
+    for start in range(0, len(loaded), batch_size):
+        batch = loaded[start:start + batch_size]
         with torch.no_grad():
-            verts = model(tensor[None].to(dev))[0].float().cpu()
-        stem = _unique_stem(path, used)
-        rec: dict[str, Any] = {"image": str(path), "notices": notices, "meshes": []}
-        for fmt in formats:
-            rec["meshes"].append(str(export_mesh(verts, faces, out / f"{stem}.{fmt}")))
-        if with_overlay:
-            shown = square if square.size[0] >= 256 else square.resize((256, 256))
-            img = overlay(shown, verts, faces, camera)
-            p = out / f"{stem}_overlay.png"
-            fd, tmp = temp_file(prefix=f".{p.name}.", suffix=".png", dir=out)
-            os.close(fd)
-            img.save(tmp, format="PNG")
-            os.replace(tmp, p)
-            rec["overlay"] = str(p)
-        rec["vertices_shape"] = list(verts.shape)
-        records.append(rec)
-        log(f"{path}: wrote {', '.join(Path(m).name for m in rec['meshes'])}"
-            + (f" and {Path(rec['overlay']).name}" if with_overlay else ""))
+            predicted = model(torch.stack([t for _, t, _ in batch]).to(dev)).float().cpu()
+        for (path, _, notices), stem, verts in zip(batch, stems[start:start + batch_size], predicted):
+            records.append(_write_outputs(path, notices, stem, verts, out, formats, faces, camera, with_overlay, log))
     if camera is None and with_overlay:
         log("note: the checkpoint records no camera statistics; the overlay used a default camera")
     return records
+
+
+def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None) -> tuple[torch.Tensor, list[str]]:
+    tensor, _, notices = load_image(path, size, max_pixels=max_pixels)
+    return tensor, notices
+
+
+def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tensor, out: Path, formats: list[str],
+                   faces: Any, camera: dict | None, with_overlay: bool, log: Callable[[str], None]) -> dict[str, Any]:
+    """The meshes and the overlay of one image (its square re-read, at most 1024 px a side)."""
+    for n in notices:
+        log(f"{path}: {n}")
+    rec: dict[str, Any] = {"image": str(path), "notices": notices, "meshes": []}
+    for fmt in formats:
+        rec["meshes"].append(str(export_mesh(verts, faces, out / f"{stem}.{fmt}")))
+    if with_overlay:
+        img = overlay(read_square(path, max_pixels=2**62)[0], verts, faces, camera)  # checked in the first pass
+        p = out / f"{stem}_overlay.png"
+        fd, tmp = temp_file(prefix=f".{p.name}.", suffix=".tmp", dir=out)
+        os.close(fd)
+        img.save(tmp, format="PNG")
+        os.replace(tmp, p)
+        rec["overlay"] = str(p)
+    rec["vertices_shape"] = list(verts.shape)
+    log(f"{path}: wrote {', '.join(Path(m).name for m in rec['meshes'])}"
+        + (f" and {Path(rec['overlay']).name}" if with_overlay else ""))
+    return rec

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import random
+import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -37,13 +38,19 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
-from eqhand.checkpoint import atomic_write_text, temp_file
+from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
+from eqhand.errors import OutputExistsError
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
+from eqhand.data.verification import check_dataset_root
 from eqhand.evaluate import collate, evaluate_model, open_split, resize_images
-from eqhand.losses import MeshLoss
+from eqhand.hand.handedness import batch_to_right_hand
+from eqhand.hand.template import template
+from eqhand.joints import JointRegressor, default_regressor
+from eqhand.losses import HandLoss
 from eqhand.presets import TrainConfig
-from eqhand.registry import MODELS, build_model
+from eqhand.inference import build_model_from_config, model_from_checkpoint, template_info
+from eqhand.registry import MODELS
 
 __all__ = [
     "TrainResult",
@@ -60,8 +67,6 @@ __all__ = [
     "PLOT_NAME",
 ]
 
-LOG_NAME = "log.jsonl"
-PLOT_NAME = "curves.png"
 #: The curves are redrawn after an epoch when this many seconds passed since the last drawing, and
 #: always after the last epoch (drawing takes a fraction of a second; tiny runs would be dominated by it).
 PLOT_EVERY_S = 20.0
@@ -140,97 +145,8 @@ def model_config_of(cfg: TrainConfig) -> dict[str, Any]:
     return {"name": cfg.model, "preset": cfg.model_preset, "overrides": overrides}
 
 
-def build_model_from_config(model_config: Mapping[str, Any]) -> nn.Module:
-    """``eqhand.registry.build_model(name, size, **overrides)`` (the size is stored as ``"preset"``)."""
-    return build_model(model_config["name"], model_config["preset"], **dict(model_config.get("overrides", {})))
-
-
-def template_info() -> dict[str, Any]:
-    """The mesh template's ``neighbours`` (one index list per vertex), ``faces`` ``(F, 3)`` and ``topology_hash``."""
-    from eqhand.hand.template import template
-
-    t = template()
-    return {"neighbours": [list(map(int, n)) for n in t.neighbours()],
-            "faces": torch.tensor(np.array(t.faces, dtype=np.int64)),
-            "topology_hash": str(t.topology_hash())}
-
-
-def model_from_checkpoint(checkpoint: str | os.PathLike | Mapping[str, Any], *, device: torch.device | str | None = None,
-                          model_fn: ModelFn | None = None, topology_hash: str | None = None) -> tuple[nn.Module, dict[str, Any]]:
-    """Rebuild the model a checkpoint describes, load its weights, put it in eval mode.
-
-    ``topology_hash`` defaults to the current template's; a checkpoint trained on another mesh is
-    refused (:class:`eqhand.checkpoint.CheckpointMismatch`).
-    """
-    ck = dict(checkpoint) if isinstance(checkpoint, Mapping) else ckpt_io.load_checkpoint(checkpoint)
-    if topology_hash is None:
-        topology_hash = template_info()["topology_hash"]
-    fn = model_fn or build_model_from_config
-    model = fn(ck["model_config"])
-    ckpt_io.restore(ck, model, topology_hash=topology_hash, model_config=ck["model_config"], restore_rng=False)
-    dev = torch.device(device) if device is not None else _default_device()
-    return model.to(dev).eval(), ck
-
-
-def _default_device() -> torch.device:
-    return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
-
-
 # ---------------------------------------------------------------------------------------------
 # the log and the plot
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
-def read_log(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
-    """The per-epoch records of ``OUT/log.jsonl`` (empty when there is none)."""
-    p = Path(out_dir) / LOG_NAME
-    if not p.is_file():
-        return []
-    return [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
-
-
-def _write_log(out_dir: Path, history: list[dict[str, Any]]) -> None:
-    _atomic_write_text(out_dir / LOG_NAME, "".join(json.dumps(r) + "\n" for r in history))
-
-
-def plot_curves(history: list[dict[str, Any]], path: str | os.PathLike, title: str = "") -> Path:
-    """Training curves (total / vertex / Laplacian loss, log scale; validation MPVPE) as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
-    path = Path(path)
-    fig = Figure(figsize=(9, 3.6), dpi=100)
-    ax1, ax2 = fig.subplots(1, 2)
-    ep = [r["epoch"] for r in history]
-    for key, label in (("loss", "total"), ("vertex", "vertex $L_v$"), ("laplacian", "Laplacian $L_l$")):
-        ys = [r[key] for r in history]
-        if any(y > 0 for y in ys):
-            ax1.plot(ep, ys, label=label)
-    ax1.set_yscale("log")
-    ax1.set_xlabel("epoch")
-    ax1.set_ylabel("training loss (mm$^2$)")
-    ax1.legend(fontsize=8)
-    val = [(r["epoch"], r["val"]["mpvpe"]) for r in history if r.get("val")]
-    if val:
-        ax2.plot([v[0] for v in val], [v[1] for v in val], marker="o", label="val MPVPE")
-        pa = [(r["epoch"], r["val"]["pa_mpvpe"]) for r in history if r.get("val")]
-        ax2.plot([v[0] for v in pa], [v[1] for v in pa], marker=".", label="val PA-MPVPE")
-        ax2.legend(fontsize=8)
-    ax2.set_xlabel("epoch")
-    ax2.set_ylabel("mesh error (mm)")
-    if title:
-        fig.suptitle(title)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.86, wspace=0.3)  # (tight_layout costs ~1 s)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    fig.savefig(tmp, format="png")
-    os.replace(tmp, path)
-    return path
-
 
 def _camera_stats(dataset: Dataset, n: int = 64) -> dict[str, float]:
     """Mean focal length (as a fraction of the image width) and hand-centroid depth, for predict's overlay."""
@@ -249,11 +165,12 @@ def _camera_stats(dataset: Dataset, n: int = 64) -> dict[str, float]:
 # the loop
 
 def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Dataset | None,
-               val_set: Dataset | None) -> tuple[Dataset, Dataset | None]:
+               val_set: Dataset | None, train_split: str = "train") -> tuple[Dataset, Dataset | None]:
     if train_set is None:
         if data is None:
             raise ValueError("train: give a data directory (data=...) or a train_set")
-        train_set = open_split(data, "train", size=cfg.image_size)
+        check_dataset_root(data, command="train")
+        train_set = open_split(data, train_split, size=cfg.image_size)
         if val_set is None and cfg.val_split:
             try:
                 val_set = open_split(data, cfg.val_split, size=cfg.image_size)
@@ -266,6 +183,18 @@ def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Data
     return train_set, val_set
 
 
+def _joint_regressor_and_rest(n_vertices: int) -> tuple[JointRegressor | None, np.ndarray]:
+    """The joint regressor and the rest mesh (mm, wrist at the origin) of the ``n_vertices`` template.
+
+    For a mesh without a template of that size (test meshes) there is neither: joints-only data
+    cannot be trained then (:class:`eqhand.losses.HandLoss` has an all-zero regressor).
+    """
+    try:
+        return default_regressor(n_vertices), template(n_vertices).rest_vertices()
+    except ValueError:
+        return None, np.zeros((n_vertices, 3))
+
+
 def _is_better(value: float, best: Mapping[str, Any]) -> bool:
     return "value" not in best or value < best["value"]
 
@@ -274,7 +203,8 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
           train_set: Dataset | None = None, val_set: Dataset | None = None, resume: bool = False,
           overwrite: bool = False, model_fn: ModelFn | None = None, neighbours: object | None = None,
           topology_hash: str | None = None, ctx: DistContext | None = None, progress: bool = True,
-          stop_after_epochs: int | None = None) -> TrainResult:
+          stop_after_epochs: int | None = None, train_split: str = "train",
+          init_checkpoint: str | os.PathLike | None = None) -> TrainResult:
     """Train one model; see the module docstring.
 
     **Arguments:**
@@ -289,6 +219,15 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
     - ``neighbours``, ``topology_hash``: the mesh's neighbour sets and hash (default: the template's).
     - ``ctx``: the distributed context (default: from torchrun's environment, or one process).
     - ``stop_after_epochs``: stop (as if interrupted) once this many epochs are complete.
+    - ``train_split``: the split of ``data`` to train on (``train``; for Ge et al.'s real set its
+      500-sample training split, joints only when the meshes are absent).
+    - ``init_checkpoint``: start from this checkpoint's weights (fine-tuning, e.g. a synthetic-trained
+      model on real data); ignored when resuming from ``out_dir/latest.pt``.
+
+    Left hands are trained as mirrored right hands (:func:`eqhand.hand.handedness.batch_to_right_hand`).
+    Samples without a mesh (``has_mesh`` False) are trained with the joint loss through the joint
+    regressor plus the Laplacian term against the template (:class:`eqhand.losses.HandLoss`); the
+    regressor is saved in the checkpoint (``extra["joint_regressor"]``, with the topology hash).
     """
     cfg = dataclasses.replace(cfg).validate()
     out = Path(out_dir)
@@ -298,25 +237,35 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         neighbours = info["neighbours"] if neighbours is None else neighbours
         topology_hash = info["topology_hash"] if topology_hash is None else topology_hash
     latest, best_path = out / ckpt_io.LATEST, out / ckpt_io.BEST
+    if ctx.is_main and latest.exists() and not resume and not overwrite:
+        raise OutputExistsError(f"{out} already holds a training run ({latest}); pass resume=True (--resume) to "
+                                f"continue it, overwrite=True (--overwrite) to start again, or another out_dir")
+    train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)  # before creating OUT: bad data leaves nothing
     if ctx.is_main:
         out.mkdir(parents=True, exist_ok=True)
-        if latest.exists() and not resume and not overwrite:
-            raise FileExistsError(f"{out} already holds a training run ({latest}); pass resume=True (--resume) to "
-                                  f"continue it, overwrite=True (--overwrite) to start again, or another out_dir")
+        ckpt_io.clean_temporaries(out)  # debris of a write killed in a previous run
+        if overwrite and not resume:
+            best_path.unlink(missing_ok=True)  # the old run's best must not outlive it
     barrier(ctx)
-
-    train_set, val_set = _open_sets(cfg, data, train_set, val_set)
     mcfg = model_config_of(cfg)
     fn = model_fn or build_model_from_config
     with deterministic(cfg.deterministic):
         seed_everything(cfg.seed)
         model = fn(mcfg).to(ctx.device)
-        loss_fn = MeshLoss(neighbours, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l,
+        regressor, rest = _joint_regressor_and_rest(len(neighbours))
+        loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
+                           rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l,
                            unit_mm=cfg.loss_unit_mm).to(ctx.device)
         optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
         start_epoch, global_step, history, best = 0, 0, [], {}
         extra = {"camera": _camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
+        if regressor is not None:
+            extra["joint_regressor"] = regressor.to_dict()
+        if init_checkpoint is not None and not (resume and latest.exists()):
+            init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
+            ckpt_io.restore(init, model, model_config=mcfg, topology_hash=topology_hash, restore_rng=False)
+            extra["init_checkpoint"] = str(init_checkpoint)
         if resume and latest.exists():
             ck = ckpt_io.load_checkpoint(latest, map_location=ctx.device)
             start_epoch = ckpt_io.restore(ck, model, optimizer, scheduler, model_config=mcfg,
@@ -324,6 +273,8 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
             global_step, best = int(ck["global_step"]), dict(ck["best"])
             history = [r for r in read_log(out) if r["epoch"] <= start_epoch]
             _note_config_changes(ck["train_config"], cfg, ctx)
+            if ctx.is_main:
+                _repair_best(ck, latest, best_path, progress)
         elif resume and ctx.is_main and progress:
             print(f"eqhand train: no checkpoint in {out}, starting from epoch 0", file=sys.stderr)
         ddp_model = wrap_model(model, ctx)
@@ -349,10 +300,12 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
             steps = 0
             bar = _progress(loader, f"{cfg.model} {epoch + 1}/{cfg.epochs}", progress and ctx.is_main)
             for batch in bar:
+                batch = batch_to_right_hand(batch)  # left hands as mirrored right hands (same tensors if none)
                 images = resize_images(batch["image"].to(ctx.device, non_blocking=True), cfg.image_size)
                 target = batch["vertices"].to(ctx.device, non_blocking=True)
                 pred = ddp_model(images)
-                losses = loss_fn(pred, target, laplacian_weight=w_l)
+                losses = loss_fn(pred, target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
+                                 laplacian_weight=w_l)
                 if not torch.isfinite(losses["total"]):
                     raise FloatingPointError(
                         f"training loss became {float(losses['total'])} at epoch {epoch + 1}, step {global_step + 1}; "
@@ -386,30 +339,59 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                     record["val"] = evaluate_model(model, val_set, image_size=cfg.image_size,
                                                    batch_size=cfg.val_batch_size)
                 history.append(record)
-                score = record["val"]["mpvpe"] if "val" in record else record["loss"]
+                vkey = "mpvpe" if "mpvpe" in record.get("val", {}) else "mpjpe"  # joints-only data: MPJPE
+                score = record["val"][vkey] if "val" in record else record["loss"]
                 improved = ("val" in record or val_set is None) and _is_better(score, best)
                 if improved:
-                    best = {"epoch": epoch + 1, "metric": "val_mpvpe" if "val" in record else "train_loss",
+                    best = {"epoch": epoch + 1, "metric": f"val_{vkey}" if "val" in record else "train_loss",
                             "value": score}
                 state = dict(model=model, model_config=mcfg, topology_hash=topology_hash, epoch=epoch + 1,
                              global_step=global_step, optimizer=optimizer, scheduler=scheduler,
                              train_config=cfg.to_dict(), metrics=record, best=best, extra=extra)
                 # the log first: after a crash between the two, resume drops log lines past the checkpoint
-                _write_log(out, history)
+                write_log(out, history)
                 payload = ckpt_io.make_checkpoint(**state)
-                ckpt_io.atomic_torch_save(payload, latest)
+                # best first: after a crash between the two writes, best.pt is never older than the best
+                # latest.pt records (resume repeats the epoch and rewrites both)
                 if improved:
                     ckpt_io.atomic_torch_save(payload, best_path)
+                ckpt_io.atomic_torch_save(payload, latest)
                 if final or time.perf_counter() - last_plot >= PLOT_EVERY_S:
                     plot_curves(history, out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
                     last_plot = time.perf_counter()
                 if progress:
-                    v = f", val MPVPE {record['val']['mpvpe']:.2f} mm" if "val" in record else ""
+                    v = f", val {vkey.upper()} {record['val'][vkey]:.2f} mm" if "val" in record else ""
                     print(f"[{cfg.model}] epoch {epoch + 1}/{cfg.epochs}: loss {record['loss']:.4g} "
                           f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {lr:.2g}{v}", flush=True)
             barrier(ctx)
     return TrainResult(out_dir=out, history=history, best=best, latest_path=latest, best_path=best_path,
                        model=model, config=cfg, global_step=global_step)
+
+
+def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path, verbose: bool) -> None:
+    """Make ``best.pt`` hold the epoch ``latest.pt`` records as the best, where that can be done.
+
+    A run killed between the two writes of an older eqhand (latest first) left ``best.pt`` one
+    improvement behind; when the recorded best is latest's own epoch, latest.pt is copied over it.
+    """
+    record = latest_ck.get("best") or {}
+    want = record.get("epoch")
+    if want is None:
+        return
+    try:
+        have = ckpt_io.load_checkpoint(best_path)["epoch"] if best_path.is_file() else None
+    except ckpt_io.CheckpointError:
+        have = None
+    if have == want or (have is not None and have > latest_ck["epoch"]):
+        return  # consistent, or ahead from a crash after the best write (the epoch is repeated)
+    if want == latest_ck["epoch"]:
+        shutil.copyfile(latest, best_path.with_name(f".{best_path.name}.repair.tmp"))
+        os.replace(best_path.with_name(f".{best_path.name}.repair.tmp"), best_path)
+        if verbose:
+            print(f"eqhand train: repaired {best_path}: it held epoch {have}, the best is epoch {want}", file=sys.stderr)
+    else:
+        print(f"eqhand train: warning: {best_path} holds epoch {have} but the best was epoch {want}, whose weights "
+              f"are lost; it is replaced at the next improvement", file=sys.stderr)
 
 
 def _progress(loader: DataLoader, desc: str, enabled: bool) -> Any:

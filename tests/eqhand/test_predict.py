@@ -35,7 +35,7 @@ def test_writes_meshes_and_overlay(checkpoint, tmp_path):
     Image.fromarray((np.asarray(BarData(1)[0]["image"].permute(1, 2, 0)) * 255).astype(np.uint8)).save(img)
     recs, logs = predict(checkpoint, [img], tmp_path / "out")
     names = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert names == ["hand.glb", "hand.obj", "hand.ply", "hand_overlay.png"]
+    assert names == [".eqhand-predict.json", "hand.glb", "hand.obj", "hand.ply", "hand_overlay.png"]
     assert recs[0]["notices"] == [] and recs[0]["vertices_shape"] == [954, 3]
     for ext in ("ply", "obj", "glb"):
         mesh = trimesh.load(tmp_path / "out" / f"hand.{ext}", force="mesh", process=False)
@@ -102,7 +102,7 @@ def test_duplicate_names_do_not_overwrite(checkpoint, tmp_path):
         Image.new("RGB", (16, 16)).save(tmp_path / d / "hand.png")
     predict(checkpoint, [tmp_path / "a" / "hand.png", tmp_path / "b" / "hand.png"], tmp_path / "out", formats=["ply"],
             with_overlay=False)
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["hand.ply", "hand_2.ply"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [".eqhand-predict.json", "hand.ply", "hand_2.ply"]
 
 
 def test_overlay_rotates_with_the_mesh():

@@ -10,6 +10,9 @@ Examples::
     eqhand data grid --data data/synth/val --out reports/sample_grid.png
     eqhand data check --data data/synth
     eqhand data check --real-world data/real_world_testset [--mesh-dir DIR]
+
+Exit status: 0 ok, 2 for bad arguments or data (``check``: problems found, one ``problem:`` line
+each on stderr), 1 only for a bug, 130 when interrupted (rerunning ``synth`` resumes).
 """
 
 from __future__ import annotations
@@ -62,10 +65,14 @@ def _add_check(sub) -> None:
 
 
 def _run_synth(args) -> int:
+    from .errors import DataError
     from .storage import generate_dataset
     from .synthetic import SynthConfig
 
-    config = SynthConfig(size=args.size, rotation_range_deg=args.train_rotation, supersample=args.supersample)
+    try:  # the options' values are checked by SynthConfig: its ValueError is a bad option, not a bug
+        config = SynthConfig(size=args.size, rotation_range_deg=args.train_rotation, supersample=args.supersample)
+    except ValueError as exc:
+        raise DataError(f"invalid synth option: {exc}", fix="see `eqhand data synth --help`") from None
     t0 = time.perf_counter()
     meta = generate_dataset(args.out, n_train=args.n_train, n_val=args.n_val, seed=args.seed, config=config,
                             workers=args.workers, progress=not args.no_progress, clean=args.clean,
@@ -109,7 +116,7 @@ def _run_check(args) -> int:
         for p in problems[:50]:
             print("problem:", p, file=sys.stderr)
         print(f"{len(problems)} problem(s) in {root}", file=sys.stderr)
-        return 1
+        return 2  # damaged data is the user's to fix (exit 1 is reserved for bugs)
     print(f"ok: {root}")
     return 0
 

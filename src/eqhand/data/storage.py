@@ -304,11 +304,13 @@ def _prepare(out: Path, spec: RunSpec, clean: bool, force: bool = False) -> None
         raise DataError(f"--out {out} is a file", expected="a folder for the dataset (new or empty)",
                         fix="choose another --out")
     is_dataset = run_path.is_file() or (out / "dataset.json").is_file()
+    cleaned = False
     if out.exists() and clean:
         if any(out.iterdir()) and not is_dataset:
             raise DataError(f"--clean refused: {out} is not empty and is not an eqhand dataset "
                             "(no run.json / dataset.json); choose another --out")
         _clean(out, force)
+        cleaned = True  # what is left is the user's, kept with their consent (--force)
     if run_path.is_file():
         previous = _read_json_or_none(run_path)
         if previous != spec.to_dict():
@@ -317,7 +319,7 @@ def _prepare(out: Path, spec: RunSpec, clean: bool, force: bool = False) -> None
                 f"{out} holds a dataset generated with different settings (differs in: {', '.join(diff)}); "
                 "rerun with --clean to regenerate it, or use another --out"
             )
-    elif out.exists() and any(p for p in out.iterdir() if not p.name.startswith(".")):
+    elif not cleaned and out.exists() and any(p for p in out.iterdir() if not p.name.startswith(".")):
         raise DataError(f"{out} is not empty and is not an eqhand dataset; choose an empty --out or pass --clean")
     out.mkdir(parents=True, exist_ok=True)
     for split in SPLITS:
@@ -361,7 +363,8 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
     """
     config = config or SynthConfig()
     if n_train < 0 or n_val < 0:
-        raise DataError(f"n_train and n_val must be >= 0, got {n_train}, {n_val}")
+        raise DataError(f"n_train and n_val must be >= 0, got {n_train}, {n_val}",
+                        fix="pass --n-train / --n-val of 0 or more")
     spec = RunSpec(int(seed), int(n_train), int(n_val), config)
     out = Path(out)
     t0 = time.perf_counter()

@@ -16,7 +16,7 @@ def test_synth_check_grid_via_main(tmp_path, capsys):
     assert (tmp_path / "g.png").stat().st_size > 100
     # a damaged file makes check fail
     (out / "train" / "00001.npz").write_bytes(b"broken")
-    assert commands.main(["check", "--data", str(out)]) == 1
+    assert commands.main(["check", "--data", str(out)]) == 2
     # different settings on the same folder: a clear error, exit status 2
     rc = commands.main(["synth", "--out", str(out), "--n-train", "2", "--n-val", "1", "--size", "16",
                         "--workers", "1", "--no-progress"])
