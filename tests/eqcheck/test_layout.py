@@ -1,0 +1,50 @@
+"""The rooms of eqcheck's core (docs/EQCHECK_API.md): layered with no cycle, no private names
+imported across modules, ``__all__`` in each, none over 450 lines."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "eqcheck"
+
+#: Lowest first: a room may import only the rooms before it.
+LAYERS = [
+    ["trees"], ["runtime"], ["jsonnum", "tolerance"], ["layer_result"], ["result"],
+    ["declarations", "elements", "measure"], ["settings"], ["loop"], ["formatting", "precision"],
+    ["check"], ["blame", "lie"],
+]
+ROOMS = [m for layer in LAYERS for m in layer]
+LEVEL = {m: i for i, layer in enumerate(LAYERS) for m in layer}
+
+
+def _tree(name: str) -> ast.Module:
+    return ast.parse((SRC / f"{name}.py").read_text(encoding="utf-8"))
+
+
+def _imports(name: str) -> list[tuple[str, list[str]]]:
+    """(module, imported names) of every ``from eqcheck.X import ...`` anywhere in the file."""
+    out = []
+    for node in ast.walk(_tree(name)):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("eqcheck"):
+            out.append((node.module, [a.name for a in node.names]))
+    return out
+
+
+@pytest.mark.parametrize("name", ROOMS + ["actions/structured", "collect"])
+def test_each_room_is_small_and_says_what_it_exports(name):
+    text = (SRC / f"{name}.py").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 450
+    assert "__all__ = [" in text or "__all__ = (" in text
+
+
+@pytest.mark.parametrize("name", ROOMS)
+def test_rooms_import_only_lower_rooms_and_no_private_names(name):
+    for module, names in _imports(name):
+        other = module.removeprefix("eqcheck.").split(".")[0]
+        if other in LEVEL:
+            assert LEVEL[other] < LEVEL[name], f"eqcheck.{name} imports the higher room {module}"
+        private = [n for n in names if n.startswith("_")]
+        assert not private, f"eqcheck.{name} imports private names {private} from {module}"
