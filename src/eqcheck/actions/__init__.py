@@ -10,10 +10,13 @@ from eqcheck.actions.fields import FieldTypeAction
 from eqcheck.actions.image import ImageRotation
 from eqcheck.actions.image_to_mesh import ImageToMesh
 from eqcheck.actions.pair import Pair
+from eqcheck.actions.permutation import EdgeIndexPermutation, EdgePermutation, NodePermutation
 from eqcheck.actions.points import PointsRotation
+from eqcheck.actions.product import ProductAction
 from eqcheck.actions.reflection import ImageReflection
 from eqcheck.actions.reps import RepAction
 from eqcheck.actions.structured import Structured
+from eqcheck.actions.translation import Positions, PseudoVectors, Vectors
 from eqcheck.actions.trivial import Trivial
 from eqcheck.actions.voxel import VoxelRotation
 
@@ -29,4 +32,11 @@ __all__ = [
     "ImageToMesh",
     "ImageReflection",
     "VoxelRotation",
+    "Positions",
+    "Vectors",
+    "PseudoVectors",
+    "NodePermutation",
+    "EdgePermutation",
+    "EdgeIndexPermutation",
+    "ProductAction",
 ]
