@@ -274,7 +274,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
             history = [r for r in read_log(out) if r["epoch"] <= start_epoch]
             _note_config_changes(ck["train_config"], cfg, ctx)
             if ctx.is_main:
-                _repair_best(ck, latest, best_path, progress)
+                _repair_best(ck, latest, best_path)
         elif resume and ctx.is_main and progress:
             print(f"eqhand train: no checkpoint in {out}, starting from epoch 0", file=sys.stderr)
         ddp_model = wrap_model(model, ctx)
@@ -368,7 +368,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                        model=model, config=cfg, global_step=global_step)
 
 
-def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path, verbose: bool) -> None:
+def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path) -> None:
     """Make ``best.pt`` hold the epoch ``latest.pt`` records as the best, where that can be done.
 
     A run killed between the two writes of an older eqhand (latest first) left ``best.pt`` one
@@ -387,8 +387,7 @@ def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path, ve
     if want == latest_ck["epoch"]:
         shutil.copyfile(latest, best_path.with_name(f".{best_path.name}.repair.tmp"))
         os.replace(best_path.with_name(f".{best_path.name}.repair.tmp"), best_path)
-        if verbose:
-            print(f"eqhand train: repaired {best_path}: it held epoch {have}, the best is epoch {want}", file=sys.stderr)
+        print(f"eqhand train: repaired {best_path}: it held epoch {have}, the best is epoch {want}", file=sys.stderr)
     else:
         print(f"eqhand train: warning: {best_path} holds epoch {have} but the best was epoch {want}, whose weights "
               f"are lost; it is replaced at the next improvement", file=sys.stderr)

@@ -237,3 +237,13 @@ def test_params_is_forwarded_with_its_options(monkeypatch, capsys):
     monkeypatch.setattr(params, "main", lambda argv: seen.setdefault("argv", argv) and 0)
     assert main(["params", "--models", "mlp", "--presets", "small"]) == 0
     assert seen["argv"] == ["--models", "mlp", "--presets", "small"]
+
+
+def test_eval_names_the_file_and_epoch_it_evaluates(standins, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--model", "emlp", "--data", str(standins), "--out", str(run), *TINY, "--epochs", "2"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(run), "--data", str(standins), "--splits", "val"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith(f"evaluating {run / 'best.pt'}: emlp, epoch ")
+    assert "best so far: this epoch, val_mpvpe" in first
