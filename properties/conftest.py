@@ -46,3 +46,59 @@ def _smooth_images(n: int, size: int, seed: int) -> torch.Tensor:
 def smooth_images():
     """``smooth_images(n, size, seed) -> (n, 3, size, size)`` band-limited images in [0, 1]."""
     return _smooth_images
+
+
+#: The end-to-end 45-degree suite's model: TINY with 2 residual blocks instead of 5. The identity
+#: is architectural; what the block count changes is the latent grid (5 blocks at 32 px leave a
+#: 1x1 latent, on which a 45-degree rotation means nothing: measured end-to-end error ~1.0 for
+#: the correct model and the mutants alike). 2 blocks at 32-128 px keep an 8x8-32x32 latent.
+SHALLOW = dict(TINY, num_blocks=2)
+
+
+@pytest.fixture(scope="session")
+def shallow_emlp():
+    from eqhand.registry import build_model
+
+    torch.manual_seed(0)
+    return build_model("emlp", "small", **SHALLOW).eval()
+
+
+def render_hand(size: int, *, seed: int = 0, index: int = 0, supersample: int = 2):
+    """``render(g) -> (1, 3, size, size)`` float64: eqhand's procedural hand drawn at the rotated
+    pose (mesh, lights and background turned by ``Rz(-theta)`` about the optical axis, then
+    rasterised), so ``render(g)`` is ``g . render(e)`` exactly at every angle: nothing is
+    interpolated. ``g = None`` is the identity."""
+    import math
+
+    import numpy as np
+
+    from eqhand.data.synthetic import SynthConfig, sample_rng, upright_scene
+    from eqhand.render import render
+
+    cfg = SynthConfig(size=size, supersample=supersample)
+    scene = upright_scene(sample_rng(seed, "val", index), cfg).scene
+    cam = cfg.camera()
+    cache: dict = {}
+
+    def draw(g):
+        deg = 0.0 if g is None else math.degrees(g.radians)
+        key = round(deg % 360.0, 9)
+        if key not in cache:
+            img = render(scene.rotated(deg), cam, supersample=supersample).image
+            cache[key] = torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)))[None]
+        return cache[key].clone()
+
+    return draw
+
+
+@pytest.fixture(scope="session")
+def hand_scene():
+    """``hand_scene(size) -> render(g)`` (see :func:`render_hand`), one renderer per size."""
+    made: dict = {}
+
+    def get(size: int):
+        if size not in made:
+            made[size] = render_hand(size)
+        return made[size]
+
+    return get

@@ -6,6 +6,8 @@ exact for the C4 elements (pixel permutations), approximate for the odd multiple
 
 from __future__ import annotations
 
+import copy
+import math
 
 import pytest
 import torch
@@ -21,14 +23,47 @@ pytestmark = pytest.mark.equivariance
 
 C8 = C(8)
 IMAGE = ImageRotation(C8)
-IMAGE_DISC = ImageRotation(C8, mask="circle")
 
-#: The documented bound of the encoder's 45-degree error: relative Frobenius error of the latent
-#: fields, smooth 64 px images, circular mask, a 2-block encoder (16x16 latent; the full model's
-#: 1x1-2x2 latent grids cannot be rotated by 45 degrees meaningfully). Measured 0.33 with seed 3
-#: on the untrained encoder. Rotations by 45 degrees interpolate the input, so this bounds gross
-#: breakage, not rounding.
-ENCODER_45_BOUND = 0.45
+#: The encoder's 45-degree check: inputs rendered exactly at the rotated pose (a band-limited
+#: field, kmax 0.05 cycles/px, sampled on the rotated grid: no input interpolation) and the
+#: output compared through its first angular moment sum_p w(r) ((x - i y)/R) F(p), which
+#: transforms by e^{-i theta} rho(g) (no output interpolation). Measured on the untrained 2-block
+#: encoder (64 px, 16x16 latent, float64): correct 0.024 (max pooling); fibre pair-swap 1.35,
+#: reversed fibre 1.35, x5 automorphism 1.75 (57-74x). The plain spatial mean (moment 0)
+#: separated them only 35-49x at this bandwidth and 1-7x at kmax 0.1-0.2. The bound sits 4x
+#: above the correct figure and >10x below every mutant.
+ENCODER_45_BOUND = 0.1
+KMAX, SIZE = 0.05, 64
+FIBRE_MUTANTS = {
+    "pair-swap": [1, 0, 3, 2, 5, 4, 7, 6],  # C4-exact: wrong at 45 degrees only
+    "reversed": [0, 7, 6, 5, 4, 3, 2, 1],   # a reflection: exact at 0 and 180 only
+    "x5": [(5 * j) % 8 for j in range(8)],  # the automorphism g -> g^5 (frequency 5): C4-exact
+}
+
+
+def permuted(fn, size, perm):
+    """``fn`` with each regular field's 8 fibre channels permuted by ``perm`` (a mutant)."""
+    idx = torch.tensor([8 * f + j for f in range(size // 8) for j in perm])
+    return lambda x: fn(x).tensor[:, idx]
+
+
+def field_render(kmax=KMAX, size=SIZE, dtype=torch.float64, seed=1, batch=2):
+    from eqcheck.inputs import BandLimitedField
+
+    field = BandLimitedField.at_pixel_bandwidth(kmax, size, batch=batch, seed=seed)
+    return lambda g: field.render(g, size, dtype=dtype)
+
+
+def moment_check(fn, out_type, render, elements=range(8), record=False, **kw):
+    from eqcheck.inputs import AngularMoment, check_rendered
+
+    fa = FieldTypeAction(out_type)
+    return check_rendered(fn, render, fa, list(elements), group=C8, summary=AngularMoment(fa),
+                          rtol=ENCODER_45_BOUND, record=record, **kw)
+
+
+def odd_error(result):
+    return max(e.rel_norm for e in result.elements if not e.exact)
 
 
 @pytest.fixture(scope="module")
@@ -60,48 +95,95 @@ def test_encoder_rounding_not_breakage(encoder):
     assert p.verdict == "rounding", p
 
 
-def test_encoder_45_degrees_bounded(shallow_encoder, smooth_images):
-    x = smooth_images(2, 64, seed=3)
-    r = eqcheck.check_equivariance(
-        shallow_encoder, x, IMAGE_DISC, FieldTypeAction(shallow_encoder.out_type, mask="circle"),
-        elements=[1, 3, 5, 7], approx_rtol=ENCODER_45_BOUND,
-        model="EMLP", stage="encoder", name="encoder: image -> C8 regular fields (45-degree elements)",
-    )
-    worst = max(e.rel_norm for e in r.elements)
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["float64", "float32"])
+def test_encoder_every_c8_element_on_exact_inputs(shallow_encoder, dtype):
+    """All eight C8 elements, float64 and float32: rounding at the quarter turns, the encoder's own
+    discretisation error (no harness interpolation on either side) at the odd multiples of 45."""
+    enc = copy.deepcopy(shallow_encoder).to(dtype)
+    r = moment_check(enc, enc.out_type, field_render(dtype=dtype), record=True, dtype=dtype, model="EMLP",
+                     stage="encoder", name=f"encoder: exact inputs, angular moment m=1 (all C8, {dtype})")
     assert r.status == "passed", eqcheck.format_result(r)
-    assert worst > 1e-3, "a 45-degree rotation interpolates: an error at rounding level means the check did not rotate"
+    worst = odd_error(r)
+    print(f"encoder 45-degree error (exact inputs, moment m=1, {dtype}): {worst:.3g}, bound {ENCODER_45_BOUND}")
+    assert worst > 1e-4, "45 degrees is off the grid: a rounding-level error means nothing was rotated"
 
 
-def test_encoder_error_versus_angle(shallow_encoder, smooth_images):
-    """The curve for the report, over every angle: the group-pooled (C8-invariant) latent
-    ``max_g f(x)[g]`` of a rotated image against the rotated group-pooled latent. Rounding at
-    multiples of 90 degrees, interpolation error between."""
+@pytest.mark.parametrize("mutant", sorted(FIBRE_MUTANTS))
+def test_negative_control_fibre_mutant_caught_at_45_degrees_with_margin(shallow_encoder, mutant):
+    """Fibre permutations that the quarter-turn checks cannot all see are caught at 45 degrees,
+    at least 10x above the correct encoder's error on the same inputs."""
+    enc = copy.deepcopy(shallow_encoder).double()
+    render = field_render()
+    ok = moment_check(enc, enc.out_type, render, elements=[1, 3])
+    bad = moment_check(permuted(enc, enc.out_type.size, FIBRE_MUTANTS[mutant]), enc.out_type, render, elements=[1, 3])
+    margin = odd_error(bad) / odd_error(ok)
+    print(f"encoder {mutant}: 45-degree error {odd_error(bad):.3g} vs correct {odd_error(ok):.3g}: margin {margin:.0f}x")
+    assert ok.status == "passed" and bad.status == "failed", eqcheck.format_result(bad)
+    assert margin >= 10, margin
+
+
+def test_encoder_45_degree_error_falls_with_refinement(shallow_encoder):
+    """The refinement verdict: one continuous band-limited field rendered at 32, 64 and 128 px
+    (0.2, 0.1, 0.05 cycles/px). The correct encoder's 45-degree error falls (a discretisation
+    error, measured slope 1.2-1.3); a mutant's plateaus at a floor (slope ~0, floor 1.4-2)."""
+    from eqcheck.inputs import BandLimitedField
+    from eqcheck.refinement import refine
+
+    live = copy.deepcopy(shallow_encoder).double()
+    seen: dict = {}
+
+    def enc(x):  # the mutants permute the output: one encoder pass per input serves all four
+        key = (tuple(x.shape), x.numpy().tobytes())
+        if key not in seen:
+            seen[key] = live(x)
+        return seen[key]
+
+    field = BandLimitedField(bandwidth=3.2, batch=1, seed=1)  # cycles per half side
+    ladder = [32, 64, 128]
+    verdicts = {}
+    for name, fn in [("correct", enc)] + [(m, permuted(enc, live.out_type.size, p)) for m, p in FIBRE_MUTANTS.items()]:
+        def error(S, fn=fn):
+            return odd_error(moment_check(fn, live.out_type, lambda g: field.render(g, S), elements=[1, 3]))
+
+        v = verdicts[name] = refine(error, ladder, level_of=field.cycles_per_pixel)
+        print(f"refinement {name}: {v.status}, slope {v.slope:.2f}, floor {v.floor}, errors {[f'{e:.3g}' for e in v.errors]}")
+    assert verdicts["correct"].passed, verdicts["correct"].reason
+    for m in FIBRE_MUTANTS:
+        assert verdicts[m].status == "failed" and verdicts[m].floor > 10 * verdicts["correct"].errors[-1], verdicts[m].reason
+
+
+def test_encoder_error_versus_angle(shallow_encoder):
+    """The curve for the report, over every angle, with no interpolation anywhere: a band-limited
+    field rendered at each angle, and the first angular moment of the group-pooled (C8-invariant)
+    latent ``max_g f(x)[g]``, which turns by ``e^{-i theta}``. Rounding at multiples of 90 degrees,
+    the encoder's own discretisation error between."""
     from eqcheck import SO2
+    from eqcheck.summaries import angular_moment, relative_error
 
     so2 = SO2()
-    rot = ImageRotation(so2, mask="circle")
-    x = rot.mask(smooth_images(1, 64, seed=4))  # a disc-supported input: masking commutes with rotation
-    n = shallow_encoder.out_type.size
+    enc = copy.deepcopy(shallow_encoder).double()
+    render = field_render(seed=4, batch=1)
+    n = enc.out_type.size
 
-    def pooled(img):
-        z = shallow_encoder(img).tensor
-        return z.view(z.shape[0], n // 8, 8, *z.shape[-2:]).amax(dim=2)
+    def moment(img):
+        z = enc(img).tensor
+        return angular_moment(z.view(z.shape[0], n // 8, 8, *z.shape[-2:]).amax(dim=2), 1)
 
-    angles = list(range(0, 361, 5))
+    angles = list(range(0, 361, 15))
     errors = []
     with torch.no_grad():
-        base = pooled(x)
+        base = moment(render(None))
         for a in angles:
             g = so2.element(degrees=a)
-            lhs, rhs = rot.mask(pooled(rot(g, x))), rot(g, base)
-            errors.append(float((lhs - rhs).norm() / rhs.norm()))
+            errors.append(relative_error(moment(render(g)), complex(math.cos(g.radians), -math.sin(g.radians)) * base))
     exact = [e for a, e in zip(angles, errors) if a % 90 == 0]
     between = [e for a, e in zip(angles, errors) if a % 45 != 0]
-    assert max(exact) < 1e-5, exact
-    assert min(between) > 1e-3, "off the grid the rotation interpolates; rounding-level error means nothing rotated"
+    assert max(exact) < 1e-10, exact
+    assert 1e-4 < min(between) and max(between) < 0.5, (min(between), max(between))  # measured 0.044-0.11
     record_entry("curves", {
-        "name": "encoder (group-pooled latent) error vs angle", "model": "EMLP", "stage": "encoder",
-        "dtype": "float32", "angles_deg": angles, "rel_error": errors,
+        "name": "encoder (group-pooled latent, angular moment m=1) error vs angle", "model": "EMLP",
+        "stage": "encoder", "dtype": "float64", "angles_deg": angles, "rel_error": errors,
+        "inputs": "band-limited field rendered at each angle (exact, kmax 0.05 cycles/px); no output interpolation",
     })
 
 

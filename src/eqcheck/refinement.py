@@ -14,7 +14,7 @@ converges to a non-zero **floor**, ``e(h) -> e_0 > 0``: the slope ``d log e / d 
 :func:`refinement_verdict` fits ``log e`` against ``log h`` over a ladder (least squares) and
 reads the slope over the whole ladder and over its finest step:
 
-* ``passed``: both slopes at least ``min_slope`` (default 0.5), i.e. the error keeps falling;
+* ``passed``: both slopes at least ``min_slope`` (default :data:`MIN_SLOPE`), i.e. the error keeps falling;
 * ``failed``: the finest step's slope is below ``min_slope`` (the error plateaus); the floor
   reported is the error at the finest level;
 * a single level cannot show a trend: :func:`single_level_verdict` is the labelled **fallback**,
@@ -41,8 +41,11 @@ from eqcheck.errors import InvalidArgument
 __all__ = ["Refinement", "refinement_verdict", "single_level_verdict", "refine", "MIN_SLOPE", "FALLBACK_BOUND"]
 
 #: The smallest log-log slope that counts as "the error falls with refinement". Measured (float64,
-#: 2-block C8 encoder, angular moment m=1, kmax 0.2 -> 0.05 cycles/px): max pooling 1.0, average
-#: pooling 1.0-1.5; pair-swap and x5 mutants 0.0-0.03 (properties/test_encoder.py prints them).
+#: untrained 2-block C8 encoder, angular moment m=1, one continuous band-limited field rendered at
+#: 32, 64, 128 px = 0.2, 0.1, 0.05 cycles/px, two seeds): max pooling 1.24-1.28 (0.11 -> 0.02),
+#: average 2.4-2.6, anti-aliased 2.2-2.3 (-> 1e-3); the pair-swap, reversed-fibre and x5 mutants
+#: -0.01 to +0.02 (floors 1.4-2.0). Refine the grid, not only the bandwidth: on a fixed 64 px grid
+#: the correct max-pool encoder went 0.075, 0.034, 0.032 (a grid floor) for 0.2, 0.1, 0.05.
 MIN_SLOPE = 0.5
 #: The fallback bound at a single level (the loose 45-degree bound of eqcheck.tolerance).
 FALLBACK_BOUND = 0.5

@@ -116,3 +116,24 @@ def test_invalid_arguments():
     with pytest.raises(InvalidArgument, match="action must be Action"):
         S.exact_elements(C(8))
     assert isinstance(S.images(sizes=st.integers(3, 4)), st.SearchStrategy)
+
+
+@pytest.mark.parametrize("G", [SO2(), SO3()], ids=lambda G: G.name)
+def test_generic_elements_are_generic_in_every_example_even_derandomised(G):
+    """8 derandomised examples (the fast profile) all draw generic elements; the special ones go
+    in @example (special_examples)."""
+    from hypothesis import given, settings
+
+    seen = []
+
+    @settings(max_examples=8, derandomize=True, database=None)
+    @given(S.generic_elements(G))
+    def draw(g):
+        seen.append(g)
+
+    draw()
+    assert len(seen) == 8 and all(S._generic(G, g) for g in seen)
+    assert not any(S._generic(G, g) for g in S.special_examples(G))
+    assert S.special_examples(G)[0].is_identity
+    with pytest.raises(Exception, match="finite group"):
+        S.generic_elements(C(8))

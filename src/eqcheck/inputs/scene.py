@@ -33,7 +33,7 @@ import torch
 
 from eqcheck import collect
 from eqcheck.actions.image import quarter_turns
-from eqcheck.check import _caller, _parts, measure_error
+from eqcheck.check import measure_error
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
 from eqcheck.result import CheckResult, ElementError
@@ -65,6 +65,12 @@ class AngularMoment:
     def act(self, g: Element, m: torch.Tensor) -> torch.Tensor:
         mc = torch.view_as_complex(m.contiguous())
         return torch.view_as_real(expected_moment(mc, self.fibre.fibre_matrix(g), float(g.radians), self.order))
+
+
+def _tensor(y: Any) -> Any:
+    """A GeometricTensor's tensor; anything else unchanged."""
+    t = getattr(y, "tensor", None)
+    return t if isinstance(t, torch.Tensor) else y
 
 
 def _on_grid(g: Element) -> bool:
@@ -115,11 +121,13 @@ def check_rendered(
             )
     act = summary.act if summary is not None else out_action
     view = summary if summary is not None else (lambda y: y)
-    call = _caller(fn)
+    def call(x: Any) -> Any:
+        return _tensor(fn(x))
+
     with torch.no_grad():
         x0 = render(None)
         y0 = view(call(x0))
-    dname = dtype_name(dtype if dtype is not None else _parts(x0)[0].dtype)
+    dname = dtype_name(dtype if dtype is not None else _tensor(x0).dtype)
     out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
     res = CheckResult(
         name=name or f"{getattr(fn, '__name__', type(fn).__name__)}: rendered input -> {out_name}",

@@ -61,6 +61,8 @@ import torch
 from escnn import gspaces
 from escnn import nn as enn
 
+from eqhand.stages.pooling import POOLINGS, Downsample2x, Pooling
+
 __all__ = ["Encoder", "ResidualBlock", "ExportedEncoder", "check_image"]
 
 Downsample = Literal["maxpool", "stride"]
@@ -140,6 +142,9 @@ class Encoder(enn.EquivariantModule):
     - ``order``: the cyclic group C_N (8).
     - ``downsample``: ``"maxpool"`` (exact at 90 degrees) or ``"stride"`` (a stride-2 convolution:
       breaks exactness on even sizes; for negative controls).
+    - ``pooling``: with ``downsample="maxpool"``, the 2x2 downsampling: ``"max"`` (the paper's,
+      default), ``"average"`` or ``"antialiased"`` (a Gaussian blur, then the 2x2 average); all
+      exact at 90 degrees; their 45-degree errors differ (:mod:`eqhand.stages.pooling`).
 
     Attributes ``in_type`` (3 trivial fields: R, G, B) and ``out_type`` (``latent_fields`` regular
     fields) are escnn ``FieldType`` s, read by eqcheck.
@@ -154,6 +159,7 @@ class Encoder(enn.EquivariantModule):
         kernel_size: int = 5,
         order: int = 8,
         downsample: Downsample = "maxpool",
+        pooling: Pooling = "max",
     ) -> None:
         super().__init__()
         latent_fields = fields if latent_fields is None else latent_fields
@@ -169,7 +175,10 @@ class Encoder(enn.EquivariantModule):
         if downsample not in ("maxpool", "stride"):
             raise ValueError(f"`downsample` must be 'maxpool' or 'stride', got {downsample!r}")
         self.fields, self.latent_fields, self.num_blocks = fields, latent_fields, num_blocks
+        if pooling not in POOLINGS:
+            raise ValueError(f"`pooling` must be one of {POOLINGS}, got {pooling!r}")
         self.kernel_size, self.order, self.downsample = kernel_size, order, downsample
+        self.pooling = pooling
 
         gspace = gspaces.rot2dOnR2(N=order)
         self.gspace = gspace
@@ -186,7 +195,7 @@ class Encoder(enn.EquivariantModule):
         for _ in range(num_blocks):
             layers.append(ResidualBlock(hidden, kernel_size))
             if downsample == "maxpool":
-                layers.append(enn.PointwiseMaxPool2D(hidden, 2))
+                layers.append(enn.PointwiseMaxPool2D(hidden, 2) if pooling == "max" else Downsample2x(hidden, pooling))
             else:
                 layers.append(enn.R2Conv(hidden, hidden, 3, padding=1, stride=2))
         layers.append(enn.R2Conv(hidden, self.out_type, kernel_size, padding=pad))
