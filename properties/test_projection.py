@@ -11,12 +11,12 @@ import copy
 
 import pytest
 import torch
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import SO2, PointsRotation, RepAction
-from eqcheck.strategies import elements
+from eqcheck.strategies import generic_elements, special_examples
 
 pytestmark = pytest.mark.equivariance
 
@@ -32,8 +32,17 @@ def actions(p):
     return RepAction(p.in_rep, shape=(p.in_vectors, 2)), PointsRotation(G)
 
 
-@given(g=elements(G), seed=st.integers(0, 2**16), batch=st.integers(1, 3))
+def _with_special_examples(test):
+    for g in special_examples(G):
+        test = example(g=g, seed=0, batch=1)(test)
+    return test
+
+
+@_with_special_examples
+@given(g=generic_elements(G), seed=st.integers(0, 2**16), batch=st.integers(1, 3))
 def test_projection_commutes_with_so2(projection, g, seed, batch):
+    """Generic angles in every example (a component-wise defect commutes with the quarter turns);
+    the identity and the quarter turns as @example."""
     v = torch.randn(batch, projection.in_vectors, 2, generator=torch.Generator().manual_seed(seed))
     a_in, a_out = actions(projection)
     eqcheck.assert_equivariant(projection, v, a_in, a_out, elements=[g], model="EMLP", stage="3D projection",

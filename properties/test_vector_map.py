@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 import eqcheck
 from eqcheck import C, FieldTypeAction, RepAction
 from eqcheck.actions import Action
-from eqcheck.strategies import elements, field_tensors
+from eqcheck.strategies import field_tensors
 
 pytestmark = pytest.mark.equivariance
 
@@ -50,15 +50,17 @@ def vector_map(emlp_model):
 
 
 def out_action(vm):
-    return RepAction(vm.out_rep, shape=(vm.out_rep.size() // 2, 2), group=C8)
+    return RepAction(vm.out_rep, shape=(vm.out_vectors, 2), group=C8)
 
 
-@given(data=st.data(), g=elements(C8), n=st.sampled_from([1, 2, 3, 4, 7]))
-def test_vector_map_exact_for_every_c8_element_and_pixel_permutation(vector_map, data, g, n):
+@given(data=st.data(), n=st.sampled_from([1, 2, 3, 4, 7]))
+def test_vector_map_exact_for_every_c8_element_and_pixel_permutation(vector_map, data, n):
+    """All eight elements in every example (drawing one would leave the odd multiples of 45
+    degrees, where C4-exact defects show, to chance)."""
     z = data.draw(field_tensors(vector_map.in_type, size=n, batch_size=2))
     perm = torch.randperm(n * n, generator=torch.Generator().manual_seed(data.draw(st.integers(0, 2**16))))
     eqcheck.assert_equivariant(
-        vector_map, z, LatentAction(vector_map.in_type, perm), out_action(vector_map), elements=[g],
+        vector_map, z, LatentAction(vector_map.in_type, perm), out_action(vector_map), elements=list(C8.elements()),
         model="EMLP", stage="vector map", name="vector map: C8 x| Z_{n^2} -> rho_1",
     )
 
@@ -69,11 +71,13 @@ def test_vector_map_float64_is_rounding(vector_map):
     assert p.verdict == "rounding", p
 
 
-@pytest.mark.parametrize("frequency, expected", [(1, "passed"), (2, "failed"), (-1, "failed")])
+@pytest.mark.parametrize("frequency, expected", [(1, "passed"), (2, "failed"), (-1, "failed"), (5, "failed"), (9, "passed")])
 def test_hand_written_reading_at_frequency(vector_map, frequency, expected):
     """Reading each pooled regular field at frequency 1 (``sum_j p_j (cos, sin)(2 pi j / 8)``) is
     equivariant to rho_1; frequency 2 or -1 (the wrong rotation sense) is not, and the check must
-    say so at the same elements where frequency 1 passes (positive and negative control together)."""
+    say so at the same elements where frequency 1 passes (positive and negative control together).
+    Frequency 5 is right at the quarter turns and wrong only at the odd multiples of 45 degrees;
+    frequency 9 is frequency 1 on C8 (an equivalent reading, so it passes)."""
     fields = vector_map.in_type.size // 8
 
     def read(z):
