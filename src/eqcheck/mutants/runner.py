@@ -29,7 +29,7 @@ from eqcheck.mutants.hooks import mutant_from_id, parse_target
 from eqcheck.mutants.kinds import KINDS
 from eqcheck.mutants.record import format_score, load_record, save_record
 
-__all__ = ["Plan", "parse_plan", "run_mutation", "MutationRunError"]
+__all__ = ["Plan", "parse_plan", "run_mutation", "run_one", "MutationRunError"]
 
 
 class MutationRunError(RuntimeError):
@@ -88,6 +88,20 @@ def _classify(code: int, log: dict) -> tuple[str, str]:
             return "killed", ""
         return "error", "tests failed although the mutant never ran (a failing or flaky selection?)"
     return "error", f"pytest exit status {code} (interrupted, usage error or nothing collected)"
+
+
+def run_one(mutant_id: str, selection: list[str], *, dtype: str = "float32", cwd: str | Path = ".",
+            timeout: float = 600.0, stop_first: bool = True) -> dict[str, Any]:
+    """Run ``selection`` once with ``mutant_id`` installed (no baseline, no record): ``{"id",
+    "dtype", "status", "killed_by", "mutated_calls", "seconds", "detail"}``."""
+    mutant_from_id(mutant_id)
+    with tempfile.TemporaryDirectory(prefix="eqcheck-mutant-") as tmp:
+        args = (["-x"] if stop_first else []) + [f"--eqcheck-mutant={mutant_id}", f"--eqcheck-dtype={dtype}", *selection]
+        code, log, tail, seconds = _pytest(args, Path(tmp) / "log.json", timeout, _env(1), Path(cwd))
+    status, detail = _classify(code, log)
+    return {"id": mutant_id, "dtype": dtype, "status": status, "killed_by": log.get("failed", []),
+            "mutated_calls": int(log.get("stats", {}).get("mutated", 0)), "seconds": round(seconds, 2),
+            "detail": detail or None, "output_tail": tail if status == "error" else None}
 
 
 def _env(jobs: int) -> dict[str, str]:
