@@ -6,6 +6,8 @@
 #   make verify  the whole test suite (unit tests + equivariance property suites + browser test)
 #   make bench   pytest-benchmark suites (speed ratios, side by side)
 #   make report  render reports/index.html from the latest results JSON
+#   make mutants every equivariance mutant of every stage against the property suites, float32 and
+#                float64 (eqcheck mutate; score + survivors printed, reports/mutants.json, resumable)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -13,7 +15,7 @@ STAMP  := $(VENV)/.stack-installed
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PYTHONHASHSEED := 0
 
-.PHONY: setup verify test properties demo bench report clean
+.PHONY: setup verify test properties demo bench report clean mutants
 
 $(STAMP): requirements/stack.txt pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,6 +45,16 @@ demo: setup
 
 bench: setup
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only --benchmark-columns=min,mean,median,rounds -p no:cacheprovider
+
+# MUTANTS_FLAGS=--fresh starts over instead of resuming reports/mutants.json.
+mutants: setup
+	$(BIN)/eqcheck mutate --jobs 2 --dtype float32 --dtype float64 $(MUTANTS_FLAGS) \
+	  --target 'Encoder=encoder@properties/test_encoder.py' \
+	  --target 'VectorMap=vector map@properties/test_vector_map.py' \
+	  --target 'Projection3D=projection@properties/test_projection.py' \
+	  --target 'Decoder=decoder@properties/test_decoder.py' \
+	  --target 'CameraFrame=frame@properties/test_end_to_end.py' \
+	  -- properties
 
 report: setup
 	$(BIN)/eqcheck report --results reports/results.json --out reports/
