@@ -22,6 +22,21 @@ axis and ``R`` on the coordinate axis, so they commute, and the squared norm is 
 
 The losses take coordinates in whatever unit they are given; :class:`MeshLoss` divides both meshes
 by ``unit_mm`` first (``unit_mm=1`` gives mm^2, ``unit_mm=1000`` gives m^2).
+
+**Data with joints and no meshes** (:class:`HandLoss`). For a sample with true joints ``j (21, 3)``
+and no mesh, the vertex loss is replaced by the joint loss through the regressor ``W (21, N)``
+(:mod:`eqhand.joints`) and the Laplacian term is taken against the template:
+
+.. math::
+
+    \mathcal{L}_j = \frac{1}{21} \sum_k \lVert (W \hat v)_k - j_k \rVert^2, \qquad
+    \mathcal{L}_t = \frac{1}{N} \sum_i \lVert (L (\hat v - T R^\top))_i \rVert^2,
+
+with ``T`` the template's rest mesh and ``R`` the rotation that best aligns it to the prediction
+(Kabsch, not differentiated), so that ``L_t`` keeps the predicted surface locally shaped like the
+template whatever its orientation. Both are invariant under a rotation of prediction and truth
+together (``L_t`` because ``R`` turns with the prediction). Mesh samples of the same batch keep
+Eq. 1 + Eq. 2; a batch of mesh samples only gives exactly :class:`MeshLoss`.
 """
 
 from __future__ import annotations
@@ -37,6 +52,9 @@ __all__ = [
     "neighbours_from_faces",
     "laplacian_loss",
     "MeshLoss",
+    "HandLoss",
+    "joint_loss",
+    "template_laplacian_loss",
     "LAMBDA_V",
     "LAMBDA_L",
 ]
@@ -182,3 +200,79 @@ class MeshLoss(nn.Module):
         ll = laplacian_loss(pred, target, self.laplacian)
         wl = self.lambda_l if laplacian_weight is None else float(laplacian_weight)
         return {"total": self.lambda_v * lv + wl * ll, "vertex": lv, "laplacian": ll}
+
+
+def joint_loss(pred: torch.Tensor, joints: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """``L_j`` (module docstring): mean squared joint error of ``W pred`` against ``joints (B, 21, 3)``."""
+    _check_meshes(pred, pred, "joint_loss")
+    if weights.shape != (joints.shape[-2], pred.shape[1]):
+        raise ValueError(f"joint_loss: the regressor is {tuple(weights.shape)} but the meshes have {pred.shape[1]} "
+                         f"vertices and the joints {joints.shape[-2]} rows; use eqhand.joints.default_regressor()")
+    regressed = torch.matmul(weights.to(dtype=pred.dtype, device=pred.device), pred)
+    return (regressed - joints.to(pred.dtype)).pow(2).sum(-1).mean()
+
+
+def _kabsch(source: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Rotations ``(B, 3, 3)`` (det +1) minimising ``|| (source - mean) R^T - (target - mean) ||``."""
+    x = source - source.mean(-2, keepdim=True)
+    y = target - target.mean(-2, keepdim=True)
+    u, _, vh = torch.linalg.svd(y.transpose(-1, -2) @ x)
+    d = torch.sign(torch.linalg.det(u @ vh))
+    d = torch.where(d == 0, torch.ones_like(d), d)
+    diag = torch.ones(u.shape[:-1], dtype=u.dtype, device=u.device)
+    diag[..., -1] = d
+    return u @ torch.diag_embed(diag) @ vh
+
+
+def template_laplacian_loss(pred: torch.Tensor, template_vertices: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
+    """``L_t`` (module docstring): Eq. 2 on ``pred - T R^T`` with ``R`` aligning the template to ``pred``."""
+    t = template_vertices.to(dtype=pred.dtype, device=pred.device).expand_as(pred)
+    with torch.no_grad():
+        r = _kabsch(t.double(), pred.detach().double()).to(pred.dtype)
+    return laplacian_loss(pred, t @ r.transpose(-1, -2), laplacian)
+
+
+class HandLoss(MeshLoss):
+    r""":class:`MeshLoss` for mesh samples, ``lambda_j L_j + lambda_l L_t`` for joints-only samples.
+
+    ``forward(pred, target, joints=None, has_mesh=None, laplacian_weight=None)``: ``has_mesh (B,)``
+    bool (None: all samples have meshes, which is exactly :class:`MeshLoss`); ``joints (B, 21, 3)``
+    the true joints (needed for samples without a mesh). Returns ``total`` (the per-sample losses
+    averaged over the batch), ``vertex``, ``laplacian`` (mesh samples, unweighted), ``joint`` and
+    ``template_laplacian`` (joints-only samples, unweighted; 0 when there are none).
+    """
+
+    def __init__(self, neighbours: object, joint_weights, template_vertices, num_vertices: int | None = None,
+                 lambda_v: float = LAMBDA_V, lambda_l: float = LAMBDA_L, lambda_j: float = 1.0,
+                 unit_mm: float = 1.0) -> None:
+        super().__init__(neighbours, num_vertices, lambda_v, lambda_l, unit_mm)
+        self.lambda_j = float(lambda_j)
+        self.register_buffer("joint_weights", torch.as_tensor(joint_weights, dtype=torch.float32), persistent=False)
+        self.register_buffer("template_vertices", torch.as_tensor(template_vertices, dtype=torch.float32),
+                             persistent=False)
+
+    def forward(self, pred: torch.Tensor, target: torch.Tensor, joints: torch.Tensor | None = None,
+                has_mesh: torch.Tensor | None = None, laplacian_weight: float | None = None) -> dict[str, torch.Tensor]:
+        if has_mesh is None or bool(has_mesh.all()):
+            out = super().forward(pred, target, laplacian_weight)
+            zero = out["total"].new_zeros(())
+            return {**out, "joint": zero, "template_laplacian": zero}
+        if joints is None:
+            raise ValueError("HandLoss: the batch has samples without a mesh (has_mesh False) but no 'joints3d'; "
+                             "joints-only data must carry the true joints (B, 21, 3)")
+        has_mesh = has_mesh.to(device=pred.device, dtype=torch.bool)
+        wl = self.lambda_l if laplacian_weight is None else float(laplacian_weight)
+        b = pred.shape[0]
+        zero = pred.new_zeros(())
+        out = {"vertex": zero, "laplacian": zero}
+        total = zero
+        if bool(has_mesh.any()):
+            mesh = super().forward(pred[has_mesh], target[has_mesh], laplacian_weight)
+            out.update(vertex=mesh["vertex"], laplacian=mesh["laplacian"])
+            total = total + mesh["total"] * (int(has_mesh.sum()) / b)
+        only = ~has_mesh
+        p = pred[only] / self.unit_mm
+        lj = joint_loss(p, joints.to(pred.device)[only] / self.unit_mm, self.joint_weights)
+        lt = template_laplacian_loss(p, self.template_vertices / self.unit_mm, self.laplacian)
+        total = total + (self.lambda_j * lj + wl * lt) * (int(only.sum()) / b)
+        return {**out, "total": total, "joint": lj, "template_laplacian": lt}

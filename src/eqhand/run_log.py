@@ -50,14 +50,15 @@ def plot_curves(history: list[dict[str, Any]], path: str | os.PathLike, title: s
     ax1.set_xlabel("epoch")
     ax1.set_ylabel("training loss (mm$^2$)")
     ax1.legend(fontsize=8)
-    val = [(r["epoch"], r["val"]["mpvpe"]) for r in history if r.get("val")]
+    m = "mpvpe" if all("mpvpe" in r["val"] for r in history if r.get("val")) else "mpjpe"  # joints-only data
+    val = [(r["epoch"], r["val"][m]) for r in history if r.get("val")]
     if val:
-        ax2.plot([v[0] for v in val], [v[1] for v in val], marker="o", label="val MPVPE")
-        pa = [(r["epoch"], r["val"]["pa_mpvpe"]) for r in history if r.get("val")]
-        ax2.plot([v[0] for v in pa], [v[1] for v in pa], marker=".", label="val PA-MPVPE")
+        ax2.plot([v[0] for v in val], [v[1] for v in val], marker="o", label=f"val {m.upper()}")
+        pa = [(r["epoch"], r["val"][f"pa_{m}"]) for r in history if r.get("val")]
+        ax2.plot([v[0] for v in pa], [v[1] for v in pa], marker=".", label=f"val PA-{m.upper()}")
         ax2.legend(fontsize=8)
     ax2.set_xlabel("epoch")
-    ax2.set_ylabel("mesh error (mm)")
+    ax2.set_ylabel("mesh error (mm)" if m == "mpvpe" else "joint error (mm)")
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.86, wspace=0.3)  # (tight_layout costs ~1 s)

@@ -123,3 +123,52 @@ def test_shape_errors_are_clear():
         laplacian_loss(torch.zeros(1, 4, 3), torch.zeros(1, 4, 3), torch.eye(5))
     with pytest.raises(ValueError, match="unit_mm"):
         MeshLoss(NEIGHBOURS, unit_mm=0)
+
+
+# ---------------------------------------------------------------------------- joints-only samples
+
+from eqhand.hand import template as _template  # noqa: E402
+from eqhand.joints import default_regressor  # noqa: E402
+from eqhand.losses import HandLoss, joint_loss, template_laplacian_loss  # noqa: E402
+
+
+def _hand_loss():
+    t = _template()
+    rest = t.rest_vertices()
+    return HandLoss(t.neighbours(), default_regressor().weights, rest), torch.as_tensor(rest, dtype=torch.float32)
+
+
+def test_hand_loss_is_mesh_loss_on_mesh_batches_and_joint_loss_on_joint_batches():
+    loss, rest = _hand_loss()
+    g = torch.Generator().manual_seed(0)
+    target = rest[None].repeat(2, 1, 1) + torch.randn(2, 954, 3, generator=g)
+    pred = target + torch.randn(2, 954, 3, generator=g) * 3
+    a = loss(pred, target)
+    b = MeshLoss(_template().neighbours())(pred, target)
+    assert torch.equal(a["total"], b["total"]) and a["joint"] == 0
+    w = torch.as_tensor(default_regressor().weights, dtype=torch.float32)
+    joints = torch.matmul(w, target)
+    only = loss(pred, torch.full_like(target, float("nan")), joints=joints, has_mesh=torch.tensor([False, False]))
+    assert torch.isfinite(only["total"])  # the NaN placeholder meshes are never read
+    assert torch.allclose(only["joint"], joint_loss(pred, joints, w))
+    # the true mesh is a zero of the joint term
+    assert float(joint_loss(target, joints, w)) < 1e-6
+    mixed = loss(pred, target, joints=joints, has_mesh=torch.tensor([True, False]))
+    assert mixed["vertex"] > 0 and mixed["joint"] > 0
+    with pytest.raises(ValueError, match="joints3d"):
+        loss(pred, target, has_mesh=torch.tensor([True, False]))
+
+
+def test_template_laplacian_is_rotation_invariant_and_zero_on_the_template():
+    loss, rest = _hand_loss()
+    lap = loss.laplacian
+    q, _ = torch.linalg.qr(torch.randn(3, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64))
+    q = (q * torch.sign(torch.linalg.det(q))).float()
+    assert float(template_laplacian_loss(rest[None] @ q.T + 5.0, rest, lap)) < 1e-6
+    bent = rest[None] + torch.randn(1, 954, 3, generator=torch.Generator().manual_seed(2)) * 2
+    a = template_laplacian_loss(bent, rest, lap)
+    b = template_laplacian_loss(bent @ q.T, rest, lap)
+    assert a > 0.5 and torch.allclose(a, b, rtol=1e-4)
+    # negative control: without the alignment (R = I) a turned template is penalised
+    from eqhand.losses import laplacian_loss
+    assert float(laplacian_loss(rest[None] @ q.T, rest[None], lap)) > 1.0

@@ -36,7 +36,7 @@ import torch
 
 __all__ = [
     "MIRROR", "chirality", "is_left_of", "mirror_faces", "mirror_image", "mirror_points",
-    "predict_hand", "to_right_hand", "HAND_NAMES",
+    "predict_hand", "to_right_hand", "batch_to_right_hand", "HAND_NAMES",
 ]
 
 MIRROR = np.diag([-1.0, 1.0, 1.0])
@@ -128,6 +128,34 @@ def to_right_hand(sample: Mapping[str, Any]) -> dict[str, Any]:
         uv[..., 0] = (s["image"].shape[-1] - 1) - uv[..., 0]
         s["joints2d"] = uv
     return s
+
+
+def batch_to_right_hand(batch: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`to_right_hand` on a collated batch (``image (B, 3, H, W)``, points ``(B, n, 3)``).
+
+    Which samples are left: ``batch["is_left"]``, else the chirality of ``batch["joints3d"]``, else
+    none. A batch without left hands is returned as it is (the same tensors); otherwise a new dict
+    whose ``is_left`` is all False.
+    """
+    b = dict(batch)
+    if "is_left" in b:
+        left = torch.as_tensor(b["is_left"], dtype=torch.bool)
+    elif "joints3d" in b:
+        left = torch.from_numpy(chirality(b["joints3d"].detach().cpu().double().numpy()) < 0)
+    else:
+        return b
+    if not bool(left.any()):
+        return b
+    dev = b["image"].device
+    m = left.to(dev)
+    b["image"] = torch.where(m[:, None, None, None], torch.flip(b["image"], dims=(-1,)), b["image"])
+    for key in _POINT_KEYS:
+        if key in b:
+            x = b[key]
+            sign = torch.where(left.to(x.device), -1.0, 1.0).to(x.dtype)
+            b[key] = torch.cat([x[..., :1] * sign.reshape(-1, *([1] * (x.ndim - 1))), x[..., 1:]], dim=-1)
+    b["is_left"] = torch.zeros_like(left)
+    return b
 
 
 def predict_hand(model: torch.nn.Module, images: torch.Tensor, is_left) -> torch.Tensor:
