@@ -90,6 +90,21 @@ def _classify(code: int, log: dict) -> tuple[str, str]:
     return "error", f"pytest exit status {code} (interrupted, usage error or nothing collected)"
 
 
+def _expanded(selection: list[str], first: list[str], cwd: Path) -> list[str]:
+    """``selection`` with each folder that holds one of ``first`` replaced by its test files
+    (sorted), so that ``first`` really runs first: pytest merges a file given before its own
+    folder into the folder's order."""
+    out: list[str] = []
+    for s in selection:
+        folder = cwd / s
+        if first and folder.is_dir() and any((cwd / f).resolve().is_relative_to(folder.resolve()) for f in first):
+            files = sorted(p for p in folder.rglob("*.py") if p.name.startswith("test_") or p.name.endswith("_test.py"))
+            out += [str(p.relative_to(cwd)) for p in files]
+        else:
+            out.append(s)
+    return out
+
+
 def run_one(mutant_id: str, selection: list[str], *, dtype: str = "float32", cwd: str | Path = ".",
             timeout: float = 600.0, stop_first: bool = True) -> dict[str, Any]:
     """Run ``selection`` once with ``mutant_id`` installed (no baseline, no record): ``{"id",
@@ -190,7 +205,7 @@ def run_mutation(
 
     def selection_of(mid: str) -> list[str]:
         first = list(by_target[applicable[mid]["target"]].first)
-        return first + [s for s in selection if s not in first]
+        return first + [s for s in _expanded(selection, first, cwd) if s not in first]
 
     done = {(r["id"], r["dtype"], tuple(r.get("selection", []))): r for r in record["runs"]}
     jobs_todo = [(m, d) for d in dtypes for m in ids if (m, d, tuple(selection_of(m))) not in done]

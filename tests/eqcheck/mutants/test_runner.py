@@ -82,3 +82,14 @@ def test_plan_and_record_errors_say_the_fix(tmp_path):
         load_record(bad)
     with pytest.raises(ValueError, match="test selection"):
         run_mutation([parse_plan("Doubler")], [], out=bad)
+
+
+def test_a_targets_own_tests_run_first_even_inside_a_selected_folder(tmp_path):
+    from eqcheck.mutants.runner import _expanded
+
+    for name in ("test_a.py", "test_b.py", "helper.py"):
+        (tmp_path / "suite" / name).parent.mkdir(exist_ok=True)
+        (tmp_path / "suite" / name).write_text("")
+    first = ["suite/test_b.py"]
+    assert _expanded(["suite", "-q"], first, tmp_path) == ["suite/test_a.py", "suite/test_b.py", "-q"]
+    assert _expanded(["suite"], [], tmp_path) == ["suite"]  # nothing to put first: left to pytest
