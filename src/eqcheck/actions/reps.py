@@ -6,7 +6,9 @@ trailing axes (row-major):
 
 .. math::  (g.x)_{..., i} = \\sum_j \\rho(g)_{ij}\\, x_{..., j}.
 
-``rho`` is either an eqcheck :class:`~eqcheck.representations.Representation` or an **emlp**
+``rho`` is an eqcheck :class:`~eqcheck.representations.Representation`, its text
+(``"O(3): 4x0e + 2x1o"``, :mod:`eqcheck.rep_parse`), an e3nn ``Irreps`` or an escnn
+``Representation`` (:mod:`eqcheck.interop`), or an **emlp**
 ``Rep`` bound to a group (``emlp.reps.V(emlp.groups.SO(3))``, ``954 * V``, ``V**2 + V``, ...),
 read directly: its matrix is ``rep.rho_dense(M)`` with ``M`` the group element's defining matrix,
 ``R(theta)`` for emlp ``SO(2)`` / ``O(2)``, 3x3 for ``SO(3)`` / ``O(3)``, and the ``k``-th power
@@ -164,6 +166,18 @@ def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _foreign(rep: Any) -> Any:
+    """An e3nn ``Irreps`` or escnn ``Representation`` as an eqcheck Representation (else unchanged)."""
+    from eqcheck.interop.e3nn import from_e3nn, is_e3nn_irreps
+    from eqcheck.interop.escnn import from_escnn, is_escnn_representation
+
+    if is_e3nn_irreps(rep):
+        return from_e3nn(rep)
+    if is_escnn_representation(rep):
+        return from_escnn(rep)
+    return rep
+
+
 def _x64():
     try:
         from jax.experimental import enable_x64
@@ -187,6 +201,12 @@ class RepAction(Action):
     always_exact = True
 
     def __init__(self, rep: Any, shape: Any = None, group: Group | None = None):
+        if isinstance(rep, str):  # "O(3): 4x0e + 2x1o", "C8: regular" (eqcheck.rep_parse)
+            from eqcheck.rep_parse import parse_rep
+
+            rep = parse_rep(rep)
+        elif type(rep).__module__.startswith("e3nn.") or type(rep).__module__.startswith("escnn."):
+            rep = _foreign(rep)
         if isinstance(rep, Representation):
             self.kind = "eqcheck"
             rep_group, dim, rep_name = rep.group, rep.dim, rep.name
