@@ -32,7 +32,10 @@ network works in O(1) units (``output_scale_mm``, 100 mm by default). An offset 
 break the identity: the tests check that the end-to-end check flags such a model.
 
 Per-layer blame: the stages are attributes (``model.encoder``, ``model.vector_map``, ...; in order in
-``model.stages``) and each declares ``in_type``/``out_type`` (escnn) or ``in_rep``/``out_rep``.
+``model.stages``) and each declares ``in_rep``/``out_rep`` (eqcheck representations, parsable
+text ``str(rep)``), or escnn ``in_type``/``out_type`` where the data are fields on the pixel grid
+(the encoder, the vector map's input). The chain of declarations is checked when the model is
+built, and data between stages are points as rows, ``(B, n, d)``, from the vector map on.
 
 dtype and device: ``model.to(device)`` and ``model.to(torch.float64)`` both work; the encoder holds
 private copies of its escnn tensors, so an in-place cast does not poison escnn's shared cache
@@ -46,7 +49,11 @@ import copy
 import torch
 from torch import nn
 
+from eqcheck.actions import ImageToMesh
+from eqcheck.groups import C
+from eqcheck.representations import Representation
 from eqhand.sizes import EqHandConfig, config_for
+from eqhand.stages.chain import check_chain
 from eqhand.stages.encoder import Encoder
 from eqhand.stages.frame import CameraFrame
 from eqhand.stages.vector_map import VectorMap
@@ -69,6 +76,11 @@ class EqHandModel(nn.Module):
       :class:`eqhand.stages.Projection3D` / :class:`eqhand.stages.Decoder` (``(B, v, 2) -> (B, k, 3)``
       and ``(B, k, 3) -> (B, out_points, 3)``, equivariant, declaring ``in_rep``/``out_rep``); by
       default they are built from ``config``.
+
+    A sequential container: at build time every link ``stage[i].out == stage[i+1].in`` is checked
+    on C_N through the embedding C_N -> SO(2) -> SO(3) (:mod:`eqhand.stages.chain`; a mismatch raises
+    :class:`eqhand.stages.chain.RepresentationMismatch`). The model declares ``in_type`` (the
+    image), ``out_rep`` (camera-frame points) and its end-to-end action :attr:`symmetry`.
     """
 
     def __init__(
@@ -85,25 +97,21 @@ class EqHandModel(nn.Module):
             config.encoder_fields, config.latent_fields, num_blocks=config.num_blocks,
             kernel_size=config.kernel_size, order=config.order,
         )
-        vector_map = VectorMap(encoder.out_type, config.vectors, pool=config.vector_pool)
+        vector_map = VectorMap.from_config(config)
+        # The EMLP stages import emlp (jax): only when they are built here, not for injected stand-ins.
         if projection is None:
             from eqhand.stages.projection import Projection3D
 
-            projection = Projection3D(
-                vector_map.out_vectors, config.projection_points,
-                hidden=config.projection_hidden, num_layers=config.projection_layers,
-            )
+            projection = Projection3D.from_config(config)
         if decoder is None:
             from eqhand.stages.decoder import Decoder
 
-            decoder = Decoder(
-                config.projection_points, config.out_points, hidden_vectors=config.decoder_hidden_vectors,
-                hidden_tensors=config.decoder_hidden_tensors, num_layers=config.decoder_layers,
-            )
-        camera_frame = CameraFrame(config.out_points, scale=config.output_scale_mm)
+            decoder = Decoder.from_config(config)
+        camera_frame = CameraFrame.from_config(config)
         self.stages = nn.ModuleDict(
             dict(encoder=encoder, vector_map=vector_map, projection=projection, decoder=decoder, camera_frame=camera_frame)
         )
+        check_chain(self.stages, C(config.order).element(index=1))
 
     # The stages by name (per-layer blame, parameter table).
     @property
@@ -131,13 +139,21 @@ class EqHandModel(nn.Module):
         """The encoder's input field type (3 trivial fields on Z^2): what the image is."""
         return self.encoder.in_type
 
+    @property
+    def out_rep(self) -> Representation:
+        """The camera frame's output representation (SO(3) on camera-frame points)."""
+        return self.camera_frame.out_rep
+
+    @property
+    def symmetry(self) -> ImageToMesh:
+        """The end-to-end action: C_N turns the image counter-clockwise and the mesh by ``Rz(-theta)``."""
+        return ImageToMesh(C(self.config.order))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(B, 3, H, W)`` images in [0, 1] -> ``(B, out_points, 3)`` camera-frame vertices in mm."""
-        latent = self.encoder(x)
-        vectors = self.vector_map(latent)
-        points = self.projection(vectors)
-        mesh = self.decoder(points)
-        return self.camera_frame(mesh)
+        """``(B, 3, H, W)`` images in [0, 1] -> ``(B, out_points, 3)`` camera-frame vertices in mm (the stages in order)."""
+        for stage in self.stages.values():
+            x = stage(x)
+        return x
 
     def export(self) -> nn.Module:
         """An inference copy (eval mode) whose encoder is escnn's plain-torch export; this model is unchanged."""

@@ -76,6 +76,11 @@ class EqHandConfig:
     out_points: int = 954
     output_scale_mm: float = 100.0
 
+    @property
+    def vector_count(self) -> int:
+        """The vector map's outputs: ``vectors``, or one per latent field and pooling when it is ``None``."""
+        return self.vectors if self.vectors is not None else len(self.vector_pool.split("+")) * self.latent_fields
+
 
 @dataclass(frozen=True)
 class BaselineConfig:

@@ -13,6 +13,9 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from eqcheck.groups import SO2, SO3
+from eqcheck.representations import irrep, trivial, vector
+
 
 class StandinProjection(nn.Module):
     def __init__(self, in_vectors: int, out_points: int) -> None:
@@ -21,6 +24,8 @@ class StandinProjection(nn.Module):
         self.gate = nn.Linear(in_vectors, out_points)
         self.depth = nn.Linear(in_vectors, out_points)
         self.in_vectors, self.out_points = in_vectors, out_points
+        self.in_rep = in_vectors * irrep(SO2(), 1)
+        self.out_rep = out_points * (irrep(SO2(), 1) + trivial(SO2()))
 
     def forward(self, v: torch.Tensor) -> torch.Tensor:
         norms = v.norm(dim=-1)
@@ -34,6 +39,7 @@ class StandinDecoder(nn.Module):
         super().__init__()
         self.mix = nn.Parameter(torch.randn(out_points, in_points) / in_points**0.5)
         self.gate = nn.Linear(in_points, out_points)
+        self.in_rep, self.out_rep = in_points * vector(SO3()), out_points * vector(SO3())
 
     def forward(self, p: torch.Tensor) -> torch.Tensor:
         y = torch.einsum("nk,bki->bni", self.mix, p)

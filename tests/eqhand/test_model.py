@@ -96,9 +96,9 @@ def test_stages_declare_representations_that_chain(model):
     assert list(model.stages) == ["encoder", "vector_map", "projection", "decoder", "camera_frame"]
     e, v, p, d, f = (model.stages[k] for k in model.stages)
     assert e.out_type == v.in_type
-    assert v.out_rep.size() == p.in_rep.size() == 2 * v.out_vectors
-    assert p.out_rep.size() == d.in_rep.size() == 3 * model.config.projection_points
-    assert d.out_rep.size() == f.in_rep.size() == 3 * 954 == f.out_rep.dim
+    assert v.out_rep.dim == p.in_rep.dim == 2 * v.out_vectors
+    assert p.out_rep.dim == d.in_rep.dim == 3 * model.config.projection_points
+    assert d.out_rep.dim == f.in_rep.dim == 3 * 954 == f.out_rep.dim
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])

@@ -26,11 +26,12 @@ coordinates), because rotations act about the origin.
 
 The authors' configuration is ``Decoder(318, 954, 318, 10, num_layers=2)``
 (``EMLP(318 V -> 954 V, SO(3), ch=318 V + 10 V^2, num_layers=2)``: two gated blocks and the final
-linear map, which may be the "three layers" of the paper's section 3.6). This project's default is
-three gated blocks (``num_layers=3``).
+linear map, which may be the "three layers" of the paper's section 3.6), also this class's default
+and :class:`eqhand.sizes.EqHandConfig`'s.
 
-``in_rep = in_points * V`` and ``out_rep = out_points * V`` (emlp reps over SO(3) on the flattened
-trailing axes) are declared for eqcheck.
+``in_rep = in_points * vector`` and ``out_rep = out_points * vector`` (eqcheck representations of
+SO(3) on the flattened trailing axes; the EMLP is built from emlp's ``in_points * V`` and
+``out_points * V``) are declared for eqcheck.
 
 Example::
 
@@ -45,6 +46,10 @@ import torch
 from emlp.groups import SO
 from emlp.reps import V
 from torch import nn
+
+from eqcheck.groups import SO3
+from eqcheck.representations import Representation, vector
+from eqhand.sizes import EqHandConfig
 
 from eqhand.nn import EMLP, TensorLayout
 from eqhand.nn._checks import check_points
@@ -67,7 +72,7 @@ class Decoder(nn.Module):
     - ``out_points``: number of output vertices (954 for the hand mesh).
     - ``hidden_vectors``: ``V`` copies per hidden layer (paper: 318).
     - ``hidden_tensors``: ``V (x) V`` copies per hidden layer (paper: 10).
-    - ``num_layers``: gated EMLP blocks before the final linear map (authors' code: 2; default 3).
+    - ``num_layers``: gated EMLP blocks before the final linear map (authors' code and default: 2).
     """
 
     def __init__(
@@ -76,7 +81,7 @@ class Decoder(nn.Module):
         out_points: int = 954,
         hidden_vectors: int = 318,
         hidden_tensors: int = 10,
-        num_layers: int = 3,
+        num_layers: int = 2,
     ) -> None:
         super().__init__()
         self.in_points = _int_at_least("in_points", in_points, 1)
@@ -86,14 +91,21 @@ class Decoder(nn.Module):
         self.num_layers = _int_at_least("num_layers", num_layers, 0)
         group = SO(3)
         self.group = group
-        self.in_rep = (in_points * V)(group)
-        self.out_rep = (out_points * V)(group)
+        # declared in eqcheck's vocabulary; the EMLP is built from the same reps in emlp's
+        self.in_rep: Representation = in_points * vector(SO3())
+        self.out_rep: Representation = out_points * vector(SO3())
         self.emlp = EMLP(
-            self.in_rep,
-            self.out_rep,
+            (in_points * V)(group),
+            (out_points * V)(group),
             hidden=TensorLayout(group, {1: hidden_vectors, 2: hidden_tensors}),
             num_layers=num_layers,
         )
+
+    @classmethod
+    def from_config(cls, config: EqHandConfig) -> "Decoder":
+        """The decoder of :class:`eqhand.sizes.EqHandConfig` ``config`` (its sizes alone)."""
+        return cls(config.projection_points, config.out_points, hidden_vectors=config.decoder_hidden_vectors,
+                   hidden_tensors=config.decoder_hidden_tensors, num_layers=config.decoder_layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, in_points, 3)`` -> ``(B, out_points, 3)``."""

@@ -13,9 +13,8 @@ with ``s`` the output scale (millimetres per model unit). For a rotation about t
 ``P Rz(theta) P = Rz(-theta)``: the C_N element of angle theta, which acts by ``Rz(theta)`` in the
 math frame, acts by ``Rz(-theta)`` on camera-frame points, the renderer's law.
 
-Shapes: ``(..., n, 3) -> (..., n, 3)``. ``in_rep`` is emlp ``n * V(SO(3))`` (math frame);
-``out_rep`` is the conjugated representation ``g -> I_n kron P R(g) P`` as an eqcheck
-Representation (emlp has no name for a change of basis).
+Shapes: ``(..., n, 3) -> (..., n, 3)``. ``in_rep`` is eqcheck ``n * vector`` of SO(3) (math
+frame); ``out_rep`` is the conjugated representation ``g -> I_n kron P R(g) P``.
 
 Example::
 
@@ -30,6 +29,10 @@ from __future__ import annotations
 import functools
 
 import torch
+
+from eqcheck.groups import SO3
+from eqcheck.representations import Representation, vector
+from eqhand.sizes import EqHandConfig
 
 __all__ = ["CameraFrame", "P"]
 
@@ -58,6 +61,11 @@ class CameraFrame(torch.nn.Module):
         self.scale = float(scale)
         self.register_buffer("signs", torch.tensor([1.0, -1.0, -1.0]), persistent=False)
 
+    @classmethod
+    def from_config(cls, config: EqHandConfig) -> "CameraFrame":
+        """The camera frame of :class:`eqhand.sizes.EqHandConfig` ``config``: its points and scale."""
+        return cls(config.out_points, scale=config.output_scale_mm)
+
     def forward(self, v: torch.Tensor) -> torch.Tensor:
         """``(..., num_points, 3)`` math frame -> ``(..., num_points, 3)`` camera frame, times ``scale``."""
         if not isinstance(v, torch.Tensor) or v.dim() < 2 or tuple(v.shape[-2:]) != (self.num_points, 3):
@@ -66,19 +74,13 @@ class CameraFrame(torch.nn.Module):
         return v * (self.signs.to(v.dtype) * self.scale)
 
     @functools.cached_property
-    def in_rep(self):
-        """emlp ``num_points * V(SO(3))``: math-frame points, flattened to ``(..., 3 * num_points)``."""
-        from emlp.groups import SO
-        from emlp.reps import V
-
-        return self.num_points * V(SO(3))
+    def in_rep(self) -> Representation:
+        """eqcheck ``num_points * vector`` of SO(3): math-frame points ``(..., num_points, 3)``."""
+        return self.num_points * vector(SO3())
 
     @functools.cached_property
-    def out_rep(self):
+    def out_rep(self) -> Representation:
         """eqcheck Representation of SO(3): ``g -> I_n kron (P R(g) P)`` (camera-frame points)."""
-        from eqcheck.groups import SO3
-        from eqcheck.representations import Representation
-
         n = self.num_points
 
         def matrix(g) -> torch.Tensor:

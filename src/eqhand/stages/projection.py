@@ -18,9 +18,10 @@ carry biases: in the scalar (``z``) outputs and in the gates, not in the ``(x, y
 The authors' configuration is ``Projection3D(256, 318, hidden=512, num_layers=2)``, i.e.
 ``EMLP(256 V -> 318 V + 318 scalars, SO(2), ch=512 V, num_layers=2)``.
 
-Shapes: ``(B, in_vectors, 2) -> (B, out_points, 3)``. ``in_rep = in_vectors * V`` and
-``out_rep = out_points * (V + Scalar)`` (emlp reps over SO(2), on the flattened trailing axes;
-``out_rep`` interleaves ``(x, y, z)`` per point, which is emlp's order for that rep).
+Shapes: ``(B, in_vectors, 2) -> (B, out_points, 3)``. ``in_rep = in_vectors * irrep(1)`` and
+``out_rep = out_points * (irrep(1) + trivial)`` (eqcheck representations of SO(2), on the
+flattened trailing axes; ``out_rep`` interleaves ``(x, y, z)`` per point, which is also emlp's
+order for ``out_points * (V + Scalar)``, the reps the EMLP is built from).
 
 Example::
 
@@ -33,8 +34,12 @@ from __future__ import annotations
 
 import torch
 from emlp.groups import SO
-from emlp.reps import Scalar, V
+from emlp.reps import V
 from torch import nn
+
+from eqcheck.groups import SO2
+from eqcheck.representations import Representation, irrep, trivial
+from eqhand.sizes import EqHandConfig
 
 from eqhand.nn import EMLP, TensorLayout
 from eqhand.nn._checks import check_points
@@ -67,14 +72,21 @@ class Projection3D(nn.Module):
         self.num_layers = _positive_int("num_layers", num_layers, minimum=0)
         group = SO(2)
         self.group = group
-        self.in_rep = (in_vectors * V)(group)
-        self.out_rep = (out_points * (V + Scalar))(group)
+        # declared in eqcheck's vocabulary; the EMLP is built from the same reps in emlp's
+        self.in_rep: Representation = in_vectors * irrep(SO2(), 1)
+        self.out_rep: Representation = out_points * (irrep(SO2(), 1) + trivial(SO2()))
         self.emlp = EMLP(
-            self.in_rep,
+            (in_vectors * V)(group),
             TensorLayout(group, {0: out_points, 1: out_points}),
             hidden=TensorLayout(group, {1: hidden}),
             num_layers=num_layers,
         )
+
+    @classmethod
+    def from_config(cls, config: EqHandConfig) -> "Projection3D":
+        """The projection of :class:`eqhand.sizes.EqHandConfig` ``config`` (its sizes alone)."""
+        return cls(config.vector_count, config.projection_points, hidden=config.projection_hidden,
+                   num_layers=config.projection_layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, in_vectors, 2)`` -> ``(B, out_points, 3)``."""

@@ -35,8 +35,8 @@ rotating each group slice back with nearest interpolation: its output order then
 pixel permutation, and it is exact only at multiples of 90 degrees. Pooling avoids both.
 
 Shapes: input a ``GeometricTensor`` of ``in_type`` or a tensor ``(B, in_type.size, n, n)``;
-output ``(B, out_vectors, 2)`` (x right, y up). ``in_type`` (escnn ``FieldType``) and ``out_rep``
-(emlp ``out_vectors * V(SO(2))``) are declared for eqcheck.
+output ``(B, out_vectors, 2)`` (x right, y up). ``in_type`` (escnn ``FieldType``: fields on the grid)
+and ``out_rep`` (eqcheck ``out_vectors * irrep(1)`` of SO(2)) are declared for eqcheck.
 
 Example::
 
@@ -55,12 +55,23 @@ from typing import Literal
 
 import numpy as np
 import torch
+from escnn import gspaces
 from escnn import nn as enn
 
-__all__ = ["VectorMap", "rho1_basis"]
+from eqcheck.groups import SO2
+from eqcheck.representations import Representation, irrep
+from eqhand.sizes import EqHandConfig
+
+__all__ = ["VectorMap", "latent_type", "rho1_basis"]
 
 Pool = Literal["mean", "max", "mean+max"]
 _POOLS = {"mean": ("mean",), "max": ("max",), "mean+max": ("mean", "max")}
+
+
+def latent_type(order: int, fields: int) -> enn.FieldType:
+    """``fields`` regular fields of C_order on the grid: the encoder's latent, this map's input."""
+    gspace = gspaces.rot2dOnR2(N=order)
+    return enn.FieldType(gspace, fields * [gspace.regular_repr])
 
 
 def rho1_basis(field_type: enn.FieldType) -> list[np.ndarray]:
@@ -179,13 +190,15 @@ class VectorMap(torch.nn.Module):
         else:
             self.register_buffer("coefficients", init)
 
-    @functools.cached_property
-    def out_rep(self):
-        """emlp ``out_vectors * V(SO(2))``: the output, flattened to ``(B, 2 * out_vectors)``."""
-        from emlp.groups import SO
-        from emlp.reps import V
+    @classmethod
+    def from_config(cls, config: EqHandConfig) -> "VectorMap":
+        """The vector map of :class:`eqhand.sizes.EqHandConfig` ``config`` (its sizes alone)."""
+        return cls(latent_type(config.order, config.latent_fields), config.vectors, pool=config.vector_pool)
 
-        return self.out_vectors * V(SO(2))
+    @functools.cached_property
+    def out_rep(self) -> Representation:
+        """eqcheck ``out_vectors * irrep(1)`` of SO(2) (``"SO(2): 4*irrep(1)"``): the output ``(B, out_vectors, 2)``."""
+        return self.out_vectors * irrep(SO2(), 1)
 
     def _apply(self, fn, recurse=True):
         # Keep the solved basis in float64 through .float() / .half() (device moves still apply).

@@ -80,7 +80,7 @@ def test_negative_controls_are_detected():
 def test_shapes_and_errors():
     proj = Projection3D(5, 7, hidden=6)
     assert proj(torch.randn(2, 5, 2)).shape == (2, 7, 3)
-    assert proj.in_rep.size() == 10 and proj.out_rep.size() == 21
+    assert proj.in_rep.dim == 10 and proj.out_rep.dim == 21
     with pytest.raises(ValueError, match=r"Projection3D expected an input of shape \(B, 5, 2\), got \(8, 4, 2\)"):
         proj(torch.randn(8, 4, 2))
     with pytest.raises(ValueError, match=r"add a batch axis"):

@@ -66,7 +66,7 @@ def test_matches_escnn_transform_at_c4_elements():
 
 def test_out_rep_is_escnns_irrep1_and_acts_like_the_output():
     vm = VectorMap(REGULAR, out_vectors=4)
-    assert vm.out_rep.size() == 8 and vm.in_type == REGULAR
+    assert vm.out_rep.dim == 8 and vm.in_type == REGULAR
     action = RepAction(vm.out_rep, shape=(4, 2), group=G)
     x = torch.randn(2, REGULAR.size, 2, 2, dtype=torch.float64)
     vm = vm.double()
