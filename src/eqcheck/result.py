@@ -311,6 +311,7 @@ class CheckResult:
                 "rel_max": _num(w.rel_max),
                 "rel_norm": _num(w.rel_norm),
                 "worst_index": w.worst_index,
+                "field": w.worst_field,
                 "status": w.status,
             },
             "exact": self.summary(True),
