@@ -37,6 +37,7 @@ from eqhand import checkpoint as ckpt_io
 from eqhand.checkpoint import atomic_write_text
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
+from eqhand.registry import MODEL_NAMES
 
 __all__ = [
     "MODELS",
@@ -50,7 +51,7 @@ __all__ = [
     "training_curves",
 ]
 
-MODELS = ("emlp", "mlp", "gnn")
+MODELS = MODEL_NAMES
 LABELS = {"emlp": "EMLP", "mlp": "MLP", "gnn": "GNN"}
 
 #: The paper's numbers (quoted, real-world data of Ge et al. 2019; not measurements of this project).

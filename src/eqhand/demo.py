@@ -28,6 +28,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from eqhand.registry import MODEL_NAMES
+
 __all__ = ["main", "run_demo"]
 
 #: The demo's own time budget (``make demo``'s 15 minutes less about 3 for ``make setup`` on a fresh
@@ -228,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--budget-min", type=float, default=DEFAULT_BUDGET_S / 60,
                    help="time budget in minutes; the GNN is skipped when it would not fit (default 12: "
                         "make demo's 15 less the set-up)")
-    p.add_argument("--models", nargs="+", choices=("emlp", "mlp", "gnn"),
+    p.add_argument("--models", nargs="+", choices=MODEL_NAMES,
                    help="models to train (default emlp, mlp, and gnn if the budget allows)")
     p.add_argument("--epochs", type=int, help="override the cpu preset's epochs")
     p.add_argument("--n-train", type=int, help="training samples to generate (default: the data command's)")
