@@ -15,7 +15,7 @@ STAMP  := $(VENV)/.stack-installed
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PYTHONHASHSEED := 0
 
-.PHONY: setup verify test properties demo bench report clean mutants
+.PHONY: setup verify test properties demo bench report clean fuzz mutants
 
 $(STAMP): requirements/stack.txt pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -42,6 +42,10 @@ properties: setup
 
 demo: setup
 	$(BIN)/python -m eqhand.demo
+
+# The loaders' fuzz tests at the thorough profile (make verify runs them at the fast one).
+fuzz: setup
+	EQHAND_FUZZ=thorough $(BIN)/python -m pytest -p no:cacheprovider --eqcheck-no-report tests/fuzz
 
 bench: setup
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only --benchmark-columns=min,mean,median,rounds -p no:cacheprovider
