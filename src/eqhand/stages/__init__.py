@@ -9,6 +9,8 @@
 ``Projection3D`` and ``Decoder`` are imported on first use (they import emlp).
 """
 
+import importlib
+
 from eqhand.stages.encoder import Encoder
 from eqhand.stages.frame import CameraFrame
 from eqhand.stages.vector_map import VectorMap
@@ -19,9 +21,8 @@ _LAZY = {"Projection3D": "eqhand.stages.projection", "Decoder": "eqhand.stages.d
 
 
 def __getattr__(name: str):
+    # Projection3D and Decoder import emlp (jax): loaded on first use, not with the package.
     if name in _LAZY:
-        import importlib
-
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value
