@@ -11,7 +11,9 @@ trailing axes (row-major):
 ``Representation`` (:mod:`eqcheck.interop`), or an **emlp**
 ``Rep`` bound to a group (``emlp.reps.V(emlp.groups.SO(3))``, ``954 * V``, ``V**2 + V``, ...),
 read directly: its matrix is ``rep.rho_dense(M)`` with ``M`` the group element's defining matrix,
-``R(theta)`` for emlp ``SO(2)`` / ``O(2)``, 3x3 for ``SO(3)`` / ``O(3)``, and the ``k``-th power
+``R(theta)`` for emlp ``SO(2)``, 3x3 for ``SO(3)``, ``R(theta) F^f`` / ``s R`` for ``O(2)`` / ``O(3)``
+(eqcheck's ``O2()`` / ``O3()``, reflections and the inversion included), the permutation matrix for
+``S(n)``, and the ``k``-th power
 of emlp's cyclic shift for ``Z(n)``. Elements of C_N and SO(2) reach SO(3) reps through the
 canonical embedding ``theta -> Rz(theta)``. emlp's ``SO(2)`` Lie algebra generator is
 ``[[0, -1], [1, 0]]``, so ``expm(theta A) = R(theta)``: the same counter-clockwise matrices.
@@ -79,13 +81,19 @@ def emlp_group_of(rep: Any) -> Any | None:
 
 
 def _eqcheck_group_of_emlp(G: Any) -> Group:
+    from eqcheck.groups import O2, O3, S
+
     kind, args = type(G).__name__, tuple(getattr(G, "args", ()))
-    if kind in ("SO", "O") and args in ((2,), (3,)):
+    if kind == "SO" and args in ((2,), (3,)):
         return SO2() if args == (2,) else SO3()
+    if kind == "O" and args in ((2,), (3,)):  # with reflections: rho(M) at the element's orthogonal matrix
+        return O2() if args == (2,) else O3()
+    if kind == "S" and len(args) == 1:  # emlp's V of S(n) is the permutation matrix
+        return S(int(args[0]))
     if kind == "Z" and len(args) == 1:
         return C(int(args[0]))
     raise InvalidArgument(
-        f"RepAction reads emlp reps of SO(2), O(2), SO(3), O(3) (rotations only) and Z(n); got a rep of "
+        f"RepAction reads emlp reps of SO(2), O(2), SO(3), O(3), S(n) and Z(n); got a rep of "
         f"{G}. Wrap other groups in an eqcheck Representation instead"
     )
 

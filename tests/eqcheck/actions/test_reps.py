@@ -159,3 +159,30 @@ def test_large_sums_are_cross_checked_part_by_part(monkeypatch):
     act = RepAction((954 * V)(emlp_groups.SO(3)))
     with pytest.raises(EqcheckError, match="disagrees with emlp's rho_dense"):
         act.matrix(SO3().element(degrees=30, axis=(1, 1, 0)))
+
+
+def test_emlp_reflection_and_permutation_groups():
+    """emlp O(3) reps are evaluated at O(3) elements, inversion included: an SO(3)-equivariant map
+    built from the Levi-Civita tensor (a cross product) passes under SO(3) and fails under O(3)."""
+    import emlp.groups as eg
+    from emlp.reps import V
+    from jax.experimental import enable_x64
+
+    from eqcheck import check_equivariance
+    from eqcheck.groups import O3, S
+    from eqcheck.interop.emlp import eqcheck_group_of
+
+    assert eqcheck_group_of(eg.O(3)) == O3() and eqcheck_group_of(eg.S(4)) == S(4)
+    p = S(4).element(perm=(1, 2, 0, 3))
+    assert torch.equal(RepAction(V(eg.S(4))).matrix(p), p.matrix)
+    with enable_x64():
+        basis = np.asarray(((V**2)(eg.SO(3)) >> V(eg.SO(3))).equivariant_basis(), dtype=np.float64)
+    weight = torch.from_numpy(basis[:, 0].reshape(3, 9).copy())
+    f = torch.nn.Linear(9, 3, bias=False).double()
+    with torch.no_grad():
+        f.weight.copy_(weight)
+    x = torch.randn(4, 9, dtype=torch.float64)
+    ok = check_equivariance(f, x, RepAction((V**2)(eg.SO(3))), RepAction(V(eg.SO(3))))
+    bad = check_equivariance(f, x, RepAction((V**2)(eg.O(3))), RepAction(V(eg.O(3))), expected="failed")
+    assert ok.passed and bad.status == "failed"
+    assert all(g.parity < 0 for g, e in zip(bad.group_elements, bad.elements) if not e.passed)
