@@ -186,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-overlay", action="store_true", help="do not write the overlay PNG")
     p.add_argument("--device", help="torch device: cpu, cuda or cuda:N (default cuda when present, else cpu)")
     p.add_argument("--batch-size", type=int, default=8, help="images per forward pass (default 8)")
+    p.add_argument("--hand", choices=("right", "left"), default="right",
+                   help="which hand the images show (default right); left hands are predicted as mirrored right "
+                        "hands and mirrored back")
     p.add_argument("--max-pixels", type=int, default=None,
                    help="refuse images with more pixels than this (default 64 megapixels, e.g. 8000x8000)")
     p.add_argument("--force", action="store_true",
@@ -290,7 +293,8 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     _at_least(args.max_pixels, 1, "--max-pixels")
     device = parse_device(args.device) if args.device else None
     predict_files(args.checkpoint, args.images, args.out, formats=args.formats, with_overlay=not args.no_overlay,
-                  device=device, max_pixels=args.max_pixels, batch_size=args.batch_size, force=args.force)
+                  device=device, max_pixels=args.max_pixels, batch_size=args.batch_size, force=args.force,
+                  hand=args.hand)
     return 0
 
 

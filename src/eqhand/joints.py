@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["JointRegressor", "adapt_regressor", "default_regressor", "fit_regressor", "regressor_residual_mm",
-           "FORMAT"]
+__all__ = ["JointRegressor", "adapt_regressor", "default_regressor", "fit_regressor", "regressor_for_checkpoint",
+           "regressor_residual_mm", "FORMAT"]
 
 FORMAT = "eqhand-joint-regressor/1"
 _SUM_WEIGHT = 10.0
@@ -179,3 +179,14 @@ def adapt_regressor(vertices, joints, topology_hash: str, holdout: float = 0.15,
     except ValueError:  # no template of that size
         pass
     return reg, out
+
+
+def regressor_for_checkpoint(checkpoint: Mapping[str, Any], n_vertices: int = 954) -> JointRegressor:
+    """The regressor saved with a model (``extra["joint_regressor"]``), else :func:`default_regressor`.
+
+    A regressor whose topology hash is not the checkpoint's is refused (``ValueError``).
+    """
+    saved = (checkpoint.get("extra") or {}).get("joint_regressor")
+    reg = JointRegressor.from_dict(saved) if saved is not None else default_regressor(n_vertices)
+    reg.check(topology_hash=checkpoint.get("topology_hash", reg.topology_hash), n_vertices=n_vertices)
+    return reg

@@ -13,12 +13,22 @@ the model predicts a root-relative mesh and no camera, the overlay places the me
 the optical axis at the training data's mean depth with its mean focal length (both stored in the
 checkpoint): it shows shape and in-plane orientation, not the absolute position. Rotating the input
 by 90 degrees rotates the overlay with it (the overlay camera is centred).
+
+**Joints and handedness.** ``STEM_joints.json`` holds the 21 joints (mm, the mesh's frame, order
+of :mod:`eqhand.hand.skeleton`) regressed from the mesh by the regressor saved with the model
+(:func:`eqhand.joints.regressor_for_checkpoint`), their pixel positions on the overlay, and the
+hand. The model is a right-hand model: for ``hand="left"`` (``--hand left``) the image is flipped,
+predicted, and the mesh mirrored back (:func:`eqhand.hand.handedness.predict_hand`), so a
+mirrored photo with the other hand flag gives the mirrored mesh exactly. The overlay draws the
+skeleton over the mesh.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,14 +36,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from eqhand.checkpoint import temp_file
+from eqhand.checkpoint import atomic_write_text, temp_file
+from eqhand.hand.handedness import HAND_NAMES, predict_hand
+from eqhand.hand.skeleton import BONES, JOINT_NAMES
+from eqhand.joints import regressor_for_checkpoint
 from eqhand.data.resize import block_average_uint8
 from eqhand.inference import load_predictor
 from eqhand.errors import EqhandError, ResourceLimitError
 from eqhand.outputs import OutputFolder
-from eqhand.render.overlay import MAX_OVERLAY_PX, overlay_image, overlay_size
+from eqhand.render.overlay import DEFAULT_CAMERA, MAX_OVERLAY_PX, overlay_image, overlay_size
 
-__all__ = ["NotAnImage", "DEFAULT_MAX_PIXELS", "check_image_header", "read_square", "load_image", "overlay", "export_mesh", "predict_files", "MESH_FORMATS"]
+__all__ = ["NotAnImage", "DEFAULT_MAX_PIXELS", "check_image_header", "read_square", "load_image", "overlay", "draw_joints", "export_mesh", "predict_files", "MESH_FORMATS"]
 
 MESH_FORMATS = ("ply", "obj", "glb")
 
@@ -85,8 +98,10 @@ def check_image_header(path: str | os.PathLike, max_pixels: int | None = None) -
         raise NotAnImage(f"{path} is a directory; give image files (PNG, JPEG, BMP, TIFF, WebP, GIF)")
     limit = DEFAULT_MAX_PIXELS if max_pixels is None else int(max_pixels)
     try:
-        with Image.open(path) as opened:
-            w, h = opened.size
+        with warnings.catch_warnings():  # read_square reports Pillow's warnings as notices
+            warnings.simplefilter("ignore")
+            with Image.open(path) as opened:
+                w, h = opened.size
     except Image.DecompressionBombError as exc:
         raise ResourceLimitError(f"{path}: {exc}", fix="shrink the image") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError) as exc:
@@ -107,7 +122,8 @@ def read_square(path: str | os.PathLike, max_pixels: int | None = None) -> tuple
     check_image_header(path, max_pixels)
     notices: list[str] = []
     try:
-        with Image.open(path) as opened:
+        with warnings.catch_warnings(record=True) as warned, Image.open(path) as opened:
+            warnings.simplefilter("always")  # e.g. "Corrupt EXIF data": a notice, not a crash
             if opened.format == "PNG" and opened.mode in ("RGB", "RGBA") and any(
                     ";16" in str(t.args) for t in opened.tile if t.args):
                 notices.append(f"{opened.mode} PNG with 16 bits per channel: read at 8 bits per channel")
@@ -123,6 +139,7 @@ def read_square(path: str | os.PathLike, max_pixels: int | None = None) -> tuple
             f"{path} is not an image file Pillow can read ({type(exc).__name__}: {exc}); give a PNG, JPEG, BMP, "
             f"TIFF, WebP or GIF image"
         ) from None
+    notices.extend(f"Pillow: {w.message}" for w in warned if not issubclass(w.category, DeprecationWarning))
     if frames > 1:
         notices.append(f"{frames} frames: using the first")
     if orientation not in (None, 1):
@@ -178,6 +195,32 @@ def overlay(image: Any, vertices: torch.Tensor | np.ndarray, faces: torch.Tensor
     return Image.fromarray(arr, mode="RGB")
 
 
+def overlay_pixels(points: np.ndarray, vertices: np.ndarray, side: int, camera: dict[str, float] | None) -> np.ndarray:
+    """``(u, v)`` of ``points (n, 3)`` in the overlay of ``side`` pixels (its camera: the mesh centroid
+    on the optical axis at ``centroid_depth_mm``, ``f = fx_over_width * side``, centred)."""
+    cam = {**DEFAULT_CAMERA, **(camera or {})}
+    p = np.asarray(points, np.float64) - np.asarray(vertices, np.float64).mean(0)
+    p[:, 2] += float(cam["centroid_depth_mm"])
+    f, c = float(cam["fx_over_width"]) * side, (side - 1) / 2.0
+    return np.stack([f * p[:, 0] / p[:, 2] + c, f * p[:, 1] / p[:, 2] + c], axis=1)
+
+
+def draw_joints(image: Any, uv: np.ndarray) -> Any:
+    """The 20 bones and 21 joints at ``uv (21, 2)`` drawn on a PIL image (a copy)."""
+    from PIL import ImageDraw
+
+    img = image.copy()
+    d = ImageDraw.Draw(img)
+    w = max(1, img.size[0] // 200)
+    colours = [(255, 255, 255), (255, 80, 80), (255, 200, 0), (60, 220, 60), (0, 180, 255), (200, 90, 255)]
+    for a, b in BONES:
+        d.line([tuple(uv[a]), tuple(uv[b])], fill=colours[1 + (b - 1) // 4], width=w)
+    for k, (u, v) in enumerate(uv):
+        r = 2 * w
+        d.ellipse([u - r, v - r, u + r, v + r], fill=colours[0 if k == 0 else 1 + (k - 1) // 4])
+    return img
+
+
 def export_mesh(vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.ndarray, path: str | os.PathLike) -> Path:
     """Write the mesh with trimesh (format from the suffix: .ply, .obj, .glb), atomically."""
     import trimesh
@@ -212,7 +255,8 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
                   formats: Iterable[str] = MESH_FORMATS, with_overlay: bool = True, device: str | None = None,
                   model_fn: Callable | None = None, topology_hash: str | None = None,
                   faces: torch.Tensor | None = None, log: Callable[[str], None] = print,
-                  max_pixels: int | None = None, batch_size: int = 8, force: bool = False) -> list[dict[str, Any]]:
+                  max_pixels: int | None = None, batch_size: int = 8, force: bool = False,
+                  hand: str = "right") -> list[dict[str, Any]]:
     """Predict a mesh for each image; returns one record per image (paths written, notices).
 
     All images are checked first (decoded, then kept only at the model's size), so a non-image, an
@@ -228,12 +272,15 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
         raise ValueError("eqhand predict: give at least one image file")
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    if hand not in HAND_NAMES:
+        raise ValueError(f"hand must be one of {HAND_NAMES} (which hand the images show), got {hand!r}")
     folder = OutputFolder(out_dir, "predict", force=force)  # a bad -o fails before the model is loaded
     for p in images:  # so do a missing file, a non-image and one over the pixel limit (header only)
         check_image_header(p, max_pixels)
     used: set[str] = set()
     stems = [_unique_stem(Path(p), used) for p in images]
     folder.claim([f"{st}.{fmt}" for st in stems for fmt in formats]  # and a file eqhand did not write
+                 + [f"{st}_joints.json" for st in stems]
                  + ([f"{st}_overlay.png" for st in stems] if with_overlay else []))
     predictor = load_predictor(checkpoint, device=device, model_fn=model_fn, topology_hash=topology_hash, faces=faces)
     model, faces, size, camera = predictor.model, predictor.faces, predictor.image_size, predictor.camera
@@ -244,9 +291,18 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
     for start in range(0, len(loaded), batch_size):
         batch = loaded[start:start + batch_size]
         with torch.no_grad():
-            predicted = model(torch.stack([t for _, t, _ in batch]).to(dev)).float().cpu()
+            predicted = predict_hand(model, torch.stack([t for _, t, _ in batch]).to(dev), hand == "left").float().cpu()
+        try:
+            reg = regressor_for_checkpoint(predictor.checkpoint, int(predicted.shape[1]))
+        except ValueError as exc:  # a mesh of another topology: no joint regressor for it
+            reg = None
+            if start == 0:
+                log(f"note: no joints written ({exc})")
         for (path, _, notices), stem, verts in zip(batch, stems[start:start + batch_size], predicted):
-            records.append(_write_outputs(path, notices, stem, verts, out, formats, faces, camera, with_overlay, log))
+            joints = None if reg is None else {"hand": hand, "joints": reg(verts.double()).numpy(),
+                                               "regressor": reg.source}
+            records.append(_write_outputs(path, notices, stem, verts, out, formats, faces, camera, with_overlay, log,
+                                          joints))
     if camera is None and with_overlay:
         log("note: the checkpoint records no camera statistics; the overlay used a default camera")
     return records
@@ -258,7 +314,8 @@ def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None) -
 
 
 def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tensor, out: Path, formats: list[str],
-                   faces: Any, camera: dict | None, with_overlay: bool, log: Callable[[str], None]) -> dict[str, Any]:
+                   faces: Any, camera: dict | None, with_overlay: bool, log: Callable[[str], None],
+                   joints: dict[str, Any] | None = None) -> dict[str, Any]:
     """The meshes and the overlay of one image (its square re-read, at most 1024 px a side)."""
     for n in notices:
         log(f"{path}: {n}")
@@ -267,6 +324,9 @@ def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tenso
         rec["meshes"].append(str(export_mesh(verts, faces, out / f"{stem}.{fmt}")))
     if with_overlay:
         img = overlay(read_square(path, max_pixels=2**62)[0], verts, faces, camera)  # checked in the first pass
+        if joints is not None:
+            joints["overlay_uv"] = overlay_pixels(joints["joints"], verts.numpy(), img.size[0], camera)
+            img = draw_joints(img, joints["overlay_uv"])
         p = out / f"{stem}_overlay.png"
         fd, tmp = temp_file(prefix=f".{p.name}.", suffix=".tmp", dir=out)
         os.close(fd)
@@ -274,6 +334,17 @@ def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tenso
         os.replace(tmp, p)
         rec["overlay"] = str(p)
     rec["vertices_shape"] = list(verts.shape)
+    if joints is not None:
+        doc = {"image": str(path), "hand": joints["hand"], "units": "mm",
+               "frame": "camera axes (x right, y down, z forward), root-relative like the mesh",
+               "joint_names": list(JOINT_NAMES), "joints3d": np.round(joints["joints"], 4).tolist(),
+               "regressor": joints["regressor"]}
+        if "overlay_uv" in joints:
+            doc["overlay_uv_px"] = np.round(joints["overlay_uv"], 3).tolist()
+        p = out / f"{stem}_joints.json"
+        atomic_write_text(p, json.dumps(doc, indent=1) + "\n")
+        rec["joints"] = str(p)
+        rec["hand"] = joints["hand"]
     log(f"{path}: wrote {', '.join(Path(m).name for m in rec['meshes'])}"
         + (f" and {Path(rec['overlay']).name}" if with_overlay else ""))
     return rec

@@ -260,7 +260,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
         start_epoch, global_step, history, best = 0, 0, [], {}
         extra = {"camera": _camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
-        if regressor is not None:
+        if regressor is not None and regressor.topology_hash == topology_hash:
             extra["joint_regressor"] = regressor.to_dict()
         if init_checkpoint is not None and not (resume and latest.exists()):
             init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
