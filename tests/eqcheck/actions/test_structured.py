@@ -9,6 +9,7 @@ import json
 
 import pytest
 import torch
+from hypothesis import given
 from torch import nn
 
 from eqcheck import (
@@ -23,6 +24,7 @@ from eqcheck import (
     format_result,
     trace_equivariance,
 )
+from eqcheck.strategies import elements
 
 # eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
 pytestmark = pytest.mark.eqcheck_no_record
@@ -103,6 +105,17 @@ def test_the_action_acts_field_by_field_and_keeps_the_type():
     nt = INP(g, Graph(torch.randn(1, 5, 3), torch.ones(1, 5, 2)))
     assert isinstance(nt, Graph)
     assert OUT.is_exact(g) and "energy=Trivial(SO(3))" in OUT.name
+
+
+@given(g=elements(G), h=elements(G))
+def test_the_action_laws_hold_field_by_field(g, h):
+    """e.x = x and g.(h.x) = (gh).x, on every field (rotations of points are exact matrix products)."""
+    x = _graph(b=1, n=4)
+    e = OUT.group.identity()
+    assert all(torch.equal(a, b) for a, b in zip(INP(e, x).values(), x.values()))
+    left, right = INP(g, INP(h, x)), INP(G.compose(g, h), x)
+    for k in x:
+        assert torch.allclose(left[k], right[k], atol=1e-12), k
 
 
 def test_an_equivariant_graph_model_passes_field_by_field():
