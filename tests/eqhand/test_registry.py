@@ -65,3 +65,15 @@ def test_device_selection():
     model = build_model("mlp", "small", device="auto", **TINY["mlp"])
     assert next(model.parameters()).device.type == default_device().type
     assert next(build_model("mlp", "small", device="cpu", **TINY["mlp"]).parameters()).device.type == "cpu"
+
+
+def test_the_cli_and_the_parameter_table_offer_the_registry_names():
+    from eqhand.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices
+    train = {a.dest: a for a in sub["train"]._actions}
+    assert tuple(train["model"].choices) == MODEL_NAMES and tuple(train["preset"].choices) == SCHEDULE_NAMES
+    assert tuple(train["model_preset"].choices) == SIZE_NAMES
+    compare = {a.dest: a for a in sub["compare"]._actions}
+    assert tuple(compare["models"].choices) == MODEL_NAMES and tuple(compare["preset"].choices) == SCHEDULE_NAMES
+    assert not set(SIZE_NAMES) & {"cpu"}  # a schedule's name is not also a size

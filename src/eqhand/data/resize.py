@@ -6,10 +6,13 @@ For an image ``x`` of side ``H = k s`` the ``k x k`` block average ``A`` satisfi
 
     A(\mathrm{rot90}(x, q)) = \mathrm{rot90}(A(x), q) \qquad \text{for every } q,
 
-exactly, because a quarter turn maps the aligned blocks onto each other and the average of a
-block does not depend on the order of its pixels (on 8-bit pixels the sums are integers, so the
-identity holds bit for bit). Any other size falls back to antialiased bilinear interpolation,
-which is only approximately rotation-commuting.
+because a quarter turn maps the aligned blocks onto each other and the average of a block does
+not depend on the order of its pixels. On 8-bit pixels the sums are integers, so the identity
+holds bit for bit (:func:`block_average_uint8`, what the loaders use); on float batches
+(:func:`resize_images`) the summation order changes with the turn, so it holds up to rounding
+(measured: 6e-8 on [0, 1] images). Sizes that do not divide fall back to antialiased bilinear
+interpolation (symmetric sampling grid: also rotation-commuting up to rounding, but not an average
+of whole pixel blocks).
 
 * :func:`block_sums`: integer ``k x k`` sums of an ``(H, W, ...)`` array (pixels or a mask).
 * :func:`block_average_uint8`: 8-bit pixels ``(H, W, C)`` -> float32 in [0, 1] ``(s, s, C)``.
@@ -57,8 +60,8 @@ def block_average_uint8(pixels: np.ndarray, size: int) -> np.ndarray:
 def resize_images(images: torch.Tensor, size: int) -> torch.Tensor:
     """Resize ``(B, 3, H, W)`` to ``(B, 3, size, size)``.
 
-    When ``H`` is a multiple of ``size`` this is exact area averaging (``avg_pool2d`` with kernel
-    ``H / size``), which commutes with 90-degree rotations; otherwise antialiased bilinear.
+    When ``H`` is a multiple of ``size`` this is area averaging (``avg_pool2d`` with kernel
+    ``H / size``), which commutes with 90-degree rotations up to rounding; otherwise antialiased bilinear.
     """
     if images.ndim != 4 or images.shape[-1] != images.shape[-2]:
         raise ValueError(f"resize_images: expected square images (B, 3, H, H), got {tuple(images.shape)}")

@@ -78,3 +78,24 @@ def test_synthetic_sample_is_the_rendered_sample_dict():
     s = synthetic_sample(0, 1, SynthConfig(size=16))
     assert s["image"].shape == (3, 16, 16) and s["image"].dtype == torch.float32 and s["mask"].shape == (16, 16)
     assert torch.equal(s["image"], make_synthetic(2, size=16, seed=0)[1]["image"])
+
+
+def test_block_average_commutes_with_quarter_turns_exactly():
+    import numpy as np
+
+    from eqhand.data.resize import SizeNotDivisible, block_average_uint8, resize_images
+
+    rng = np.random.default_rng(0)
+    pixels = rng.integers(0, 256, size=(12, 12, 3), dtype=np.uint8)
+    for q in range(4):
+        turned = np.ascontiguousarray(np.rot90(pixels, q, axes=(0, 1)))
+        assert np.array_equal(block_average_uint8(turned, 4), np.rot90(block_average_uint8(pixels, 4), q, axes=(0, 1)))
+    with pytest.raises(SizeNotDivisible, match="must divide"):
+        block_average_uint8(pixels, 5)
+    # negative control: sampling every 3rd pixel (windows not centred) does not commute with a quarter turn
+    sub = lambda a: a[::3, ::3]  # noqa: E731
+    assert not np.array_equal(sub(np.rot90(pixels, 1, axes=(0, 1))), np.rot90(sub(pixels), 1, axes=(0, 1)))
+    # float batches: avg_pool2d sums in another order after the turn, so equal up to rounding only
+    x = torch.from_numpy(pixels.transpose(2, 0, 1).astype(np.float32) / 255)[None]
+    turned = resize_images(torch.rot90(x, 1, dims=(-2, -1)), 4)
+    assert torch.allclose(turned, torch.rot90(resize_images(x, 4), 1, dims=(-2, -1)), rtol=0, atol=1e-6)
