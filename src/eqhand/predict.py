@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eqhand.checkpoint import atomic_write_text, temp_file
+from eqcheck.atomic import atomic_open, atomic_write_bytes, atomic_write_text
 from eqhand.hand.handedness import HAND_NAMES, predict_hand
 from eqhand.hand.skeleton import BONES, JOINT_NAMES
 from eqhand.joints import regressor_for_checkpoint
@@ -234,10 +234,7 @@ def export_mesh(vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.nd
     data = mesh.export(file_type=fmt)
     if isinstance(data, str):
         data = data.encode()
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, data)
     return path
 
 
@@ -328,10 +325,8 @@ def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tenso
             joints["overlay_uv"] = overlay_pixels(joints["joints"], verts.numpy(), img.size[0], camera)
             img = draw_joints(img, joints["overlay_uv"])
         p = out / f"{stem}_overlay.png"
-        fd, tmp = temp_file(prefix=f".{p.name}.", suffix=".tmp", dir=out)
-        os.close(fd)
-        img.save(tmp, format="PNG")
-        os.replace(tmp, p)
+        with atomic_open(p, "wb") as fh:
+            img.save(fh, format="PNG")
         rec["overlay"] = str(p)
     rec["vertices_shape"] = list(verts.shape)
     if joints is not None:
