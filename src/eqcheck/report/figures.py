@@ -126,11 +126,12 @@ def curve_figures(curves: list[dict]) -> list[Figure]:
     Lines: one per curve (model and dtype); float64 dashed. Dotted verticals at multiples of 90
     degrees, where a pixel-grid rotation is an exact permutation.
     """
-    by_stage: dict[str, list[dict]] = defaultdict(list)
+    by_stage: dict[tuple[str, str | None], list[dict]] = defaultdict(list)
     for c in curves:
-        by_stage[c.get("stage") or "unnamed stage"].append(c)
+        by_stage[(c.get("stage") or "unnamed stage", c.get("inputs") or None)].append(c)
+    many_inputs = {stage for (stage, inputs) in by_stage if sum(1 for s, _ in by_stage if s == stage) > 1}
     figures = []
-    for k, (stage, group) in enumerate(by_stage.items()):
+    for k, ((stage, inputs), group) in enumerate(by_stage.items()):
         fig = _new_figure(8.6, 3.5)
         ax = fig.add_subplot()
         _style(ax)
@@ -157,24 +158,33 @@ def curve_figures(curves: list[dict]) -> list[Figure]:
         ax.set_xticks(range(0, 361, 45))
         ax.set_xlabel("rotation angle (degrees, counter-clockwise on screen)", fontsize=9)
         ax.set_ylabel("relative error", fontsize=9)
-        ax.set_title(_plain(f"{stage}: equivariance error vs angle"), fontsize=10, loc="left")
+        where = f"{stage} ({_short(inputs, 40)})" if stage in many_inputs and inputs else stage
+        ax.set_title(_plain(f"{where}: equivariance error vs angle"), fontsize=10, loc="left")
         ax.legend(fontsize=8, frameon=False, loc="center left", bbox_to_anchor=(1.0, 0.5))
         models = sorted({str(c.get("model")) for c in group if c.get("model")})
         caption = (
             f"Relative equivariance error of the {stage} against the rotation angle, 0 to 360 "
             f"degrees, for {', '.join(models) if models else 'the curves given'} (solid float32, "
             "dashed float64). Dotted lines mark multiples of 90 degrees, where rotating the pixel "
-            "grid is an exact permutation and an equivariant network's error falls to rounding; "
-            "between them the input rotation interpolates."
+            "grid is an exact permutation and an equivariant network's error falls to rounding."
         )
+        if inputs:
+            caption += (f" Inputs: {inputs}. Where the input is rendered (sampled) at each angle rather "
+                        "than rotated, no interpolation enters between the 90-degree multiples: what is "
+                        "left there is the model's own error, so a C8-equivariant model stays low at "
+                        "45 degrees and a C4-only one does not.")
+        else:
+            caption += (" Inputs: not stated by the results (an image rotated by interpolation, as "
+                        "before inputs were recorded): between the 90-degree multiples the input "
+                        "rotation interpolates, and that error is as large as real breakage.")
         if worst is not None:
             caption += (f" Off the 90-degree multiples the error ranges from {_fmt(best[0])} "
                         f"({best[2]}, {best[1]:g} deg) to {_fmt(worst[0])} ({worst[2]}, "
                         f"{worst[1]:g} deg).")
         if any_zero:
             caption += f" Errors of exactly 0 are drawn at {ZERO_FLOOR:g}."
-        figures.append(Figure(id=f"fig-curve-{k}", title=f"Error versus angle: {stage}",
-                              caption=caption, alt=f"error versus angle plot for {stage}",
+        figures.append(Figure(id=f"fig-curve-{k}", title=f"Error versus angle: {where}",
+                              caption=caption, alt=f"error versus angle plot for {where}",
                               data_uri=_to_uri(fig)))
     return figures
 
@@ -182,8 +192,12 @@ def curve_figures(curves: list[dict]) -> list[Figure]:
 # -- per-layer blame -----------------------------------------------------------------------------
 
 
-def blame_figure(trace: dict, index: int) -> Figure:
-    """Horizontal bars: each module's relative error, in forward order, coloured by status."""
+def blame_figure(trace: dict, index: int, *, level: str = "modules") -> Figure:
+    """Horizontal bars: each module's relative error, in forward order, coloured by status.
+
+    ``level="stages"``: the trace's top-level modules only (the caller passes them as ``layers``),
+    id ``fig-blame-{index}``; ``"modules"`` with a stage view beside it: id ``fig-blame-{index}-all``.
+    """
     layers = trace["layers"]
     n = max(len(layers), 1)
     fig = _new_figure(7.2, 1.0 + 0.32 * n)
@@ -224,7 +238,15 @@ def blame_figure(trace: dict, index: int) -> Figure:
                 else "No module exceeded its tolerance.")
     if any_zero:
         caption += f" Errors of exactly 0 are drawn at {ZERO_FLOOR:g}."
-    return Figure(id=f"fig-blame-{index}", title=f"Per-layer blame: {title}", caption=caption,
+    if level == "stages":
+        caption = "Stage level. " + caption
+        fid, ftitle = f"fig-blame-{index}", f"Per-stage blame: {title}"
+    elif level == "all":
+        caption = f"Every traced module ({len(layers)}). " + caption
+        fid, ftitle = f"fig-blame-{index}-all", f"Per-module blame: {title}"
+    else:
+        fid, ftitle = f"fig-blame-{index}", f"Per-layer blame: {title}"
+    return Figure(id=fid, title=ftitle, caption=caption,
                   alt=f"per-layer blame chart for {title}", data_uri=_to_uri(fig))
 
 
@@ -232,7 +254,13 @@ def blame_figure(trace: dict, index: int) -> Figure:
 
 
 def lie_figure(lie: list[dict]) -> Figure:
-    """Grouped bars: the Lie derivative value per layer, one colour per model (log scale)."""
+    """Grouped bars: the Lie derivative per layer, one colour per model (log scale).
+
+    When the entries carry ``relative`` (the value over the same norm of the output, unit-free),
+    the bars show it, so that models with outputs of different sizes compare; otherwise ``value``.
+    """
+    relative = any(is_finite(e.get("relative")) for e in lie)
+    key = "relative" if relative else "value"
     layers = list(dict.fromkeys(str(e.get("layer") or "model") for e in lie))
     models = list(dict.fromkeys(str(e.get("model") or "model") for e in lie))
     fig = _new_figure(7.2, 3.4)
@@ -243,9 +271,9 @@ def lie_figure(lie: list[dict]) -> Figure:
     for m, model in enumerate(models):
         xs, vs = [], []
         for e in lie:
-            if str(e.get("model") or "model") == model and is_finite(e.get("value")):
+            if str(e.get("model") or "model") == model and is_finite(e.get(key)):
                 xs.append(layers.index(str(e.get("layer") or "model")) + (m - (len(models) - 1) / 2) * width)
-                vs.append(e.get("value"))
+                vs.append(e.get(key))
         vals, z = _floored(vs)
         any_zero |= z
         ax.bar(xs, vals, width=width * 0.92, color=model_colour(model), label=_plain(model))
@@ -253,7 +281,7 @@ def lie_figure(lie: list[dict]) -> Figure:
     ax.set_xticks(range(len(layers)), [_plain(_short(x, 22)) for x in layers], fontsize=8,
                   rotation=20 if len(layers) > 5 else 0, ha="right" if len(layers) > 5 else "center")
     kinds = sorted({str(e.get("kind")) for e in lie if e.get("kind")})
-    ax.set_ylabel(_plain(", ".join(kinds) or "Lie derivative"), fontsize=9)
+    ax.set_ylabel(_plain(("relative " if relative else "") + (", ".join(kinds) or "Lie derivative")), fontsize=9)
     ax.set_title("Lie derivative of continuous rotations, per layer", fontsize=10, loc="left")
     ax.legend(fontsize=8, frameon=False)
     caption = (
@@ -262,6 +290,15 @@ def lie_figure(lie: list[dict]) -> Figure:
         "a perfectly equivariant function; on a pixel grid it measures the aliasing of "
         "interpolation, downsampling and pointwise nonlinearities."
     )
+    if relative:
+        missing = sum(1 for e in lie if is_finite(e.get("value")) and not is_finite(e.get("relative")))
+        caption += (" Bars are relative: the value divided by the same norm of the layer's output "
+                    "(unit-free), so models whose outputs differ in size compare."
+                    + (f" {missing} entr{'y' if missing == 1 else 'ies'} without a relative value "
+                       "are left out of the bars (see the table)." if missing else ""))
+    else:
+        caption += (" Bars are absolute (the results carry no relative value): they scale with the "
+                    "size of each model's output and compare only within one model.")
     if any_zero:
         caption += f" Values of exactly 0 are drawn at {ZERO_FLOOR:g}."
     return Figure(id="fig-lie", title="Lie derivative per layer", caption=caption,

@@ -22,6 +22,7 @@ import jinja2
 
 from eqcheck.atomic import atomic_write_bytes as _atomic_write_bytes
 from eqcheck.report import figures as F
+from eqcheck.report import sections as S
 from eqcheck.report.paper import PAPER_TABLES
 from eqcheck.report.schema import NONFINITE, is_finite, validate_results
 
@@ -189,8 +190,28 @@ def _training_tables(tables: dict) -> list[dict]:
     return out
 
 
-def build_context(results: dict) -> dict:
-    """Everything the template needs, computed from validated results."""
+def _traces(traces: list[dict]) -> list[dict]:
+    """Per trace: the stage-level figure and rows, and (when the trace has submodules) the full
+    figure, one click away in the template."""
+    out = []
+    for i, t in enumerate(traces):
+        levels = S.stage_levels(t)
+        if levels["nested"]:
+            stage_layers = [{**st, "module": st["short"]} for st in levels["stages"]]
+            failing = next((st["short"] for st in levels["stages"]
+                            if st["failure_inside"] or st["module"] == t.get("first_failure")), None)
+            fig = F.blame_figure({**t, "layers": stage_layers, "first_failure": failing}, i, level="stages")
+            full = F.blame_figure(t, i, level="all")
+        else:
+            fig, full = F.blame_figure(t, i), None
+        out.append({"trace": t, "fig": fig, "full": full, "levels": levels})
+    return out
+
+
+def build_context(results: dict, *, mutants: dict | None = None, bench: dict | None = None,
+                  problems: dict[str, str] | None = None) -> dict:
+    """Everything the template needs, computed from validated results (and the optional
+    ``mutants.json`` / ``bench.json`` records beside them)."""
     checks = results.get("checks") or []
     curves = results.get("curves") or []
     traces = results.get("traces") or []
@@ -204,7 +225,8 @@ def build_context(results: dict) -> dict:
 
     curve_figs = F.curve_figures(curves) if curves else []
     lie_fig = F.lie_figure(lie) if lie else None
-    blame_figs = [F.blame_figure(t, i) for i, t in enumerate(traces)]
+    trace_views = _traces(traces)
+    blame_figs = [f for v in trace_views for f in (v["fig"], v["full"]) if f is not None]
     mesh_figs = [
         F.Figure(id=f"fig-mesh-{i}", title=m.get("model") or f"mesh {i + 1}",
                  caption=m.get("caption") or f"Mesh picture for {m.get('model') or 'an unnamed model'} "
@@ -243,7 +265,10 @@ def build_context(results: dict) -> dict:
         "curve_figs": curve_figs,
         "lie": lie,
         "lie_fig": lie_fig,
-        "traces": list(zip(traces, blame_figs)),
+        "traces": trace_views,
+        "mutants": S.mutation_context(mutants),
+        "bench": S.bench_context(bench),
+        "problems": problems or {},
         "mesh_figs": mesh_figs,
         "training": training,
         "train_fig": train_fig,
@@ -268,11 +293,13 @@ def _environment_jinja() -> jinja2.Environment:
     return env
 
 
-def render_html(results: dict) -> str:
-    """The report page as a string (validates ``results`` first)."""
+def render_html(results: dict, *, mutants: dict | None = None, bench: dict | None = None,
+                problems: dict[str, str] | None = None) -> str:
+    """The report page as a string (validates ``results`` first). ``mutants`` / ``bench``: the
+    optional ``eqcheck.mutants/1`` and ``eqhand.bench/1`` records (sections absent when None)."""
     validate_results(results)
     template = _environment_jinja().get_template("index.html")
-    return template.render(**build_context(results))
+    return template.render(**build_context(results, mutants=mutants, bench=bench, problems=problems))
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -288,11 +315,18 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 def render(results: dict, out_dir: str | Path) -> Path:
     """Render ``results`` to ``out_dir/index.html`` (created if missing) and return that path.
 
+    ``out_dir/mutants.json`` (``make mutants``) and ``out_dir/bench.json`` (``make bench``), when
+    present, add the mutation-score and performance sections; a file that cannot be read is named
+    on the page, never fatal.
+
     Raises :class:`eqcheck.report.ResultsSchemaError` when ``results`` does not follow
     ``eqcheck.results/1``; nothing is written then.
     """
-    html = render_html(results)
     out_dir = Path(out_dir)
+    mutants, mproblem = S.read_optional(out_dir / "mutants.json", "eqcheck.mutants/1")
+    bench, bproblem = S.read_optional(out_dir / "bench.json", "eqhand.bench/1")
+    problems = {k: v for k, v in (("mutants", mproblem), ("bench", bproblem)) if v}
+    html = render_html(results, mutants=mutants, bench=bench, problems=problems)
     if out_dir.exists() and not out_dir.is_dir():
         from eqcheck.errors import InvalidArgument
 

@@ -157,7 +157,7 @@ class _Validator:
 
     def curve(self, curve: Any, path: str) -> None:
         self.dict(curve, path)
-        for key in ("name", "model", "stage", "dtype"):
+        for key in ("name", "model", "stage", "dtype", "inputs"):
             self.str(curve.get(key), f"{path}.{key}")
         angles = self.list(self.required(curve, "angles_deg", path), path + ".angles_deg")
         errors = self.list(self.required(curve, "rel_error", path), path + ".rel_error")
@@ -186,6 +186,8 @@ class _Validator:
         for key in ("model", "layer", "kind"):
             self.str(entry.get(key), f"{path}.{key}")
         self.num(self.required(entry, "value", path), path + ".value")
+        for key in ("relative", "scale"):  # optional: the value over the output's own norm
+            self.num(entry.get(key), f"{path}.{key}")
 
     def mesh(self, entry: Any, path: str) -> None:
         self.dict(entry, path)

@@ -102,7 +102,7 @@ def raw_markup(html: str) -> bool:
 
 def test_public_api_is_exactly_all():
     public = {n for n in vars(eqcheck.report) if not n.startswith(("_", "@"))} - {
-        "page", "schema", "figures", "paper", "screenshot", "annotations"}
+        "page", "schema", "figures", "paper", "screenshot", "annotations", "sections"}
     assert set(eqcheck.report.__all__) == public
 
 
