@@ -47,8 +47,10 @@ demo: setup
 fuzz: setup
 	EQHAND_FUZZ=thorough $(BIN)/python -m pytest -p no:cacheprovider --eqcheck-no-report tests/fuzz
 
+# One run, one record: reports/bench.json + reports/bench.md (docs/PERFORMANCE.md); the ratio
+# assertions live in benchmarks/ (never collected by verify). Threads: EQHAND_BENCH_THREADS (default 1).
 bench: setup
-	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only --benchmark-columns=min,mean,median,rounds -p no:cacheprovider
+	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-columns=min,mean,median,rounds -p no:cacheprovider --eqcheck-no-report
 
 # MUTANTS_FLAGS=--fresh starts over instead of resuming reports/mutants.json.
 mutants: setup

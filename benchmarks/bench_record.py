@@ -17,11 +17,14 @@ import math
 import os
 import platform
 import tempfile
+import statistics
 import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SCHEMA", "SECTIONS", "BenchRecord", "machine_info", "to_markdown", "write_atomic"]
+__all__ = ["SCHEMA", "SECTIONS", "BenchRecord", "Timing", "machine_info", "side_by_side", "to_markdown", "write_atomic"]
 
 SCHEMA = "eqhand.bench/1"
 #: The sections a full ``make bench`` run fills (docs/PERFORMANCE.md describes their keys).
@@ -53,6 +56,53 @@ def machine_info() -> dict[str, Any]:
         "cuda": torch.cuda.is_available(),
         "load_average": load,
     }
+
+
+@dataclass
+class Timing:
+    """Per-round wall-clock and process-CPU times of one side (seconds)."""
+
+    wall: list[float]
+    cpu: list[float]
+
+    @property
+    def min_s(self) -> float:
+        return min(self.wall)
+
+    @property
+    def median_s(self) -> float:
+        return statistics.median(self.wall)
+
+    @property
+    def cpu_min_s(self) -> float:
+        return min(self.cpu)
+
+    @property
+    def cpu_median_s(self) -> float:
+        return statistics.median(self.cpu)
+
+
+def side_by_side(fns: Mapping[str, Callable[[], Any]], rounds: int, warmup: int) -> dict[str, Timing]:
+    """Time every function ``rounds`` times after ``warmup`` untimed calls, interleaved round by round.
+
+    The same rounds and warm-ups for every side, and interleaving (A, B, A, B, ...), so a change of
+    the machine's load during the run hits all sides alike. Both the wall clock and the process CPU
+    time are kept: on a machine shared with other processes the CPU time of a one-thread run is the
+    work done, the wall time adds the waiting for a core.
+    """
+    if rounds < 1 or warmup < 0:
+        raise ValueError(f"expected rounds >= 1 and warmup >= 0, got rounds={rounds}, warmup={warmup}")
+    for _ in range(warmup):
+        for fn in fns.values():
+            fn()
+    out = {k: Timing([], []) for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            c, t = time.process_time(), time.perf_counter()
+            fn()
+            out[k].wall.append(time.perf_counter() - t)
+            out[k].cpu.append(time.process_time() - c)
+    return out
 
 
 def _finite(x: Any) -> Any:

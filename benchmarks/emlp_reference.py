@@ -6,10 +6,12 @@ bridge then mixes float32 and float64), so this script must never import escnn o
 
 Usage::
 
-    python benchmarks/emlp_reference.py --configs projection decoder2 --steps 5 --out ref.json
+    python benchmarks/emlp_reference.py --configs projection decoder2 --steps 10 --warmup 2 --out ref.json
 
-Writes one JSON object ``{config: {"build_s", "step_s" (median), "steps_s" (all), "stored_params",
-"reps"}}`` atomically to ``--out``. Forward+backward is the same as the in-process benchmark:
+Writes one JSON object ``{config: {"build_s", "step_s" (median), "steps_s" (all, wall),
+"steps_cpu_s" (all, process CPU time), "warmup_rounds",
+"stored_params", "reps"}}`` atomically to ``--out``. The benchmark gives eqhand the same number of
+timed rounds and warm-up rounds. Forward+backward is the same as the in-process benchmark:
 ``loss = model(x).square().mean(); loss.backward()`` at batch 8, float32.
 """
 
@@ -45,7 +47,7 @@ def build(name: str):
     return EMLP(eval(rin, env), eval(rout, env), G, ch=eval(hidden, env), num_layers=layers)
 
 
-def time_config(name: str, steps: int) -> dict:
+def time_config(name: str, steps: int, warmup: int = 2) -> dict:
     import torch
 
     if "escnn" in sys.modules:
@@ -60,16 +62,20 @@ def time_config(name: str, steps: int) -> dict:
         model.zero_grad(set_to_none=True)
         model(x).square().mean().backward()
 
-    step()  # warm-up: jax compiles here
-    times = []
+    for _ in range(max(1, warmup)):  # warm-up: jax compiles in the first
+        step()
+    times, cpu = [], []
     for _ in range(steps):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         step()
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     return {
         "build_s": build_s,
         "step_s": statistics.median(times),
         "steps_s": times,
+        "steps_cpu_s": cpu,
+        "warmup_rounds": max(1, warmup),
         "stored_params": sum(p.numel() for p in model.parameters()),
         "reps": CONFIGS[name],
         "torch_threads": torch.get_num_threads(),
@@ -79,14 +85,15 @@ def time_config(name: str, steps: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--steps", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--out", required=True)
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
     results = {}
     for name in args.configs:
-        results[name] = time_config(name, args.steps)
+        results[name] = time_config(name, args.steps, args.warmup)
         print(f"{name}: build {results[name]['build_s']:.1f} s, step {results[name]['step_s'] * 1e3:.0f} ms",
               file=sys.stderr, flush=True)
     folder = os.path.dirname(os.path.abspath(args.out))

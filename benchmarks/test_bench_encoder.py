@@ -1,50 +1,73 @@
-"""The C8 encoder for inference: escnn's live modules vs their plain-torch ``export()``.
+"""The C8 encoder for inference: escnn's live module against its plain-torch ``export()``.
 
-Eval-mode forward pass at batch 8, float32, on the two encoder presets: ``small`` (4 regular
-fields, 64x64, the CPU-training size) and ``paper`` (8 regular fields, 256x256). Run with
-``make bench`` or ``.venv/bin/python -m pytest benchmarks/test_bench_encoder.py --benchmark-enable
---benchmark-only``; compare the ``live`` and ``exported`` means of the same preset (same machine,
-same run). The exported module computes the same function (checked here to 1e-4 relative).
+Eval-mode forward pass under ``torch.no_grad()``, float32, at batch 1 and 8, on the two encoder
+presets at their image sizes: ``small`` (4 regular fields, 64 x 64, the CPU-training size) and
+``paper`` (8 regular fields, 256 x 256). The exported module folds each BatchNorm into its
+convolution and runs channels-last (``Encoder.export(fast=True)``, the default); escnn's plain
+export (``fast=False``) is timed beside them. The same rounds and warm-ups on every side, rounds
+interleaved (:func:`bench_record.side_by_side`), the pinned thread count. The exported module
+computes the same function (checked here to 1e-5 of the output's scale).
+
+Target (issue 13): exported at least 3x faster than live, judged on the best CPU time of each side
+(the wall-clock ratio is recorded too; on the shared machine the CPU time is the work done).
 """
 
 from __future__ import annotations
 
 import pytest
 import torch
+from bench_record import side_by_side
 
 from eqhand.model import model_config
 from eqhand.stages.encoder import Encoder
 
-BATCH = 8
-PRESETS = {"small": model_config("small"), "paper": model_config("paper")}
+TARGET = 3.0
+CASES = [("small", 64, 1), ("small", 64, 8), ("paper", 256, 1), ("paper", 256, 8)]
 
 
-@pytest.fixture(scope="module", params=sorted(PRESETS))
+@pytest.fixture(scope="module", params=["small", "paper"])
 def encoders(request):
-    cfg = PRESETS[request.param]
+    cfg = model_config(request.param)
     torch.manual_seed(0)
-    live = Encoder(cfg.encoder_fields, cfg.latent_fields, num_blocks=cfg.num_blocks, kernel_size=cfg.kernel_size).eval()
-    exported = live.export()
-    x = torch.rand(BATCH, 3, cfg.image_size, cfg.image_size, generator=torch.Generator().manual_seed(0))
+    live = Encoder(cfg.encoder_fields, cfg.latent_fields, num_blocks=cfg.num_blocks, kernel_size=cfg.kernel_size)
+    with torch.no_grad():  # non-trivial BatchNorm statistics, so that folding them is exercised
+        for m in live.modules():
+            if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+                m.running_mean.uniform_(-0.1, 0.1, generator=torch.Generator().manual_seed(1))
+                m.running_var.uniform_(0.5, 1.5, generator=torch.Generator().manual_seed(2))
+    live.eval()
+    return request.param, cfg, live, live.export(), live.export(fast=False)
+
+
+@pytest.mark.parametrize("batch", [1, 8])
+def test_exported_vs_live(encoders, batch, bench_record, capsys):
+    preset, cfg, live, exported, plain = encoders
+    size = cfg.image_size
+    x = torch.rand(batch, 3, size, size, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
-        a, b = live(x).tensor, exported(x)
-    assert ((a - b).norm() / a.norm()).item() < 1e-4
-    return request.param, live, exported, x
-
-
-def _run(benchmark, fn, x, label: str, preset: str) -> None:
-    benchmark.group = f"encoder {preset} (batch {BATCH}, {x.shape[-1]}px)"
-    benchmark.extra_info.update(preset=preset, kind=label, threads=torch.get_num_threads(), batch=BATCH)
-    rounds = 3 if preset == "paper" else 10
-    with torch.no_grad():
-        benchmark.pedantic(fn, args=(x,), rounds=rounds, iterations=1, warmup_rounds=1)
-
-
-def test_live_encoder(benchmark, encoders):
-    preset, live, _, x = encoders
-    _run(benchmark, lambda t: live(t).tensor, x, "live", preset)
-
-
-def test_exported_encoder(benchmark, encoders):
-    preset, _, exported, x = encoders
-    _run(benchmark, exported, x, "exported", preset)
+        ref = live(x).tensor
+        err = ((exported(x) - ref).abs().max() / ref.abs().max()).item()
+        rounds, warmup = (3, 1) if size >= 256 else (10, 2)
+        t = side_by_side({"live": lambda: live(x), "exported": lambda: exported(x), "plain": lambda: plain(x)},
+                         rounds=rounds, warmup=warmup)
+    speedup = t["live"].cpu_min_s / t["exported"].cpu_min_s
+    key = f"{preset}-{size}px-b{batch}"
+    bench_record.add("encoder_export", key, {
+        "preset": preset, "fields": cfg.encoder_fields, "image_size": size, "batch": batch,
+        "live_min_s": t["live"].min_s, "live_median_s": t["live"].median_s,
+        "exported_min_s": t["exported"].min_s, "exported_median_s": t["exported"].median_s,
+        "plain_export_min_s": t["plain"].min_s,
+        "live_cpu_min_s": t["live"].cpu_min_s, "exported_cpu_min_s": t["exported"].cpu_min_s,
+        "plain_export_cpu_min_s": t["plain"].cpu_min_s,
+        "speedup": speedup, "speedup_wall": t["live"].min_s / t["exported"].min_s,
+        "speedup_plain_export": t["live"].cpu_min_s / t["plain"].cpu_min_s,
+        "max_rel_error": err, "rounds": rounds, "warmup_rounds": warmup, "threads": torch.get_num_threads(),
+        "target": TARGET, "met": speedup >= TARGET,
+    })
+    met = bench_record.target(f"encoder exported vs live, {key}", speedup, TARGET)
+    with capsys.disabled():
+        print(f"\n[encoder {key}] live {t['live'].cpu_min_s * 1e3:.1f} ms, exported {t['exported'].cpu_min_s * 1e3:.1f} ms"
+              f" (escnn's plain export {t['plain'].cpu_min_s * 1e3:.1f} ms) best CPU time: {speedup:.2f}x"
+              f" (wall {t['live'].min_s / t['exported'].min_s:.2f}x); max rel. error {err:.1e}; target {TARGET}x")
+    assert err < 1e-5, f"the exported encoder differs from the live one by {err:.2e} (relative)"
+    assert met, f"{key}: exported only {speedup:.2f}x faster than live, expected >= {TARGET}x"

@@ -61,33 +61,12 @@ import torch
 from escnn import gspaces
 from escnn import nn as enn
 
+from eqhand.image_batch import check_image
 from eqhand.stages.pooling import POOLINGS, Downsample2x, Pooling
 
 __all__ = ["Encoder", "ResidualBlock", "ExportedEncoder", "check_image"]
 
 Downsample = Literal["maxpool", "stride"]
-
-
-def check_image(x: torch.Tensor, *, channels: int = 3, multiple: int = 32) -> None:
-    """Raise ``ValueError`` unless ``x`` is ``(B, channels, H, W)`` with ``H == W`` divisible by ``multiple``."""
-    if not isinstance(x, torch.Tensor):
-        raise TypeError(f"expected a torch.Tensor image batch (B, {channels}, H, W), got {type(x).__name__}")
-    ok = (
-        x.dim() == 4
-        and x.shape[1] == channels
-        and x.shape[2] == x.shape[3]
-        and x.shape[2] > 0
-        and x.shape[2] % multiple == 0
-    )
-    if not ok:
-        side = x.shape[-1] if x.dim() >= 2 else multiple
-        raise ValueError(
-            f"expected (B, {channels}, H, W) with H = W divisible by {multiple}, got {tuple(x.shape)}; "
-            f"give {channels}-channel images cropped or resized to a square side that is a multiple "
-            f"of {multiple} (e.g. {multiple * max(1, round(side / multiple))})"
-        )
-    if not torch.is_floating_point(x):
-        raise TypeError(f"expected a floating-point image in [0, 1], got dtype {x.dtype}; use x.float() / 255")
 
 
 class ResidualBlock(enn.EquivariantModule):
@@ -245,13 +224,23 @@ class Encoder(enn.EquivariantModule):
         b, _, h, w = input_shape
         return (b, self.out_type.size, h // self.multiple, w // self.multiple)
 
-    def export(self) -> "ExportedEncoder":
-        """A plain-torch copy for inference (eval mode, no escnn type checks); this module is unchanged."""
+    def export(self, fast: bool = True) -> "ExportedEncoder":
+        """A plain-torch copy for inference (eval mode, no escnn type checks); this module is unchanged.
+
+        ``fast``: fold each BatchNorm into the convolution before it (:func:`eqhand.nn.fold.fold_batchnorm`,
+        equal up to float rounding) and run channels-last (oneDNN's native layout); ``False`` keeps
+        escnn's export as it is (the same operations as the live module).
+        """
+        from eqhand.nn.fold import fold_batchnorm
+
         was_training = self.training
         net = copy.deepcopy(self.net).eval()
-        exported = ExportedEncoder(net.export(), self.in_type, self.out_type, self.multiple)
+        plain = net.export().eval()
+        if fast:
+            plain = fold_batchnorm(plain).to(memory_format=torch.channels_last)
+        exported = ExportedEncoder(plain, self.in_type, self.out_type, self.multiple, channels_last=fast)
         self.train(was_training)
-        return exported
+        return exported.eval()
 
 
 # ---- escnn internals: exact bases and derived buffers ---------------------------------------
@@ -361,11 +350,15 @@ class ExportedEncoder(torch.nn.Module):
     that eqcheck reads the same representations.
     """
 
-    def __init__(self, net: torch.nn.Module, in_type: enn.FieldType, out_type: enn.FieldType, multiple: int) -> None:
+    def __init__(self, net: torch.nn.Module, in_type: enn.FieldType, out_type: enn.FieldType, multiple: int,
+                 *, channels_last: bool = False) -> None:
         super().__init__()
         self.net = net
         self.in_type, self.out_type, self.multiple = in_type, out_type, multiple
+        self.channels_last = channels_last
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_image(x, channels=self.in_type.size, multiple=self.multiple)
-        return self.net(x)
+        if not self.channels_last:
+            return self.net(x)
+        return self.net(x.contiguous(memory_format=torch.channels_last)).contiguous()
