@@ -247,8 +247,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     from eqhand.checkpoint import describe_checkpoint, load_checkpoint
-    from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
+    from eqhand.evaluate import SPLITS, evaluate_splits, format_results, summarise, write_json
     from eqhand.inference import model_from_checkpoint, template_info
+    from eqhand.joints import regressor_for_checkpoint
 
     _at_least(args.limit, 1, "--limit")
     _at_least(args.batch_size, 1, "--batch-size")
@@ -256,18 +257,15 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(describe_checkpoint(ck), flush=True)  # which file and epoch, before the (slow) model build
     info = template_info()
     model, ck = model_from_checkpoint(ck, topology_hash=info["topology_hash"])
+    try:
+        reg = regressor_for_checkpoint(ck)  # the one saved with the model (versioned by the topology hash)
+    except ValueError:
+        reg = None
     res = evaluate_splits(model, args.data, splits=args.splits or SPLITS, image_size=ck["train_config"]["image_size"],
-                          batch_size=args.batch_size, neighbours=info["neighbours"], limit=args.limit)
-    print(f"{'split':<12}{'n':>6}{'MPVPE mm':>11}{'PA-MPVPE':>11}{'F@5mm':>8}{'F@15mm':>8}")
-    for split, r in res.items():
-        print(f"{split:<12}{r['count']:>6}{r['mpvpe']:>11.2f}{r['pa_mpvpe']:>11.2f}{r['f@5mm']:>8.3f}{r['f@15mm']:>8.3f}")
-    for split, r in res.items():
-        if r.get("per_angle"):
-            angles = sorted(r["per_angle"], key=float)
-            print(f"{split} per angle (MPVPE mm): " + ", ".join(f"{a}°: {r['per_angle'][a]['mpvpe']:.2f}" for a in angles))
-    s = summarise(res)
-    if s["fixed"] is not None and s["rotated"] is not None:
-        print(f"fixed {s['fixed']:.2f} mm, rotated (90/180/270) {s['rotated']:.2f} mm, ratio {s['ratio']:.2f}")
+                          batch_size=args.batch_size, neighbours=info["neighbours"], limit=args.limit,
+                          joint_regressor=reg)
+    print(format_results(res))
+    s = summarise(res, "mpvpe" if all("mpvpe" in r for r in res.values()) else "mpjpe")
     if args.json:
         write_json({"checkpoint": ck["path"], "epoch": ck["epoch"], "model_config": ck["model_config"],
                     "results": res, "summary": s}, args.json)

@@ -45,6 +45,7 @@ __all__ = [
     "evaluate_model",
     "evaluate_splits",
     "summarise",
+    "format_results",
     "write_json",
 ]
 
@@ -162,7 +163,7 @@ def evaluate_model(model: torch.nn.Module, dataset: Dataset, *, image_size: int 
 def evaluate_splits(model: torch.nn.Module, data: str | os.PathLike | Mapping[str, Dataset], *,
                     splits: Iterable[str] = SPLITS, image_size: int | None = None, batch_size: int = 32,
                     neighbours: object | None = None, limit: int | None = None,
-                    progress: bool = False) -> dict[str, dict[str, Any]]:
+                    progress: bool = False, joint_regressor: JointRegressor | None = None) -> dict[str, dict[str, Any]]:
     """:func:`evaluate_model` on each split: ``{split: metrics}`` (splits that are absent are skipped)."""
     if isinstance(data, Mapping):
         sets = {s: data[s] for s in splits if s in data}
@@ -175,7 +176,8 @@ def evaluate_splits(model: torch.nn.Module, data: str | os.PathLike | Mapping[st
         if progress:
             print(f"  evaluating {name} ({len(ds)} samples)", flush=True)  # type: ignore[arg-type]
         results[name] = evaluate_model(model, ds, image_size=image_size, batch_size=batch_size,
-                                       neighbours=neighbours, limit=limit, per_angle=name == "val_rot45")
+                                       neighbours=neighbours, limit=limit, per_angle=name == "val_rot45",
+                                       joint_regressor=joint_regressor)
     return results
 
 
@@ -194,6 +196,34 @@ def summarise(results: Mapping[str, Mapping[str, Any]], metric: str = "mpvpe") -
     fixed = get(FIXED_SPLIT)
     return {"fixed": fixed, "rotated": rotated, "rot45": get("val_rot45"),
             "ratio": (rotated / fixed) if (rotated is not None and fixed) else None}
+
+
+def format_results(results: Mapping[str, Mapping[str, Any]]) -> str:
+    """The text table of :func:`evaluate_splits`' output: mesh columns where there are meshes, joint
+    columns where there are joints, the per-angle lines and the fixed/rotated summaries."""
+    lines = [f"{'split':<12}{'n':>6}{'MPVPE mm':>10}{'PA-MPVPE':>10}{'F@5mm':>7}{'F@15mm':>7}"
+             f"{'MPJPE mm':>10}{'PA-MPJPE':>10}{'AUC20-50':>9}{'orient':>8}"]
+    for split, r in results.items():
+        mesh = (f"{r['mpvpe']:>10.2f}{r['pa_mpvpe']:>10.2f}{r['f@5mm']:>7.3f}{r['f@15mm']:>7.3f}" if "mpvpe" in r
+                else f"{'-':>10}{'-':>10}{'-':>7}{'-':>7}")
+        joint = (f"{r['mpjpe']:>10.2f}{r['pa_mpjpe']:>10.2f}{r['auc_20_50']:>9.3f}{r['orientation_deg']:>7.1f}d"
+                 if "mpjpe" in r else "")
+        lines.append(f"{split:<12}{r['count']:>6}{mesh}{joint}")
+    for split, r in results.items():
+        if r.get("per_angle"):
+            angles = sorted(r["per_angle"], key=float)
+            key = "mpvpe" if all("mpvpe" in r["per_angle"][a] for a in angles) else "mpjpe"
+            lines.append(f"{split} per angle ({key.upper()} mm): "
+                         + ", ".join(f"{a}°: {r['per_angle'][a][key]:.2f}" for a in angles))
+    for metric in ("mpvpe", "mpjpe", "pa_mpjpe", "auc_20_50", "orientation_deg"):
+        if not all(metric in r for r in results.values()):
+            continue
+        s = summarise(results, metric)
+        if s["fixed"] is not None and s["rotated"] is not None:
+            lines.append(f"{metric}: fixed {s['fixed']:.3f}, rotated (90/180/270) {s['rotated']:.3f}"
+                         + (f", 45-degree set {s['rot45']:.3f}" if s["rot45"] is not None else "")
+                         + (f", ratio {s['ratio']:.3f}" if s["ratio"] is not None else ""))
+    return "\n".join(lines)
 
 
 def write_json(obj: Any, path: str | os.PathLike) -> Path:

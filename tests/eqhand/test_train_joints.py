@@ -70,3 +70,21 @@ def test_fine_tune_on_joints_only_data_with_resume(joints_only, synthetic_checkp
     assert [r["loss"] for r in resumed.history] == [r["loss"] for r in h]
     for k, v in full.model.state_dict().items():
         assert torch.equal(v, resumed.model.state_dict()[k]), k
+
+
+def test_eval_on_the_joints_only_set_fixed_and_rotated(joints_only, synthetic_checkpoint):
+    from eqhand.checkpoint import load_checkpoint as load
+    from eqhand.evaluate import evaluate_splits, format_results, summarise
+
+    model = model_fn({"name": "standin_plain", "overrides": {"width": 4}})
+    model.load_state_dict(load(synthetic_checkpoint)["model"])
+    res = evaluate_splits(model, joints_only, image_size=SIZE)
+    assert set(res) == {"val", "val_rot90", "val_rot180", "val_rot270", "val_rot45"}
+    for r in res.values():
+        assert "mpvpe" not in r and r["mpjpe"] > 0 and 0 <= r["auc_20_50"] <= 1
+    assert res["val_rot45"]["count"] == 8 * res["val"]["count"]
+    assert set(res["val_rot45"]["per_angle"]) == {str(45 * k) for k in range(8)}
+    s = summarise(res, "mpjpe")
+    assert s["fixed"] == res["val"]["mpjpe"] and s["rotated"] is not None
+    text = format_results(res)
+    assert "mpjpe: fixed" in text and "45-degree set" in text

@@ -25,6 +25,7 @@ from .dataset import SynthDataset
 from .realworld import RealWorldDataset
 from .resize import SizeNotDivisible
 from .rotated import Rotated90
+from .rotated45 import Rotated45
 
 __all__ = ["SPLITS", "ROTATED_SPLITS", "FIXED_SPLIT", "open_split", "available_splits"]
 
@@ -54,7 +55,8 @@ def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True, size
     * The real-world dataset of Ge et al. (a folder with ``params.mat``): ``train`` and ``val`` are
       the 500 / 83 split of :class:`eqhand.data.realworld.RealWorldDataset`, with re-centred crops
       (principal point at the image centre) so that rotations about the camera axis are exact
-      image rotations; the rotated 90-degree splits are built from ``val``; ``val_rot45`` is absent.
+      image rotations; the rotated 90-degree splits are built from ``val``, ``val_rot45`` too
+      (:class:`eqhand.data.rotated45.Rotated45`: odd multiples of 45 degrees interpolated).
 
     A missing rotated 90-degree split is built in memory from ``val`` (:class:`Rotated90`).
     """
@@ -76,6 +78,8 @@ def open_split(data_dir: str | os.PathLike, split: str, cache: bool = True, size
         if cache:
             _OPENED[key] = ds
         return ds
+    if split == "val_rot45" and _is_real_world(root):
+        return Rotated45(open_split(root, FIXED_SPLIT, cache=cache, size=size))
     if split in ROTATED_SPLITS and (_is_real_world(root) or (root / FIXED_SPLIT).is_dir()):
         k = {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split]
         return Rotated90(open_split(root, FIXED_SPLIT, cache=cache, size=size), k)
@@ -88,7 +92,7 @@ def available_splits(data_dir: str | os.PathLike, wanted: Iterable[str] = SPLITS
     """The splits of ``wanted`` that :func:`open_split` can open under ``data_dir``."""
     root = Path(data_dir)
     if _is_real_world(root):
-        return [s for s in wanted if s in ("train", FIXED_SPLIT, *ROTATED_SPLITS)]
+        return [s for s in wanted if s in ("train", FIXED_SPLIT, *ROTATED_SPLITS, "val_rot45")]
     out = []
     for s in wanted:
         if (root / s).is_dir() or (s in ROTATED_SPLITS and (root / FIXED_SPLIT).is_dir()):

@@ -165,3 +165,12 @@ def test_paper_split_and_its_proportional_version():
     assert list(split_indices("train", 7)) == [0, 1, 2, 3, 4, 5] and list(split_indices("val", 7)) == [6]
     with pytest.raises(ValueError, match="unknown split"):
         split_indices("test", 7)
+
+
+def test_data_check_accepts_the_joints_only_layout(joints_only_dir, capsys):
+    from eqhand.data import commands
+
+    root, _ = joints_only_dir
+    assert commands.main(["check", "--real-world", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "7 samples, joints only" in out and "7 left hands" in out
