@@ -8,7 +8,6 @@ import copy
 import pytest
 import torch
 from escnn import gspaces
-from model_standins import blob_images
 from escnn import nn as enn
 
 from eqcheck import check_equivariance, compare_precision
@@ -74,19 +73,79 @@ def test_eqcheck_reads_the_declared_types_and_finds_rounding_only(encoder):
     assert not check_equivariance(broken, x, elements=[0, 2, 4, 6], record=False).passed
 
 
-def test_45_degree_error_is_measured_and_not_exact(encoder):
-    # Odd multiples of 45 degrees interpolate the image and the latent: approximate, not exact.
-    # On the pooled latent (what the vector map reads) the field's own spatial part drops out.
-    x = blob_images(4, 64, seed=2)
-    image = ImageRotation(G, interpolation="bilinear", mask="circle")
-    field = FieldTypeAction(encoder.out_type)
-    g = G.element(index=1)
+def _moment_45(enc, perm=None, *, size=64, kmax=0.05, seed=2) -> float:
+    """The 45-degree error of ``enc`` (float64) on an exact input: a band-limited field rendered at
+    the rotated pose, the output compared through its first angular moment (no interpolation on
+    either side). ``perm``: permute each field's 8 fibre channels (a mutant)."""
+    from eqcheck.inputs import AngularMoment, BandLimitedField, check_rendered
+
+    field = BandLimitedField.at_pixel_bandwidth(kmax, size, batch=2, seed=seed)
+    fa = FieldTypeAction(enc.out_type)
+    idx = None if perm is None else torch.tensor([8 * f + j for f in range(enc.out_type.size // 8) for j in perm])
+
+    def fn(x):
+        y = enc(x).tensor
+        return y if idx is None else y[:, idx]
+
+    r = check_rendered(fn, lambda g: field.render(g, size), fa, [1, 3], group=G, summary=AngularMoment(fa),
+                       rtol=BOUND_45, record=False)
+    return max(e.rel_norm for e in r.elements)
+
+
+#: The 45-degree bound of a 2-block encoder on exact inputs (64 px, kmax 0.05 cycles/px, angular
+#: moment m=1, float64, untrained, field seed 2). Measured: max pooling 0.027, average 0.0044,
+#: anti-aliased 0.0044; fibres pair-swapped 1.42-1.43 (53x above max pooling, 322x above average),
+#: x5 automorphism 1.99 (74x). The old pooled-mean check on interpolated blobs (bound 0.2) measured
+#: 0.075 for the correct encoder and 0.168 for the pair-swapped one, and passed both.
+BOUND_45 = 0.1
+PAIR_SWAP = [1, 0, 3, 2, 5, 4, 7, 6]
+
+
+@pytest.mark.parametrize("pooling", ["max", "average", "antialiased"])
+def test_45_degree_error_per_pooling_on_exact_inputs(pooling):
+    """Side by side: each pooling's 45-degree error (exact inputs, no output interpolation),
+    each exact at the quarter turns, each telling a pair-swapped fibre apart by 10x or more."""
+    torch.manual_seed(0)
+    enc = Encoder(fields=2, latent_fields=3, num_blocks=2, pooling=pooling).eval().to(torch.float64)
+    x = torch.rand(2, 3, 32, 32, dtype=torch.float64, generator=torch.Generator().manual_seed(6))
+    assert max(c4_errors(lambda t: enc(t).tensor, x, enc.out_type)) < 1e-12
+    err, swapped = _moment_45(enc), _moment_45(enc, PAIR_SWAP)
+    print(f"pooling {pooling}: 45-degree error {err:.3g} (exact inputs, moment m=1); pair-swapped {swapped:.3g} "
+          f"({swapped / err:.0f}x)")
+    assert 1e-5 < err < BOUND_45 and swapped > 10 * err, (err, swapped)
+
+
+def test_pair_swap_and_x5_mutants_fail_at_45_degrees_only(encoder):
+    """The mutants the quarter turns cannot see: exact at 90 degrees, caught at 45 by >= 10x."""
+    torch.manual_seed(0)
+    enc = Encoder(fields=2, latent_fields=3, num_blocks=2).eval().to(torch.float64)
+    x = torch.rand(1, 3, 32, 32, dtype=torch.float64, generator=torch.Generator().manual_seed(7))
+    ok = _moment_45(enc)
+    for name, perm in (("pair-swap", PAIR_SWAP), ("x5", [(5 * j) % 8 for j in range(8)])):
+        idx = torch.tensor([8 * f + j for f in range(enc.out_type.size // 8) for j in perm])
+        assert max(c4_errors(lambda t: enc(t).tensor[:, idx], x, enc.out_type)) < 1e-12, name
+        bad = _moment_45(enc, perm)
+        print(f"{name}: 45-degree error {bad:.3g} vs correct {ok:.3g} ({bad / ok:.0f}x)")
+        assert bad > BOUND_45 > ok and bad > 10 * ok, (name, bad, ok)
+
+
+@pytest.mark.parametrize("pooling", ["average", "antialiased"])
+def test_average_pool_exports_to_plain_torch(pooling):
+    """escnn's average pools have no export(): the encoder's Downsample2x writes its own."""
+    torch.manual_seed(0)
+    enc = Encoder(fields=2, latent_fields=3, num_blocks=2, pooling=pooling).eval()
+    x = torch.rand(2, 3, 32, 32)
+    exported = enc.export()
+    assert not any(isinstance(m, enn.EquivariantModule) for m in exported.modules())
     with torch.no_grad():
-        pooled = encoder(image(g, x)).tensor.mean((-2, -1))
-        expected = field(g, encoder(image.mask(x)).tensor.mean((-2, -1)))
-    err = rel(pooled, expected)
-    print(f"encoder 45-degree relative error on the pooled latent (64 px, bilinear, disc mask): {err:.3g}")
-    assert 1e-3 < err < 0.2, err  # measured about 0.05 (untrained, smooth images)
+        assert torch.allclose(exported(x), enc(x).tensor, atol=1e-5, rtol=1e-5)
+    assert max(c4_errors(exported, x, exported.out_type)) < 1e-5
+    state = enc.state_dict()
+    assert not any(k.endswith("blur.filter") for k in state)  # a constant of the module, rebuilt
+    other = Encoder(fields=2, latent_fields=3, num_blocks=2, pooling=pooling)
+    other.load_state_dict(state)
+    with torch.no_grad():
+        assert torch.equal(other.eval()(x).tensor, enc(x).tensor)
 
 
 def test_stride_two_downsampling_breaks_exactness():
@@ -155,5 +214,7 @@ def test_bad_arguments():
         Encoder(fields=1, kernel_size=4)
     with pytest.raises(ValueError, match="downsample"):
         Encoder(fields=1, downsample="avg")
+    with pytest.raises(ValueError, match="pooling"):
+        Encoder(fields=1, pooling="median")
     with pytest.raises(ValueError, match="fields"):
         Encoder(fields=0)
