@@ -247,3 +247,20 @@ def test_eval_names_the_file_and_epoch_it_evaluates(standins, tmp_path, capsys):
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith(f"evaluating {run / 'best.pt'}: emlp, epoch ")
     assert "best so far: this epoch, val_mpvpe" in first
+
+
+def test_the_py3nj_warning_is_silenced_and_only_it():
+    """escnn's import warns that py3nj is missing (harmless for eqhand: reason in cli._quiet_known_warnings).
+    The negative control imports escnn without the filter and sees the warning."""
+    import subprocess
+    import sys
+
+    code = ("import warnings, sys\n"
+            "if sys.argv[1] == 'quiet':\n    from eqhand.cli import _quiet_known_warnings; _quiet_known_warnings()\n"
+            "import escnn\nwarnings.warn('another warning stays')\n")
+    procs = {k: subprocess.Popen([sys.executable, "-c", code, k], stderr=subprocess.PIPE, text=True)
+             for k in ("quiet", "plain")}
+    err = {k: p.communicate(timeout=300)[1] for k, p in procs.items()}
+    if "py3nj" not in err["plain"]:
+        pytest.skip("py3nj is installed here: escnn does not warn")
+    assert "py3nj" not in err["quiet"] and "another warning stays" in err["quiet"]

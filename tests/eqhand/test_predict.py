@@ -131,3 +131,44 @@ def test_integer_downsizing_matches_the_data_loader(tmp_path):
     tensor, _, _ = load_image(tmp_path / "x.png", 16)
     expected = torch.from_numpy(arr.reshape(16, 4, 16, 4, 3).mean(axis=(1, 3)) / 255.0).permute(2, 0, 1).float()
     torch.testing.assert_close(tensor, expected, rtol=0, atol=1e-6)
+
+
+def test_output_folder_rules(checkpoint, tmp_path):
+    img = tmp_path / "hand.png"
+    Image.new("RGB", (16, 16), (90, 60, 30)).save(img)
+    out = tmp_path / "out"
+    predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)
+    predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)  # its own file: replaced again
+    (out / "notes.ply").write_text("the user's")
+    other = tmp_path / "notes.png"
+    Image.new("RGB", (16, 16)).save(other)
+    with pytest.raises(FileExistsError, match="did not write and would replace.*notes.ply.*--force"):
+        predict(checkpoint, [other], out, formats=["ply"], with_overlay=False)
+    assert (out / "notes.ply").read_text() == "the user's"
+    predict(checkpoint, [other], out, formats=["ply"], with_overlay=False, force=True)
+    assert (out / "notes.ply").read_bytes() != b"the user's"
+
+
+def test_big_images_refused_from_the_header_unless_allowed(checkpoint, tmp_path):
+    from eqhand.errors import ResourceLimitError
+
+    img = tmp_path / "wide.png"
+    Image.new("RGB", (300, 200)).save(img)
+    with pytest.raises(ResourceLimitError, match=r"300x200 .*--max-pixels 60000"):
+        predict(checkpoint, [img], tmp_path / "o", max_pixels=59_999)
+    recs, _ = predict(checkpoint, [img], tmp_path / "o", max_pixels=60_000)
+    with Image.open(recs[0]["overlay"]) as ov:
+        assert ov.size == (256, 256)
+
+
+def test_batches_give_the_same_meshes(checkpoint, tmp_path):
+    paths = []
+    for i in range(3):
+        paths.append(tmp_path / f"h{i}.png")
+        Image.fromarray(np.random.default_rng(i).integers(0, 256, (16, 16, 3), dtype=np.uint8)).save(paths[-1])
+    one = predict(checkpoint, paths, tmp_path / "a", formats=["obj"], with_overlay=False, batch_size=1)
+    three = predict(checkpoint, paths, tmp_path / "b", formats=["obj"], with_overlay=False, batch_size=3)
+    for a, b in zip(one[0], three[0]):
+        va = trimesh.load(a["meshes"][0], process=False).vertices
+        vb = trimesh.load(b["meshes"][0], process=False).vertices
+        np.testing.assert_allclose(va, vb, rtol=0, atol=1e-4)
