@@ -196,6 +196,14 @@ def build_tables(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, d
                 row[f"{key}_pa_mm"] = ev[split]["pa_mpvpe"]
                 row[f"{key}_f5"] = ev[split]["f@5mm"]
                 row[f"{key}_f15"] = ev[split]["f@15mm"]
+                for m, col in (("mpjpe", "mpjpe_mm"), ("pa_mpjpe", "pa_mpjpe_mm"), ("auc_20_50", "auc"),
+                               ("orientation_deg", "orient_deg")):
+                    if m in ev[split]:  # joints regressed from the mesh (eqhand.joints)
+                        row[f"{key}_{col}"] = ev[split][m]
+        rot = [(ev[sp]["mpjpe"], ev[sp]["count"]) for sp in ("val_rot90", "val_rot180", "val_rot270")
+               if sp in ev and "mpjpe" in ev[sp]]
+        if rot:
+            row["rotated_mpjpe_mm"] = sum(v * n for v, n in rot) / sum(n for _, n in rot)
         t2[lab] = row
         p = r["parameters"]
         t3[lab] = {k: p[k] / 1e6 for k in ("encoder", "reshaper", "decoder", "total")}
@@ -250,6 +258,17 @@ def render_markdown(tables: Mapping[str, Any], meta: Mapping[str, Any]) -> str:
         L.append(f"| {m} | {_fmt(r.get('fixed_pa_mm'), 'mm')} | {_fmt(r.get('rot90_pa_mm'), 'mm')} | "
                  f"{_fmt(r.get('fixed_f5'), 'f')} | {_fmt(r.get('fixed_f15'), 'f')} | {_fmt(r.get('rot90_f5'), 'f')} | "
                  f"{_fmt(r.get('rot90_f15'), 'f')} |")
+    if any("fixed_mpjpe_mm" in tables["table2"][m] for m in order):
+        L += ["", "Joints (21, regressed from the mesh; root-relative at the wrist): MPJPE and PA-MPJPE (mm), "
+              "3D PCK AUC over 20-50 mm, in-plane orientation error of wrist -> middle knuckle (degrees):", "",
+              "| Method | MPJPE fixed | MPJPE rotated | PA-MPJPE fixed | PA-MPJPE rot90 | AUC fixed | AUC rot90 | "
+              "orientation fixed | orientation rot90 |", "|---|---|---|---|---|---|---|---|---|"]
+        for m in order:
+            r = tables["table2"][m]
+            L.append(f"| {m} | {_fmt(r.get('fixed_mpjpe_mm'), 'mm')} | {_fmt(r.get('rotated_mpjpe_mm'), 'mm')} | "
+                     f"{_fmt(r.get('fixed_pa_mpjpe_mm'), 'mm')} | {_fmt(r.get('rot90_pa_mpjpe_mm'), 'mm')} | "
+                     f"{_fmt(r.get('fixed_auc'), 'f')} | {_fmt(r.get('rot90_auc'), 'f')} | "
+                     f"{_fmt(r.get('fixed_orient_deg'), 'mm')} | {_fmt(r.get('rot90_orient_deg'), 'mm')} |")
     L += ["", "## Table 3: trainable parameters (millions)", "",
           "| Method | encoder | reshaper | decoder | total | paper encoder | paper reshaper | paper decoder | paper total |",
           "|---|---|---|---|---|---|---|---|---|"]
