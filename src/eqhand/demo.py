@@ -193,7 +193,8 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     _log("4/4 report")
     # the report adds rotated / fixed itself; the full tables are in tables-cpu.{md,csv,json}
     shown = {"table1": ("vertex_loss", "laplacian_loss", "epochs"),
-             "table2": ("fixed_mm", "rotated_mm", "rot45_mm", "fixed_pa_mm", "rot90_pa_mm", "fixed_f5", "fixed_f15"),
+             "table2": ("fixed_mm", "rotated_mm", "rot45_mm", "fixed_pa_mm", "rot90_pa_mm", "fixed_f5", "fixed_f15",
+                        "fixed_mpjpe_mm", "rotated_mpjpe_mm", "fixed_pa_mpjpe_mm", "fixed_auc", "fixed_orient_deg"),
              "table3": ("encoder", "reshaper", "decoder", "total")}
     tables = {k: {m: {c: row[c] for c in shown[k] if c in row} for m, row in t.items()}
               for k, t in result["tables"].items()}
@@ -217,6 +218,10 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
         if row["fixed_mm"] is not None and row["rotated_mm"] is not None:
             _log(f"{lab}: fixed {row['fixed_mm']:.2f} mm, rotated {row['rotated_mm']:.2f} mm "
                  f"(ratio {row['ratio']:.2f})")
+        if row.get("fixed_mpjpe_mm") is not None and row.get("rotated_mpjpe_mm") is not None:
+            _log(f"{lab} joints: MPJPE fixed {row['fixed_mpjpe_mm']:.2f} mm, rotated {row['rotated_mpjpe_mm']:.2f} mm; "
+                 f"PA-MPJPE {row['fixed_pa_mpjpe_mm']:.2f} mm; AUC 20-50 {row['fixed_auc']:.3f}; "
+                 f"orientation {row['fixed_orient_deg']:.1f} deg")
     _log(f"done in {timings['total_s']:.0f} s; report: {html or out}")
     return summary
 
