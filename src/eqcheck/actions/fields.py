@@ -111,7 +111,7 @@ class FieldTypeAction(Action):
         self.grid_dim = int(field_type.gspace.dimensionality)
         self.image = _spatial_action(self.group, self.grid_dim, interpolation, mask)
         self.always_exact = spatial is False
-        self.name = f"FieldTypeAction({self.group.name}: {describe_field_type(field_type).split(' fields')[0]})"
+        self.name = f"FieldTypeAction({self.group.name}: {describe_field_type(field_type).split(' field')[0]})"
         self._cache: OrderedDict = OrderedDict()
 
     def escnn_element(self, g: Element) -> Any:

@@ -163,3 +163,15 @@ def test_so3_fields_on_voxels():
     theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
     assert act.is_exact(g) and (act(g, x) - theirs).abs().max() < 1e-12
     assert not act.is_exact(SO3().element(degrees=30, axis=(1, 1, 0)))
+
+
+def test_icosahedral_voxels_exact_where_the_cube_agrees():
+    """icoOnR3: a MatrixGroup of escnn's own 60 matrices; the 12 that are cube symmetries are exact."""
+    gs = gspaces.icoOnR3()
+    ft = nn.FieldType(gs, [gs.trivial_repr, gs.basespace_action])
+    act = FieldTypeAction(ft)
+    assert act.group.order == 60 and len(act.exact_elements()) == 12
+    x = torch.randn(1, ft.size, 5, 5, 5, dtype=torch.float64)
+    for g in act.exact_elements():
+        theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
+        assert (act(g, x) - theirs).abs().max() < 1e-12, g.label
