@@ -37,19 +37,14 @@ def test_e3nn_strings_natively():
 @pytest.mark.skipif(importlib.util.find_spec("e3nn") is None, reason="needs e3nn")
 def test_same_dimensions_and_order_as_e3nn():
     from e3nn import o3
+    from interop.e3nn_float64 import e3nn_matrix
 
     for s in ["4x0e + 2x1o + 1x2e", "16x0e+8x1o+4x2e+2x3o", "1x0o + 3x1e"]:
         ir = o3.Irreps(s)
         ours = parse_rep(s, group=O3())
         assert ours.dim == ir.dim
         g = O3().element(degrees=25, axis=(1, 0, 2), parity=-1)
-        old = torch.get_default_dtype()
-        torch.set_default_dtype(torch.float64)
-        try:
-            theirs = ir.D_from_matrix(g.matrix)
-        finally:
-            torch.set_default_dtype(old)
-        assert (ours(g) - theirs).abs().max() < 1e-12, s
+        assert (ours(g) - e3nn_matrix(ir, g.matrix)).abs().max() < 1e-12, s
 
 
 def test_products():

@@ -57,17 +57,13 @@ def test_equals_e3nn_matrices():
     """e3nn's own Irrep.D_from_matrix, under float64 defaults (under float32 defaults e3nn's
     generators are float32 and its matrices only good to ~1e-6)."""
     from e3nn import o3
+    from interop.e3nn_float64 import e3nn_matrix
 
-    old = torch.get_default_dtype()
-    torch.set_default_dtype(torch.float64)
-    try:
-        worst = 0.0
-        for g in SO3().sample(6, generator=11):
-            for l in range(7):
-                theirs = o3.Irrep(l, 1).D_from_matrix(g.matrix)
-                worst = max(worst, (wigner_d(l, g.matrix) - theirs).abs().max().item())
-    finally:
-        torch.set_default_dtype(old)
+    worst = 0.0
+    for g in SO3().sample(6, generator=11):
+        for l in range(7):
+            worst = max(worst, (wigner_d(l, g.matrix) - e3nn_matrix(o3.Irrep(l, 1), g.matrix)).abs().max().item())
+    print(f"max |D_eqcheck - D_e3nn| over l = 0..6: {worst:.3g}")
     assert worst < 1e-12, worst
 
 

@@ -12,6 +12,8 @@ from eqcheck.errors import InvalidArgument  # noqa: E402
 from eqcheck.groups import O3, SO3, E  # noqa: E402
 from eqcheck.interop.e3nn import e3nn_actions, from_e3nn, is_e3nn_irreps  # noqa: E402
 
+from .e3nn_float64 import e3nn_matrix  # noqa: E402
+
 
 def test_irreps_objects_and_strings():
     ir = o3.Irreps("4x0e + 2x1o + 1x2e")
@@ -19,13 +21,7 @@ def test_irreps_objects_and_strings():
     rep = from_e3nn(ir)
     assert rep.dim == ir.dim and rep.group == O3()
     g = O3().element(degrees=75, axis=(1, -1, 2), parity=-1)
-    old = torch.get_default_dtype()
-    torch.set_default_dtype(torch.float64)
-    try:
-        theirs = ir.D_from_matrix(g.matrix)
-    finally:
-        torch.set_default_dtype(old)
-    assert (rep(g) - theirs).abs().max() < 1e-12
+    assert (rep(g) - e3nn_matrix(ir, g.matrix)).abs().max() < 1e-12
     assert RepAction(ir).dim == ir.dim and RepAction("O(3): 2x1o").dim == 6
     assert from_e3nn(ir, E(3)).group == E(3) and from_e3nn("1x1o", SO3()).group == SO3()
     with pytest.raises(InvalidArgument, match="expects an e3nn Irreps"):
