@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from eqhand.checkpoint import atomic_write_text, temp_file
+from eqcheck.atomic import atomic_open, atomic_write_text
 
 __all__ = ["LOG_NAME", "PLOT_NAME", "read_log", "write_log", "plot_curves"]
 
@@ -62,8 +62,6 @@ def plot_curves(history: list[dict[str, Any]], path: str | os.PathLike, title: s
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.86, wspace=0.3)  # (tight_layout costs ~1 s)
-    fd, tmp = temp_file(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)  # clean_temporaries finds it
-    os.close(fd)
-    fig.savefig(tmp, format="png")
-    os.replace(tmp, path)
+    with atomic_open(path, "wb") as fh:  # its temporary is .NAME.*.tmp: clean_temporaries finds it
+        fig.savefig(fh, format="png")
     return path
