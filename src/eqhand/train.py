@@ -39,7 +39,7 @@ from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
-from eqhand.errors import OutputExistsError
+from eqhand.errors import OutputExistsError, UsageError
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.data.verification import check_dataset_root
@@ -241,6 +241,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         raise OutputExistsError(f"{out} already holds a training run ({latest}); pass resume=True (--resume) to "
                                 f"continue it, overwrite=True (--overwrite) to start again, or another out_dir")
     train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)  # before creating OUT: bad data leaves nothing
+    created = not out.exists()
     if ctx.is_main:
         out.mkdir(parents=True, exist_ok=True)
         ckpt_io.clean_temporaries(out)  # debris of a write killed in a previous run
@@ -251,7 +252,14 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
     fn = model_fn or build_model_from_config
     with deterministic(cfg.deterministic):
         seed_everything(cfg.seed)
-        model = fn(mcfg).to(ctx.device)
+        try:
+            model = fn(mcfg)
+        except (ValueError, TypeError) as exc:  # the constructor refused the settings: the user's to change
+            if created and ctx.is_main and not any(out.iterdir()):
+                out.rmdir()
+            raise UsageError(f"cannot build model {cfg.model!r} with these settings: {exc}",
+                             fix="change the option it names (eqhand train --help)") from None
+        model = model.to(ctx.device)
         regressor, rest = _joint_regressor_and_rest(len(neighbours))
         loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
                            rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l,

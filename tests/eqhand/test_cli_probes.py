@@ -119,6 +119,11 @@ CASES = [
     ("x15-no-command", "eqhand", [], 2, r"usage: eqhand", None),
     ("x16-check-corrupt-dataset-json", "eqhand", ["data", "check", "--data", "{R}/ds_badjson"], 2,
      r"problem: .*dataset.json is not valid JSON", None),
+    ("x18-train-settings-the-model-refuses", "eqhand", ["train", "--model", "mlp", "--data", "{R}/ds", "--image-size",
+     "7", "--out", "{R}/rx18", "--no-progress"], 2,
+     r"eqhand: error: cannot build model 'mlp' with these settings: .*image_size", "no:rx18"),
+    ("x19-eval-checkpoint-of-an-unknown-model", "eqhand", ["eval", "{R}/unknown.pt", "--data", "{R}/ds"], 2,
+     r"eqhand: error: unknown model 'nope'", None),
     ("x17-clean-a-dataset-of-its-own", "eqhand", ["data", "synth", "--out", "{R}/ds_clean", "--n-train", "1", "--n-val",
      "1", "--size", "16", "--workers", "1", "--clean", "--no-progress"], 0, "", None),
 ]
@@ -179,6 +184,10 @@ def _make_probe_folder(R: Path) -> dict:
     torch.save({"format": 1, "model": {}, "epoch": 1, "global_step": 1, "topology_hash": "h", "metrics": {},
                 "best": {}, "extra": {}}, R / "nocfg.pt")
     torch.save({"format": 1, "model": {}, "x": _Evil()}, R / "evil.pt", pickle_protocol=pickle.DEFAULT_PROTOCOL)
+    from eqhand.checkpoint import save_checkpoint
+
+    save_checkpoint(R / "unknown.pt", model=torch.nn.Linear(1, 1), model_config={"name": "nope", "preset": "small",
+                    "overrides": {}}, topology_hash="x", epoch=1, train_config={"image_size": 16})
     good = R / "nocfg.pt"
     (R / "truncated.pt").write_bytes(good.read_bytes()[: good.stat().st_size // 2])
     if not _immutable(R / "immutable"):  # root ignores permissions; without chattr use a read-only tree
