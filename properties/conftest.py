@@ -81,8 +81,8 @@ def render_hand(size: int, *, seed: int = 0, index: int = 0, supersample: int = 
     cache: dict = {}
 
     def draw(g):
-        deg = 0.0 if g is None else math.degrees(g.radians)
-        key = round(deg % 360.0, 9)
+        deg = 0.0 if g is None else round(math.degrees(g.radians), 9)  # 90.0, not 89.99999999999999
+        key = deg % 360.0
         if key not in cache:
             img = render(scene.rotated(deg), cam, supersample=supersample).image
             cache[key] = torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)))[None]
@@ -93,12 +93,12 @@ def render_hand(size: int, *, seed: int = 0, index: int = 0, supersample: int = 
 
 @pytest.fixture(scope="session")
 def hand_scene():
-    """``hand_scene(size) -> render(g)`` (see :func:`render_hand`), one renderer per size."""
+    """``hand_scene(size, index=0) -> render(g)`` (see :func:`render_hand`), one renderer per hand and size."""
     made: dict = {}
 
-    def get(size: int):
-        if size not in made:
-            made[size] = render_hand(size)
-        return made[size]
+    def get(size: int, index: int = 0):
+        if (size, index) not in made:
+            made[size, index] = render_hand(size, index=index)
+        return made[size, index]
 
     return get

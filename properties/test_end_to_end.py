@@ -25,7 +25,21 @@ pytestmark = pytest.mark.equivariance
 
 C8 = C(8)
 LAW = ImageToMesh(C8)
-LAW_DISC = ImageToMesh(C8, mask="circle")
+
+#: The end-to-end checks on exact inputs draw eqhand's hand at the rotated pose (properties/
+#: conftest.py render_hand: mesh, lights and background turned by Rz(-theta), then rasterised), and
+#: the mesh output rotates exactly, so the harness adds no error on either side: the residual is
+#: the model's own. Measured (untrained SHALLOW EMLP, 2 blocks, max pooling, float64, 128 px):
+#: 45-degree error 0.133 / 0.688 / 0.452 / 1.26 on hands 0-3; with the encoder's fibres pair-swapped
+#: 0.491 / 0.516 / 0.418 / 1.13; x5 2.75 on hand 0; on hand 0 0.149 at 256 px (no refinement
+#: trend: the filters are fixed in pixels, so a finer render changes what they see). Why so large:
+#: the vector map reads the frequency-1 part of the spatially pooled latent, 1-8 % of its norm in
+#: an untrained encoder, so the pooled latent's 2-5 % discretisation error becomes O(1) in the
+#: vectors. End to end, 45 degrees therefore gets only the labelled FALLBACK bound (gross
+#: breakage; x5 fails it, pair-swap does not); the 45-degree defects are caught with a 10x+
+#: margin at the encoder (properties/test_encoder.py, angular moment on exact inputs), and every
+#: later stage is checked exactly at all eight C8 elements.
+E2E_SIZE = 128
 
 
 def rz_camera(theta: float, dtype=torch.float32) -> torch.Tensor:
@@ -78,30 +92,33 @@ def test_baselines_are_not_equivariant(baselines, name):
     assert min(e.rel_norm for e in r.elements) > 0.1, eqcheck.format_result(r)
 
 
-def test_error_versus_angle_emlp_against_baselines(emlp_model, baselines, smooth_images):
-    """The report's curve over 0..360 degrees: the EMLP dips to rounding at multiples of 90
-    degrees; the baselines do not dip at all."""
-    so2 = SO2()
-    image = ImageToMesh(so2, mask="circle").image
-    x = image.mask(smooth_images(1, 32, seed=11))
+def test_error_versus_angle_emlp_against_baselines(emlp_model, baselines, hand_scene):
+    """The report's curve over 0..360 degrees on exact inputs (the hand rendered at each angle, so
+    no curve point carries interpolation error): the EMLP dips to rounding at multiples of 90
+    degrees; the baselines do not dip at all. Between, the untrained 5-block EMLP at 32 px (a 1x1
+    latent) errs about as much as the baselines (measured ~1.0 vs ~1.5 at 45 degrees)."""
+    render = hand_scene(32)
     angles = list(range(0, 361, 15))
     curves = {}
+    so2 = SO2()
     with torch.no_grad():
         for name, model in {"EMLP": emlp_model, **baselines}.items():
-            base = model(x)
+            base = model(render(None).float())
             errs = []
             for a in angles:
-                g = so2.element(degrees=a)
-                lhs = model(image(g, x))
+                lhs = model(render(so2.element(degrees=a)).float())
                 rhs = base @ rz_camera(math.radians(a)).T
                 errs.append(float((lhs - rhs).norm() / rhs.norm()))
             curves[name] = errs
             record_entry("curves", {"name": "whole model error vs angle", "model": name, "stage": "end to end",
-                                    "dtype": "float32", "angles_deg": angles, "rel_error": errs})
+                                    "dtype": "float32", "angles_deg": angles, "rel_error": errs,
+                                    "inputs": "hand rendered at each angle (exact by construction, 32 px)"})
     quarter = [i for i, a in enumerate(angles) if a % 90 == 0]
     assert max(curves["EMLP"][i] for i in quarter) < 1e-4
     for name in baselines:
         assert min(curves[name][i] for i in quarter if angles[i] % 360 != 0) > 0.1
+    print("45-degree error on the rendered hand (32 px):",
+          {n: round(c[angles.index(45)], 3) for n, c in curves.items()})
 
 
 def test_per_layer_blame_names_the_broken_stage(emlp_model):
@@ -169,3 +186,72 @@ def test_lie_derivative_of_each_model_is_a_converged_derivative(emlp_model, base
                   for h in (1e-2, 5e-3)]
         assert math.isfinite(values[0]) and values[0] > 0
         assert 1 / 1.5 < values[0] / values[1] < 1.5, (name, values)
+
+
+def _odd_error(result):
+    return max(e.rel_norm for e in result.elements if not e.exact)
+
+
+def _fibre_mutant(model, perm):
+    """A deep copy of ``model`` whose encoder output has each field's 8 fibre channels permuted."""
+    broken = copy.deepcopy(model)
+    n = broken.encoder.out_type.size
+    idx = torch.tensor([8 * f + j for f in range(n // 8) for j in perm])
+
+    def hook(module, inputs, out):
+        return type(out)(out.tensor[:, idx], out.type)
+
+    broken.encoder.register_forward_hook(hook)
+    return broken
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["float64", "float32"])
+def test_model_every_c8_element_on_the_rendered_hand(shallow_emlp, hand_scene, dtype):
+    """End to end at all eight C8 elements, no interpolation anywhere: the hand rendered at the
+    rotated pose, the mesh compared exactly in the camera frame (Rz(-theta)). Quarter turns:
+    rounding. Odd multiples of 45 degrees: the FALLBACK loose bound (see E2E_SIZE's comment)."""
+    from eqcheck.inputs import check_rendered
+    from eqcheck.refinement import FALLBACK_BOUND, single_level_verdict
+
+    model = copy.deepcopy(shallow_emlp).to(dtype)
+    render = hand_scene(E2E_SIZE)
+    r = check_rendered(model, lambda g: render(g).to(dtype), LAW.points, list(range(8)), group=C8,
+                       rtol=FALLBACK_BOUND, dtype=dtype, model="EMLP", stage="end to end",
+                       name=f"EMLP (2 blocks): rendered hand -> mesh, all C8 ({dtype}; 45 degrees: fallback bound)")
+    v = single_level_verdict(_odd_error(r), level=1.0 / E2E_SIZE)
+    print(f"end to end, rendered hand {E2E_SIZE} px, {dtype}: quarter turns "
+          f"{max(e.rel_max for e in r.elements if e.exact):.2g}; {v.reason}")
+    assert r.status == "passed" and v.passed, eqcheck.format_result(r)
+    assert _odd_error(r) > 1e-4, "off the grid: a rounding-level error means nothing was rotated"
+
+
+def test_negative_control_x5_encoder_fails_end_to_end(shallow_emlp, hand_scene):
+    """The x5 automorphism at the encoder output (frequency 5 read as 1): exact at the quarter
+    turns, so only 45 degrees can catch it; end to end it fails even the fallback bound."""
+    from eqcheck.inputs import check_rendered
+    from eqcheck.refinement import FALLBACK_BOUND
+
+    model = copy.deepcopy(shallow_emlp).double()
+    render = hand_scene(E2E_SIZE)
+    kw = dict(group=C8, rtol=FALLBACK_BOUND, record=False)
+    ok = check_rendered(model, render, LAW.points, [1, 2, 3], **kw)
+    bad = check_rendered(_fibre_mutant(model, [(5 * j) % 8 for j in range(8)]), render, LAW.points, [1, 2, 3], **kw)
+    print(f"end to end x5: 45-degree error {_odd_error(bad):.3g} vs correct {_odd_error(ok):.3g} "
+          f"({_odd_error(bad) / _odd_error(ok):.1f}x); 90 degrees {bad.elements[1].rel_max:.2g}")
+    assert ok.status == "passed" and bad.status == "failed", eqcheck.format_result(bad)
+    assert bad.elements[1].status == "passed"  # C4-exact
+
+
+@pytest.mark.slow
+def test_end_to_end_45_degrees_on_several_hands_is_measured(shallow_emlp, hand_scene):
+    """The figures behind E2E_SIZE's comment: correct vs fibre mutants on four hands (printed)."""
+    from eqcheck.inputs import check_rendered
+    model = copy.deepcopy(shallow_emlp).double()
+    rows = []
+    for index in range(4):
+        render = hand_scene(E2E_SIZE, index)
+        errs = [_odd_error(check_rendered(m, render, LAW.points, [1, 3], group=C8, rtol=10.0, record=False))
+                for m in (model, _fibre_mutant(model, [1, 0, 3, 2, 5, 4, 7, 6]), _fibre_mutant(model, [(5 * j) % 8 for j in range(8)]))]
+        rows.append(errs)
+        print(f"hand {index}: correct {errs[0]:.3g}, pair-swap {errs[1]:.3g}, x5 {errs[2]:.3g}")
+    assert all(r[0] > 1e-4 for r in rows)
