@@ -5,7 +5,8 @@ then forks one child per case (at most JOBS at a time). Each child is a fresh co
 pristine parent: it chdirs, sets the environment, runs ``main(argv)`` of the named CLI with
 stdout/stderr going to files, and exits with its status (``sys.exit`` semantics, as the console
 script). Cases: ``{"id", "cli": "eqhand" | "eqcheck", "argv": [...], "cwd", "env": {...}}``;
-results: ``{"id", "rc", "stdout", "stderr", "seconds"}``. The fork saves the ~1-5 s torch import
+results: ``{"id", "rc", "stdout", "stderr", "seconds", "heavy_imports"}`` (escnn / jax / emlp / e3nn
+if the probe imported them). The fork saves the ~1-5 s torch import
 per case; the code run is the same as ``eqhand ARGS``.
 """
 
@@ -44,6 +45,8 @@ def _child(case: dict, out_path: str, err_path: str) -> None:
     finally:
         sys.stdout.flush()
         sys.stderr.flush()
+        with open(out_path + ".mods", "w") as fh:  # the heavy libraries this probe imported
+            json.dump(sorted(m for m in ("escnn", "jax", "emlp", "e3nn") if m in sys.modules), fh)
         os._exit(int(rc or 0) & 0xFF)
 
 
@@ -54,8 +57,14 @@ def main() -> None:
     import torch  # noqa: F401 - the expensive import shared by all children
 
     import eqcheck.cli  # noqa: F401
+    import eqcheck.report  # noqa: F401
     import eqhand.checkpoint  # noqa: F401
     import eqhand.cli  # noqa: F401
+    import eqhand.data.storage  # noqa: F401
+    import eqhand.data.verification  # noqa: F401
+    import eqhand.predict  # noqa: F401
+    import eqhand.registry  # noqa: F401
+    import eqhand.train  # noqa: F401 - none of these imports escnn or jax (the probes build no model)
 
     torch.set_num_threads(1)
     cases = [json.loads(line) for line in sys.stdin if line.strip()]
@@ -76,6 +85,8 @@ def main() -> None:
         with open(out_path, errors="replace") as fo, open(err_path, errors="replace") as fe:
             res = {"id": case["id"], "rc": os.waitstatus_to_exitcode(status), "stdout": fo.read(),
                    "stderr": fe.read(), "seconds": round(time.perf_counter() - t0, 3)}
+        with open(out_path + ".mods") as fm:
+            res["heavy_imports"] = json.load(fm)
         print(json.dumps(res), flush=True)
 
 

@@ -225,6 +225,7 @@ def test_probe(probes, cid, cli, argv, status, first_line, extra):
     first = err_lines[0] if err_lines else ""
     assert r["rc"] == status, f"{cid}: exit {r['rc']}, expected {status}\nstderr: {r['stderr'][-2000:]}"
     assert "Traceback" not in r["stderr"], r["stderr"]
+    assert r["heavy_imports"] == [], f"{cid} imported {r['heavy_imports']} (no probe builds a model)"
     if first_line:
         assert re.search(first_line, first), f"{cid}: first stderr line {first!r} does not match {first_line!r}"
         if first.startswith("eqhand: error"):
