@@ -111,3 +111,57 @@ def test_options_are_in_one_group(pytester):
                               "*--eqcheck-no-report*"])
     res = pytester.runpytest_inprocess("--markers")
     res.stdout.fnmatch_lines(["@pytest.mark.equivariance:*"])
+
+
+#: Mutant sessions run in subprocesses: they import torch, which cannot be imported again inside
+#: an in-process inner session once pytester has rolled sys.modules back.
+MUTANT_SUITE = """
+import torch
+import eqcheck
+from eqcheck import SO2, RepAction, irrep
+
+ACT = RepAction(2 * irrep(SO2(), 1), shape=(2, 2))
+
+
+class Scale(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.out_rep = 2 * irrep(SO2(), 1)
+
+    def forward(self, v):
+        return 3 * v
+
+
+def test_scale_is_equivariant():
+    v = torch.randn(1, 2, 2, generator=torch.Generator().manual_seed(0))
+    assert eqcheck.check_equivariance(Scale(), v, ACT, ACT, n_samples=3, seed=0, record=False).passed
+"""
+
+
+def test_mutant_option_breaks_the_module_and_logs_what_happened(pytester):
+    pytester.makepyfile(test_scale=MUTANT_SUITE)
+    pytester.runpytest_subprocess("--eqcheck-no-report").assert_outcomes(passed=1)  # unmutated: passes
+    res = pytester.runpytest_subprocess("--eqcheck-no-report", "--eqcheck-mutant=Scale/vector-bias",
+                                       "--eqcheck-mutant-log=log.json")
+    res.assert_outcomes(failed=1)
+    res.stdout.fnmatch_lines(["eqcheck mutant Scale/vector-bias: mutated * calls"])
+    log = json.loads((pytester.path / "log.json").read_text())
+    assert log["mutant"] == "Scale/vector-bias" and log["stats"]["mutated"] > 0
+    assert log["failed"] == ["test_scale.py::test_scale_is_equivariant"] and log["exitstatus"] == 1
+    # the hooks went away with the session
+    pytester.runpytest_subprocess("--eqcheck-no-report").assert_outcomes(passed=1)
+
+
+def test_mutant_survey_lists_the_applicable_mutants(pytester):
+    pytester.makepyfile(test_scale=MUTANT_SUITE)
+    res = pytester.runpytest_subprocess("--eqcheck-no-report", "--eqcheck-mutant-survey=Scale",
+                                       "--eqcheck-mutant-kinds=vector-bias,vector-tanh", "--eqcheck-mutant-log=s.json")
+    res.assert_outcomes(passed=1)
+    survey = json.loads((pytester.path / "s.json").read_text())["survey"]
+    assert sorted(survey["Scale"]) == ["Scale/vector-bias", "Scale/vector-tanh"]
+
+
+def test_conflicting_mutant_options_are_a_usage_error(pytester):
+    res = pytester.runpytest_subprocess("--eqcheck-mutant=Scale/vector-bias", "--eqcheck-mutant-survey=Scale")
+    assert res.ret == pytest.ExitCode.USAGE_ERROR
+    res.stderr.fnmatch_lines(["*conflict*"])
