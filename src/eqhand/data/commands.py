@@ -32,6 +32,9 @@ def _add_synth(sub) -> None:
     p.add_argument("--n-val", type=int, default=83, help="validation hands (default: 83, the paper's split)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--size", type=int, default=256, help="image size in pixels (default: 256)")
+    p.add_argument("--world", choices=("default", "realcrops"), default="default",
+                   help="synthetic world (docs/DATA.md): default, or realcrops (real-crop cameras, forearms and "
+                        "sleeves, cluttered backgrounds, left hands, blur/noise/JPEG)")
     p.add_argument("--train-rotation", type=float, default=30.0,
                    help="in-plane rotation range +-DEG of train and val (default: 30)")
     p.add_argument("--supersample", type=int, default=1, help="anti-aliasing sub-pixels per axis (default: 1)")
@@ -70,7 +73,8 @@ def _run_synth(args) -> int:
     from .synthetic import SynthConfig
 
     try:  # the options' values are checked by SynthConfig: its ValueError is a bad option, not a bug
-        config = SynthConfig(size=args.size, rotation_range_deg=args.train_rotation, supersample=args.supersample)
+        config = SynthConfig.named(args.world, size=args.size, rotation_range_deg=args.train_rotation,
+                                   supersample=args.supersample)
     except ValueError as exc:
         raise DataError(f"invalid synth option: {exc}", fix="see `eqhand data synth --help`") from None
     t0 = time.perf_counter()

@@ -29,17 +29,21 @@ pixels, an exact permutation with sign changes of the coordinates), which is how
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from ..hand import HandShape, articulate, sample_orientation, sample_pose, sample_shape, template
 from ..hand.pose import HandPose
 from ..render import (
-    BACKGROUND_KINDS, PinholeCamera, Scene, render, rotate_pixels, rotate_points, sample_background,
+    BACKGROUND_KINDS, PinholeCamera, Scene, block_mean, render, rotate_pixels, rotate_points, sample_background,
     sample_lighting, sample_skin_tone, skin_albedo,
 )
+from ..render.backgrounds import ALL_KINDS
+from ..render.forearm import forearm_albedo, forearm_mesh
 from ..render.optical_axis import quarter_turns
+from ..render.shading import Lighting
+from .world import REALCROPS_BACKGROUNDS, WORLDS, WorldDraw, apply_sensor, draw_world
 
 GENERATOR_VERSION = "1.0.0"
 """Bumped whenever the same (seed, config) would give different bytes."""
@@ -62,6 +66,7 @@ class SynthConfig:
     background_kinds: tuple[str, ...] = BACKGROUND_KINDS
     n_vertices: int = 954
     left_fraction: float = 0.0
+    world: str = "default"
 
     def __post_init__(self) -> None:
         if int(self.size) != self.size or self.size < 8:
@@ -76,13 +81,25 @@ class SynthConfig:
         if not 0.0 <= self.left_fraction <= 1.0:
             raise ValueError(f"SynthConfig.left_fraction must be in [0, 1] (the share of left hands), got {self.left_fraction}")
         for k in self.background_kinds:
-            if k not in BACKGROUND_KINDS:
-                raise ValueError(f"unknown background kind {k!r}: expected a subset of {BACKGROUND_KINDS}")
+            if k not in ALL_KINDS:
+                raise ValueError(f"unknown background kind {k!r}: expected a subset of {ALL_KINDS}")
+        if self.world not in WORLDS:
+            raise ValueError(f"SynthConfig.world must be one of {WORLDS}, got {self.world!r}")
         object.__setattr__(self, "fill_range", (float(lo), float(hi)))
         object.__setattr__(self, "background_kinds", tuple(self.background_kinds))
 
     def camera(self) -> PinholeCamera:
         return PinholeCamera.from_fov(self.size, self.fov_deg)
+
+    @classmethod
+    def named(cls, world: str, **overrides) -> "SynthConfig":
+        """The settings of a named world (:mod:`eqhand.data.world`): ``default`` or ``realcrops``
+        (which also makes half of the hands left hands and draws ``clutter`` backgrounds)."""
+        base = {"default": {}, "realcrops": {"world": "realcrops", "left_fraction": 0.5,
+                                             "background_kinds": REALCROPS_BACKGROUNDS}}
+        if world not in base:
+            raise ValueError(f"unknown synthetic world {world!r}: expected one of {WORLDS}")
+        return cls(**{**base[world], **overrides})
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -109,6 +126,8 @@ class UprightScene:
     root: np.ndarray  # (3,) float64, camera frame
     joints_cam: np.ndarray  # (21, 3) float64
     is_left: bool = False
+    camera: PinholeCamera | None = None  # per-hand camera of the world (None: config.camera())
+    draw: WorldDraw | None = None
 
 
 def sample_rng(seed: int, split: str, index: int) -> np.random.Generator:
@@ -139,7 +158,7 @@ def mirror_upright(up: UprightScene) -> UprightScene:
     """
     m = np.array([-1.0, 1.0, 1.0])  # eqhand.hand.handedness.MIRROR's diagonal
     return UprightScene(up.shape, up.pose, up.orientation, up.scene.mirrored(), up.root * m, up.joints_cam * m,
-                        not up.is_left)
+                        not up.is_left, up.camera, up.draw)
 
 
 def _family(split: str) -> int:
@@ -149,10 +168,12 @@ def _family(split: str) -> int:
     return FAMILIES[base]
 
 
-def upright_scene(rng: np.random.Generator, config: SynthConfig) -> UprightScene:
-    """Draw the upright scene of one hand (step 1 of the module docstring)."""
+def upright_scene(rng: np.random.Generator, config: SynthConfig, draw: WorldDraw | None = None) -> UprightScene:
+    """Draw the upright scene of one hand (step 1 of the module docstring); ``draw``: the world's extras."""
     tpl = template(config.n_vertices)
     shape = sample_shape(rng)
+    if draw is not None:
+        shape = replace(shape, palm_length=draw.palm_length)
     pose = sample_pose(rng)
     orientation = sample_orientation(rng)
     verts, joints = articulate(pose, shape, tpl)
@@ -160,7 +181,7 @@ def upright_scene(rng: np.random.Generator, config: SynthConfig) -> UprightScene
     joints = joints @ orientation.T
     centre = 0.5 * (verts.max(axis=0) + verts.min(axis=0))
     radius = float(np.linalg.norm(verts - centre, axis=1).max())
-    cam = config.camera()
+    cam = config.camera() if draw is None else PinholeCamera(config.size, draw.focal_256 * config.size / 256.0)
     fill = rng.uniform(*config.fill_range)
     depth = cam.focal * radius / (fill * config.size / 2.0)
     r_off = config.max_offset * np.sqrt(rng.uniform()) * depth * (config.size / 2.0) / cam.focal
@@ -170,19 +191,39 @@ def upright_scene(rng: np.random.Generator, config: SynthConfig) -> UprightScene
     tone = sample_skin_tone(rng)
     lighting = sample_lighting(rng)
     background = sample_background(rng, config.background_kinds)
-    scene = Scene(verts + shift, tpl.faces, skin_albedo(tpl.regions, tone), lighting, background)
-    return UprightScene(shape, pose, orientation, scene, shift.copy(), joints + shift)
+    albedo = skin_albedo(tpl.regions, tone)
+    faces = tpl.faces
+    if draw is not None:
+        tone = np.clip(tone * np.array(draw.tone_scale), 0.0, 1.0)
+        albedo = skin_albedo(tpl.regions, tone)
+        lighting = Lighting(min(1.0, lighting.ambient * draw.ambient_scale), lighting.directions,
+                            lighting.intensities * np.array([draw.key_scale, 1.0]), lighting.colours)
+        if draw.forearm:
+            s = shape.scale
+            fv, ff = forearm_mesh(rx=27.0 * s * shape.palm_width, rz=19.0 * s * shape.palm_thickness)
+            fa = forearm_albedo(fv, tone, np.array(draw.sleeve_colour), draw.sleeve_from_mm)
+            verts = np.concatenate([verts, fv @ orientation.T])
+            faces = np.concatenate([faces, ff + len(albedo)])
+            albedo = np.concatenate([albedo, fa])
+    scene = Scene(verts + shift, faces, albedo, lighting, background)
+    return UprightScene(shape, pose, orientation, scene, shift.copy(), joints + shift, camera=cam, draw=draw)
 
 
 def _record(scene: Scene, root: np.ndarray, joints_cam: np.ndarray, config: SynthConfig, index: int,
-            rotation_deg: float, extra_deg: float, is_left: bool = False) -> dict:
-    cam = config.camera()
-    out = render(scene, cam, supersample=config.supersample)
-    image = np.round(np.clip(out.image, 0.0, 1.0) * 255.0).astype(np.uint8)
-    vc = scene.vertices
+            rotation_deg: float, extra_deg: float, is_left: bool = False, up: UprightScene | None = None) -> dict:
+    cam = up.camera if up is not None and up.camera is not None else config.camera()
+    n_hand_faces = 2 * config.n_vertices - 4  # the template's faces come first (V - E + F = 2)
+    extra = len(scene.faces) > n_hand_faces  # a forearm: the mask is the hand's visible part only
+    out = render(scene, cam, supersample=config.supersample, keep_fragments=extra)
+    image = apply_sensor(out.image, up.draw if up is not None else None)
+    mask = out.mask
+    if extra:
+        hand = (out.fragments.face >= 0) & (out.fragments.face < n_hand_faces)
+        mask = block_mean(hand.astype(np.float64), config.supersample) >= 0.5 if config.supersample > 1 else hand
+    vc = scene.vertices[:config.n_vertices]  # the hand; a forearm, when drawn, follows it
     return {
         "image": image,
-        "mask": out.mask.copy(),
+        "mask": mask.copy(),
         "vertices": (vc - root).astype(np.float32),
         "vertices_cam": vc.astype(np.float32),
         "joints3d": (joints_cam - root).astype(np.float32),
@@ -202,7 +243,7 @@ def _rotated_state(up: UprightScene, theta: float):
 
 def _state(seed: int, split: str, index: int, config: SynthConfig):
     rng = sample_rng(seed, split, index)
-    up = upright_scene(rng, config)
+    up = upright_scene(rng, config, draw_world(config.world, seed, _family(split), index))
     if hand_is_left(seed, split, index, config.left_fraction):
         up = mirror_upright(up)
     r = config.rotation_range_deg
@@ -223,7 +264,7 @@ def generate_sample(seed: int, index: int, config: SynthConfig | None = None, sp
     if extra_rotation_deg:
         e = float(extra_rotation_deg)
         scene, root, joints = scene.rotated(e), rotate_points(root, e), rotate_points(joints, e)
-    return _record(scene, root, joints, config, index, theta + extra_rotation_deg, extra_rotation_deg, up.is_left)
+    return _record(scene, root, joints, config, index, theta + extra_rotation_deg, extra_rotation_deg, up.is_left, up)
 
 
 def rotate_record(record: dict, quarter: int) -> dict:
@@ -255,10 +296,10 @@ def generate_val_family(seed: int, index: int, config: SynthConfig | None = None
     config = config or SynthConfig()
     up, theta = _state(seed, "val", index, config)
     scene, root, joints = _rotated_state(up, theta)
-    base = _record(scene, root, joints, config, index, theta, 0.0, up.is_left)
+    base = _record(scene, root, joints, config, index, theta, 0.0, up.is_left, up)
     turned = [base] + [rotate_record(base, k) for k in (1, 2, 3)]
     odd = _record(scene.rotated(45.0), rotate_points(root, 45.0), rotate_points(joints, 45.0), config, index,
-                  theta + 45.0, 45.0, up.is_left)
+                  theta + 45.0, 45.0, up.is_left, up)
     odd_turned = [odd] + [rotate_record(odd, k) for k in (1, 2, 3)]
     rot45 = [turned[k // 2] if k % 2 == 0 else odd_turned[k // 2] for k in range(8)]
     return {"val": [base], "val_rot90": [turned[1]], "val_rot180": [turned[2]], "val_rot270": [turned[3]],

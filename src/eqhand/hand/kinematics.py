@@ -142,7 +142,7 @@ def rest_skeleton(shape: HandShape | None = None) -> RestSkeleton:
             base = np.array(_THUMB_CMC_MM) * s * np.array([shape.palm_width, 1.0, shape.palm_thickness])
             rest_local[chain[0]] = thumb_rest_rotation()
         else:
-            base = np.array(_MCP_MM[finger]) * s * np.array([shape.palm_width, 1.0, 1.0])
+            base = np.array(_MCP_MM[finger]) * s * np.array([shape.palm_width, shape.palm_length, 1.0])
             rest_local[chain[0]] = rot_z(np.radians(_SPLAY_DEG[finger]))
         offsets[chain[0]] = base
         for i in range(3):

@@ -8,6 +8,8 @@ fingertip, 180 mm; palm width 84 mm). All fields are dimensionless factors aroun
 * ``palm_width`` / ``palm_thickness``: palm size across and front-to-back.
 * ``finger_length[f]``: length of finger ``f`` (thumb..little) relative to the mean proportions.
 * ``finger_width``: thickness of all fingers.
+* ``palm_length``: wrist-to-knuckle (MCP) distance along the palm (1 in the default world, which
+  :func:`sample_shape` leaves alone; the ``realcrops`` world draws it, :mod:`eqhand.data.synthetic`).
 
 :func:`sample_shape` draws from the documented distribution (docs/DATA.md)::
 
@@ -38,6 +40,7 @@ class HandShape:
         default=(1.0, 1.0, 1.0, 1.0, 1.0)
     )
     finger_width: float = 1.0
+    palm_length: float = 1.0
 
     def __post_init__(self) -> None:
         if not 100.0 <= self.length_mm <= 260.0:
@@ -49,7 +52,7 @@ class HandShape:
             raise ValueError(
                 f"HandShape.finger_length needs 5 factors (thumb..little), got {len(self.finger_length)}"
             )
-        for name in ("palm_width", "palm_thickness", "finger_width"):
+        for name in ("palm_width", "palm_thickness", "finger_width", "palm_length"):
             v = getattr(self, name)
             if not 0.5 <= v <= 2.0:
                 raise ValueError(f"HandShape.{name}={v} is outside [0.5, 2.0]")

@@ -23,6 +23,9 @@ import numpy as np
 from .optical_axis import _exact_cos_sin
 
 KINDS = ("flat", "noise", "texture")
+EXTRA_KINDS = ("clutter",)
+"""Kinds outside the default world's draw (``SynthConfig.background_kinds`` may name them)."""
+ALL_KINDS = KINDS + EXTRA_KINDS
 
 
 @dataclass(frozen=True)
@@ -35,8 +38,8 @@ class Background:
     mirror: bool = False  # b(p) = b0(R^-1 F p) with F = diag(-1, 1) (x -> -x) when set
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"unknown background kind {self.kind!r}: expected one of {KINDS}")
+        if self.kind not in ALL_KINDS:
+            raise ValueError(f"unknown background kind {self.kind!r}: expected one of {ALL_KINDS}")
 
     @property
     def angle_deg(self) -> float:
@@ -129,6 +132,8 @@ def _evaluate(kind: str, p: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
                 g = g + amp * _wave((fx * x + fy * y + ph) / _TWO_PI)
             out += g[..., None] * np.asarray(colour)
         return out
+    if kind == "clutter":
+        return _clutter(p, x, y)
     # texture
     fx1, fy1, fx2, fy2, ph1, ph2, sharp = p["grating"]
     s = _wave((fx1 * x + fy1 * y + ph1) / _TWO_PI - 0.25) * _wave((fx2 * x + fy2 * y + ph2) / _TWO_PI - 0.25)
@@ -138,6 +143,23 @@ def _evaluate(kind: str, p: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         mod = mod + amp * _wave((fx * x + fy * y + ph) / _TWO_PI)
     a, b = np.asarray(p["colour_a"]), np.asarray(p["colour_b"])
     return (a + (b - a) * t[..., None]) * (1.0 + mod[..., None])
+
+
+def _clutter(p: dict, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """A room-like scene: a two-colour gradient, shelf bands along one direction, boxes painted in order."""
+    gx, gy = p["gradient"]
+    c0, c1 = np.asarray(p["colour_a"]), np.asarray(p["colour_b"])
+    out = c0 + (c1 - c0) * _softstep(3.0 * (gx * x + gy * y))[..., None]
+    dx, dy, freq, ph, sharp = p["shelves"]
+    band = _softstep(sharp * (_wave(freq * (dx * x + dy * y) + ph) - 0.6))
+    out = out + (np.asarray(p["shelf_colour"]) - out) * band[..., None]
+    for (cx, cy, hw, hh, r, g, b) in p["boxes"]:
+        inside = _softstep(40.0 * (hw - np.abs(x - cx))) * _softstep(40.0 * (hh - np.abs(y - cy)))
+        out = out + (np.array([r, g, b]) - out) * inside[..., None]
+    mod = np.zeros(x.shape)
+    for (fx, fy, ph2, amp) in p["waves"]:
+        mod = mod + amp * _wave((fx * x + fy * y + ph2) / _TWO_PI)
+    return out * (1.0 + mod[..., None])
 
 
 def _waves(rng: np.random.Generator, n: int, max_freq: float, amp: float) -> list:
@@ -158,10 +180,12 @@ def sample_background(rng: np.random.Generator, kinds: tuple[str, ...] = KINDS,
     (cycles across the half image / 2 pi) and texture gratings up to 25.
     """
     for k in kinds:
-        if k not in KINDS:
-            raise ValueError(f"unknown background kind {k!r}: expected one of {KINDS}")
+        if k not in ALL_KINDS:
+            raise ValueError(f"unknown background kind {k!r}: expected one of {ALL_KINDS}")
     kind = kinds[int(rng.choice(len(kinds), p=probabilities))]
     base = rng.uniform(0.1, 0.9, size=3)
+    if kind == "clutter":
+        return _sample_clutter(rng, base)
     if kind == "flat":
         return Background("flat", {"colour": tuple(float(v) for v in base)})
     if kind == "noise":
@@ -176,3 +200,31 @@ def sample_background(rng: np.random.Generator, kinds: tuple[str, ...] = KINDS,
                float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(0, 2 * np.pi)), float(rng.uniform(2.0, 12.0)))
     return Background("texture", {"colour_a": tuple(float(v) for v in base), "colour_b": tuple(float(v) for v in colour_b),
                                   "grating": grating, "waves": _waves(rng, 3, 4.0, 0.06)})
+
+
+def _sample_clutter(rng: np.random.Generator, base: np.ndarray) -> Background:
+    """``clutter``: gradient wall colours, shelves (2-6 bands across the half image), 4-9 boxes."""
+    a = rng.uniform(0, 2 * np.pi)
+    shelf_dir = rng.uniform(-0.3, 0.3) + (np.pi / 2 if rng.uniform() < 0.5 else 0.0)
+    boxes = []
+    for _ in range(int(rng.integers(4, 10))):
+        cx, cy = rng.uniform(-1.1, 1.1, size=2)
+        hw, hh = rng.uniform(0.05, 0.35, size=2)
+        boxes.append(tuple(float(v) for v in (cx, cy, hw, hh, *rng.uniform(0.05, 0.95, size=3))))
+    params = {"colour_a": tuple(float(v) for v in base),
+              "colour_b": tuple(float(v) for v in np.clip(base + rng.uniform(-0.35, 0.35, size=3), 0.05, 0.95)),
+              "gradient": (float(np.cos(a)), float(np.sin(a))),
+              "shelves": (float(np.cos(shelf_dir)), float(np.sin(shelf_dir)), float(rng.uniform(1.0, 3.0)),
+                          float(rng.uniform(0, 1)), float(rng.uniform(8.0, 30.0))),
+              "shelf_colour": tuple(float(v) for v in rng.uniform(0.15, 0.7, size=3)),
+              "boxes": boxes, "waves": _waves(rng, 4, 12.0, 0.05)}
+    for key in ("colour_a", "colour_b", "shelf_colour"):
+        params[key] = _muted(params[key])
+    params["boxes"] = [(*b[:4], *_muted(b[4:])) for b in boxes]
+    return Background("clutter", params)
+
+
+def _muted(colour) -> tuple[float, ...]:
+    """Halfway to its own grey: indoor clutter is less saturated than a uniform RGB draw."""
+    c = np.asarray(colour, dtype=np.float64)
+    return tuple(float(v) for v in 0.5 * c + 0.5 * c.mean())
