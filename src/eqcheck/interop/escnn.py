@@ -13,6 +13,7 @@ escnn gspace / fibre group    eqcheck group          element map
 ``rot2dOnR2(-1)``, SO(2)      ``SO2()``              same angle
 ``flipRot2dOnR2(N)``, D_N     ``D(N)``               equal 2x2 matrix (default axis: ``(f, k)``)
 ``flipRot2dOnR2(-1)``, O(2)   ``O2()``               equal 2x2 matrix
+``flip2dOnR2()``, the mirror  ``D(1)``               equal 2x2 matrix
 ``rot3dOnR3``, SO(3)          ``SO3()``              equal 3x3 matrix (``param="MAT"``)
 ``flipRot3dOnR3``, O(3)       ``O3()``               equal 3x3 matrix (parity, rotation)
 ``octaOnR3`` / ``fullOctaOnR3``  ``Octahedral()`` / ``Octahedral(reflections=True)``  equal matrix
@@ -34,7 +35,7 @@ import numpy as np
 import torch
 
 from eqcheck.errors import InvalidArgument
-from eqcheck.groups import O2, O3, SO2, SO3, C, D, Element, Group, MatrixGroup, Octahedral
+from eqcheck.groups import O2, O3, SO2, SO3, C, CyclicGroup, D, Element, Group, MatrixGroup, Octahedral
 
 __all__ = ["eqcheck_group", "escnn_element", "from_escnn", "is_escnn_representation"]
 
@@ -59,12 +60,14 @@ def eqcheck_group(gspace: Any) -> Group:
     G = gspace.fibergroup
     kind, dim = type(G).__name__, getattr(gspace, "dimensionality", None)
     if dim == 2:
+        if kind == "CyclicGroup" and int(G.order()) == 2 and np.linalg.det(_basespace(gspace, G.elements[1])) < 0:
+            return _checked(gspace, D(1))  # flip2dOnR2: the mirror alone
         if kind == "CyclicGroup":
-            return C(int(G.order()))
+            return _checked(gspace, C(int(G.order())))
         if kind == "SO2":
             return SO2()
         if kind == "DihedralGroup":
-            return D(int(G.order()) // 2)
+            return _checked(gspace, D(int(G.order()) // 2))
         if kind == "O2":
             return O2()
     if dim == 3:
@@ -85,6 +88,18 @@ def eqcheck_group(gspace: Any) -> Group:
         f"groups (octaOnR3, icoOnR3, ...); got fibre group {G.name} ({kind}) on R^{dim}")
 
 
+def _checked(gspace: Any, group: Group) -> Group:
+    """``group`` after checking that every escnn element moves space as one of its elements does."""
+    for e in gspace.fibergroup.elements:
+        M = torch.from_numpy(_basespace(gspace, e))
+        if not any(torch.allclose(M, g.matrix, atol=1e-9) for g in group.elements()):
+            raise InvalidArgument(
+                f"escnn's {gspace.fibergroup.name} on {gspace} moves space by {np.round(M.numpy(), 6).tolist()}, which is "
+                f"no element of eqcheck's {group.name} (R(theta) F^f, F the mirror x -> -x); build the gspace with "
+                f"its default reflection axis")
+    return group
+
+
 @functools.lru_cache(maxsize=None)
 def _matrix_group(gspace: Any) -> MatrixGroup:
     G = gspace.fibergroup
@@ -99,7 +114,7 @@ def escnn_element(gspace: Any, g: Element) -> Any:
     """The element of ``gspace.fibergroup`` that moves space as ``g`` does (``M_e == g.matrix``)."""
     G = gspace.fibergroup
     kind = type(G).__name__
-    if kind == "CyclicGroup":
+    if kind == "CyclicGroup" and isinstance(g.group, CyclicGroup):
         return G.element(g.index)
     if kind == "SO2":
         return G.element(g.radians)

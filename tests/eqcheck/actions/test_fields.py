@@ -175,3 +175,16 @@ def test_icosahedral_voxels_exact_where_the_cube_agrees():
     for g in act.exact_elements():
         theirs = nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor
         assert (act(g, x) - theirs).abs().max() < 1e-12, g.label
+
+
+def test_mirror_only_gspace_and_unsupported_axes():
+    gs = gspaces.flip2dOnR2()  # escnn's fibre group is a C2 acting on space by the mirror
+    ft = nn.FieldType(gs, [gs.regular_repr])
+    act = FieldTypeAction(ft)
+    assert act.group == D(1)
+    x = torch.randn(1, 2, 6, 6, dtype=torch.float64)
+    for g in act.exact_elements():
+        assert (act(g, x) - nn.GeometricTensor(x, ft).transform(act.escnn_element(g)).tensor).abs().max() < 1e-12
+    odd = gspaces.flipRot2dOnR2(3, axis=0.3)
+    with pytest.raises(InvalidArgument, match="default reflection axis"):
+        FieldTypeAction(nn.FieldType(odd, [odd.regular_repr]))
