@@ -9,7 +9,7 @@ import io
 
 import pytest
 import torch
-from model_standins import StandinDecoder, StandinProjection, blob_images
+from model_standins import StandinDecoder, StandinProjection
 
 from eqcheck import check_equivariance, compare_precision
 from eqcheck.actions import FieldTypeAction, ImageRotation, ImageToMesh, PointsRotation, RepAction
@@ -76,20 +76,43 @@ def test_negative_control_shifted_output_origin_fails(model):
     assert not check_equivariance(shifted, x, LAW.image, LAW.points, elements=[0, 2, 4, 6], record=False).passed
 
 
-def test_45_degree_error_is_measured(model):
-    x = blob_images(3, 64, seed=3)  # structured images: i.i.d. noise has almost no orientation to keep
-    law = ImageToMesh(G, mask="circle")
-    g = G.element(index=1)
-    err = end_to_end_errors(model, x, [g], law)[1]
-    with torch.no_grad():  # the same element read right after the vector map
-        v = model.vector_map(model.encoder(law.image(g, x)))
-        v_expected = RepAction(model.vector_map.out_rep, shape=v.shape[1:], group=G)(
-            g, model.vector_map(model.encoder(law.image.mask(x)))
-        )
-    err_vectors = rel(v, v_expected)
-    print(f"45 degrees, 64 px, bilinear + disc mask: vector-map output {err_vectors:.3g}, mesh {err:.3g} (relative)")
-    # Interpolated, so not exact; the bound is the figure measured here (about 0.24 and 0.27, untrained).
-    assert 1e-3 < err_vectors < 0.5 and 1e-3 < err < 0.5, (err_vectors, err)
+#: 45 degrees on exact inputs (a band-limited field rendered at the rotated pose, 64 px, kmax 0.05
+#: cycles/px): the model with 2 encoder blocks (a 16x16 latent; 5 blocks leave 2x2, where 45
+#: degrees means nothing), the encoder's output compared by its first angular moment (no
+#: interpolation). Measured (float64, untrained, seed 3): correct 0.0146; fibres pair-swapped 1.38 (94x), x5
+#: 1.94 (133x). The old check (bilinear blobs, bound 0.5) measured 0.26/0.21 correct and 0.28/0.22 for the
+#: pair-swap, and passed both.
+BOUND_45 = 0.1
+
+
+def _encoder_moment_45(m, perm=None) -> float:
+    from eqcheck.inputs import AngularMoment, BandLimitedField, check_rendered
+
+    field = BandLimitedField.at_pixel_bandwidth(0.05, 64, batch=2, seed=3)
+    fa = FieldTypeAction(m.encoder.out_type)
+    idx = None if perm is None else torch.tensor([8 * f + j for f in range(m.encoder.out_type.size // 8) for j in perm])
+
+    def fn(x):
+        y = m.encoder(x).tensor
+        return y if idx is None else y[:, idx]
+
+    r = check_rendered(fn, lambda g: field.render(g, 64), fa, [1, 3], group=G, summary=AngularMoment(fa),
+                       rtol=BOUND_45, record=False)
+    return max(e.rel_norm for e in r.elements)
+
+
+def test_45_degree_law_on_exact_inputs_kills_c4_exact_mutants():
+    """At 45 degrees: the encoder within the bound on exact inputs, and every later stage exact
+    (checked below for k = 1); a pair-swapped or x5 fibre, which every quarter-turn check passes,
+    is caught here with >= 10x margin."""
+    torch.manual_seed(3)
+    m = EqHandModel(model_config("small", **dict(TINY, num_blocks=2))).eval().to(torch.float64)
+    ok = _encoder_moment_45(m)
+    for name, perm in (("pair-swap", [1, 0, 3, 2, 5, 4, 7, 6]), ("x5", [(5 * j) % 8 for j in range(8)])):
+        bad = _encoder_moment_45(m, perm)
+        print(f"model encoder at 45 degrees, exact inputs: correct {ok:.3g}, {name} {bad:.3g} ({bad / ok:.0f}x)")
+        assert ok < BOUND_45 < bad and bad > 10 * ok, (name, ok, bad)
+    assert ok > 1e-4, "off the grid: a rounding-level error means nothing was rotated"
 
 
 def test_stages_declare_representations_that_chain(model):
