@@ -21,6 +21,7 @@ from eqcheck import SO2, SO3, C, ImageRotation, PointsRotation, RepAction, check
 pytestmark = pytest.mark.eqcheck_no_record
 
 ROT4 = ImageRotation(C(4))
+ROT8 = ImageRotation(C(8))  # 45-degree elements interpolate: the approximate tolerance path
 VEC2 = RepAction(irrep(SO2(), 1))
 PTS3 = PointsRotation(SO3())
 KS = range(-6, 7)
@@ -46,6 +47,7 @@ def _case(name: str, dtype: torch.dtype):
     cases = {
         "linear conv, symmetric": (_conv(True, dtype), ROT4, (2, 1, 9, 9), "passed"),
         "linear conv, asymmetric": (_conv(False, dtype), ROT4, (2, 1, 9, 9), "failed"),
+        "linear conv, symmetric, C8": (_conv(True, dtype), ROT8, (2, 1, 9, 9), "passed"),
         "degree-2 conv, symmetric": (lambda x, c=_conv(True, dtype): c(x) * c(x).abs(), ROT4, (2, 1, 9, 9), "passed"),
         "degree-2 conv, asymmetric": (lambda x, c=_conv(False, dtype): c(x) ** 2, ROT4, (2, 1, 9, 9), "failed"),
         "linear plane map, commuting": (lambda v: v @ m_good.T, VEC2, (5, 2), "passed"),
@@ -57,7 +59,8 @@ def _case(name: str, dtype: torch.dtype):
 
 
 CASES = [
-    "linear conv, symmetric", "linear conv, asymmetric", "degree-2 conv, symmetric", "degree-2 conv, asymmetric",
+    "linear conv, symmetric", "linear conv, asymmetric", "linear conv, symmetric, C8",
+    "degree-2 conv, symmetric", "degree-2 conv, asymmetric",
     "linear plane map, commuting", "linear plane map, shear", "degree-2 points, |p| p", "degree-2 points, p_x p",
 ]
 
