@@ -3,8 +3,14 @@
 1. The synthetic data under ``data/synth`` (``eqhand data synth``: 500 training and 83 validation
    hands at 256 x 256 plus the rotated validation sets; resumes an interrupted generation). The
    ``cpu`` preset reads it block-averaged to 64 x 64 (exact, commutes with 90-degree rotations).
-2. EMLP and MLP trained with the ``cpu`` preset (resuming from ``runs/cpu/<model>/latest.pt``), and
-   the GNN when the time budget allows.
+2. EMLP, MLP and GNN trained with the ``cpu`` preset (resuming from ``runs/cpu/<model>/latest.pt``)
+   and evaluated. With ``jobs`` > 1 (default: one per core, at most 2) the models train at the same
+   time in ``jobs`` worker processes of ``cores / jobs`` torch threads each, the work split into
+   lanes of about equal cost (EMLP alone; MLP then GNN): the same epochs, images and settings, no
+   oversubscription, and no OpenMP synchronisation inside a step (one thread per process). With
+   ``jobs=1`` they train one after the other on all threads, and the GNN is skipped when the time
+   budget would not allow it. The thread count changes float rounding (reduction order), so the
+   numbers of a ``jobs=2`` run differ in rounding from a ``jobs=1`` run; each is reproducible.
 3. Each evaluated on the fixed and rotated validation sets (cached per checkpoint).
 4. Tables 1-3 under ``reports/`` (Markdown, CSV, JSON), the end-to-end equivariance check of each
    trained model, overlays of the models' meshes on a rotated validation image, all merged into
@@ -22,6 +28,8 @@ import argparse
 import base64
 import io
 import json
+import os
+import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -35,6 +43,9 @@ __all__ = ["main", "run_demo"]
 #: The demo's own time budget (``make demo``'s 15 minutes less about 3 for ``make setup`` on a fresh
 #: machine): the GNN is skipped when it would not fit.
 DEFAULT_BUDGET_S = 12 * 60
+#: Relative training cost of one model at the ``cpu`` preset (measured step times, docs/PERFORMANCE.md),
+#: used only to split the models into lanes of about equal cost.
+LANE_COST = {"emlp": 2.5, "gnn": 1.1, "mlp": 1.0}
 
 
 def _log(msg: str) -> None:
@@ -149,10 +160,89 @@ def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[
     return results
 
 
+def default_jobs() -> int:
+    """One training process per core, at most 2 (the demo's 3 models split into 2 lanes of equal cost)."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def split_lanes(models: Sequence[str], jobs: int) -> list[list[str]]:
+    """The models in ``jobs`` lanes of about equal cost (longest first onto the least loaded lane)."""
+    if jobs < 1:
+        raise ValueError(f"expected jobs >= 1, got {jobs}")
+    lanes: list[list[str]] = [[] for _ in range(min(jobs, len(models)))]
+    load = [0.0] * len(lanes)
+    for name in sorted(models, key=lambda m: -LANE_COST.get(m, 1.0)):
+        i = load.index(min(load))
+        lanes[i].append(name)
+        load[i] += LANE_COST.get(name, 1.0)
+    return [lane for lane in lanes if lane]
+
+
+def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, threads: int, overrides: dict | None,
+                 poll_s: float = 15.0) -> dict[str, float]:
+    """Train (and evaluate) each lane in its own process; returns each lane's wall time (s)."""
+    from eqhand.train import read_log
+
+    procs = []
+    for k, lane in enumerate(lanes):
+        argv = [sys.executable, "-m", "eqhand.demo", "--worker", "--threads", str(threads), "--data", str(data_dir),
+                "--runs", str(runs_dir), "--out", str(runs_dir / f".lane{k}-reports"), "--models", *lane]
+        if overrides and overrides.get("epochs"):
+            argv += ["--epochs", str(overrides["epochs"])]
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+        procs.append((lane, subprocess.Popen(argv, env=env), time.perf_counter()))
+        _log(f"2/4 lane {k + 1}/{len(lanes)}: {', '.join(lane)} ({threads} thread(s))")
+    seconds: dict[str, float] = {}
+    said = ""
+    while len(seconds) < len(procs):
+        time.sleep(poll_s)
+        for lane, proc, start in procs:
+            key = "+".join(lane)
+            if key in seconds or proc.poll() is None:
+                continue
+            seconds[key] = time.perf_counter() - start
+            if proc.returncode:
+                for _, other, _ in procs:
+                    if other.poll() is None:
+                        other.terminate()
+                raise RuntimeError(f"the training lane {key} failed with status {proc.returncode} (its output is above); "
+                                   f"run it alone with `python -m eqhand.demo --jobs 1 --models {' '.join(lane)}`")
+            _log(f"lane {key} done in {seconds[key]:.0f} s")
+        progress = []
+        for lane, proc, _ in procs:
+            for name in lane:
+                hist = read_log(runs_dir / "cpu" / name)
+                if hist:
+                    progress.append(f"{name} epoch {hist[-1]['epoch']}")
+        line = ", ".join(progress)
+        if line and line != said and len(seconds) < len(procs):
+            _log(f"training: {line} (of {_epochs_of(overrides)})")
+            said = line
+    return seconds
+
+
+def _epochs_of(overrides: dict | None) -> int:
+    from eqhand.presets import get_preset
+
+    return int((overrides or {}).get("epochs") or get_preset("cpu", "emlp").epochs)
+
+
+def _worker(models: Sequence[str], *, data_dir: Path, runs_dir: Path, out: Path, threads: int,
+            overrides: dict | None) -> int:
+    """One lane: train and evaluate ``models`` one after the other on ``threads`` threads."""
+    import torch
+
+    from eqhand.compare import compare
+
+    torch.set_num_threads(threads)
+    compare("cpu", data=data_dir, out=out, runs_dir=runs_dir, models=list(models), overrides=overrides, progress=False)
+    return 0
+
+
 def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs"), out: Path = Path("reports"),
              budget_s: float = DEFAULT_BUDGET_S, models: Sequence[str] | None = None, overrides: dict | None = None,
              n_train: int | None = None, n_val: int | None = None, seed: int = 0, progress: bool = True,
-             data_size: int | None = None) -> dict:
+             data_size: int | None = None, jobs: int | None = None) -> dict:
     """The demo (see the module docstring); returns the comparison's result and the timings."""
     from eqhand.compare import compare
     from eqhand.evaluate import write_json
@@ -164,8 +254,24 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     timings["data_s"] = time.perf_counter() - t0
 
     wanted = list(models) if models else ["emlp", "mlp", "gnn"]
+    jobs = default_jobs() if jobs is None else jobs
     done: dict[str, Any] = {}
     result: dict[str, Any] = {}
+    if jobs > 1 and len(wanted) > 1:
+        lanes = split_lanes(wanted, jobs)
+        threads = max(1, (os.cpu_count() or 1) // len(lanes))
+        t1 = time.perf_counter()
+        timings.update({f"lane_{k}_s": v for k, v in _train_lanes(
+            lanes, data_dir=data_dir, runs_dir=runs_dir, threads=threads, overrides=overrides).items()})
+        timings["training_wall_s"] = time.perf_counter() - t1
+        result = compare("cpu", data=data_dir, out=out, runs_dir=runs_dir, models=wanted, overrides=overrides,
+                         progress=progress)  # every run finished and evaluated: loads them, writes the tables
+        for name, r in result["runs"].items():
+            timings[f"{name}_train_s"] = r["train_seconds_total"]
+            cache = Path(r["run_dir"]) / "eval.json"
+            if cache.is_file():
+                timings[f"{name}_eval_s"] = json.loads(cache.read_text()).get("seconds")
+        wanted = []
     for name in wanted:
         elapsed = time.perf_counter() - t0
         if name == "gnn" and models is None and "mlp" in done:
@@ -241,10 +347,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--n-train", type=int, help="training samples to generate (default: the data command's)")
     p.add_argument("--n-val", type=int, help="validation samples to generate (default: the data command's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="training processes running at the same time (default: one per core, at most 2; 1 = one "
+                        "model after the other on all threads)")
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--threads", type=int, default=1, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     overrides = {"epochs": a.epochs} if a.epochs else None
+    if a.jobs is not None and a.jobs < 1:
+        p.error(f"--jobs must be >= 1, got {a.jobs}")
+    if a.worker:
+        return _worker(a.models or [], data_dir=a.data, runs_dir=a.runs, out=a.out, threads=a.threads,
+                       overrides=overrides)
     run_demo(data_dir=a.data, runs_dir=a.runs, out=a.out, budget_s=a.budget_min * 60, models=a.models,
-             overrides=overrides, n_train=a.n_train, n_val=a.n_val, progress=not a.no_progress, data_size=a.data_size)
+             overrides=overrides, n_train=a.n_train, n_val=a.n_val, progress=not a.no_progress, data_size=a.data_size,
+             jobs=a.jobs)
     return 0
 
 
