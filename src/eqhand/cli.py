@@ -19,7 +19,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from eqhand import __version__
+from eqhand import __version__, parameters
+from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
 from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES
 
@@ -114,14 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    # data (engineer B's commands)
-    try:
-        from eqhand.data.commands import register
-    except ImportError as exc:
-        p = sub.add_parser("data", help="generate or inspect datasets (unavailable: eqhand.data is not installed)")
-        p.set_defaults(func=lambda a, _exc=exc: _fail(f"eqhand.data is not available ({_exc})"))
-    else:
-        register(sub)
+    # data (eqhand.data.commands)
+    register_data_commands(sub)
 
     # train
     p = sub.add_parser("train", help="train one model with a preset",
@@ -196,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "unless a prediction has the same name)")
     p.set_defaults(func=_cmd_predict)
 
-    # params (engineer D's table)
+    # params (eqhand.parameters)
     p = sub.add_parser("params", help="the parameter table per component, model and preset (Table 3); "
                                       "`eqhand params --help` lists its options", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the parameter table (see eqhand params --help)")
@@ -275,6 +270,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from eqhand.compare import compare
 
+    _at_least(args.limit, 1, "--limit")
     res = compare(args.preset, data=args.data, out=args.out, runs_dir=args.runs, models=args.models,
                   train_missing=not args.no_train, overrides=_overrides(args), progress=not args.no_progress,
                   eval_limit=args.limit)
@@ -297,11 +293,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
-    try:
-        from eqhand.parameters import main as params_main
-    except ImportError as exc:
-        return _fail(f"eqhand.parameters is not available ({exc})")
-    rc = params_main(list(args.rest))
+    rc = parameters.main(list(args.rest))
     return int(rc or 0)
 
 
