@@ -199,10 +199,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fail(msg: str) -> int:
-    raise UsageError(msg)
-
-
 def _at_least(value: int | None, low: int, option: str) -> None:
     if value is not None and value < low:
         raise UsageError(f"{option} {value}: out of range", expected=f"an integer >= {low}",
