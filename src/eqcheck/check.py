@@ -42,12 +42,11 @@ from eqcheck.elements import default_elements
 from eqcheck.errors import EqcheckError
 from eqcheck.formatting import format_result, hint
 from eqcheck.loop import run_check
-from eqcheck.measure import measure_error, round_trip
+from eqcheck.measure import measure_error
 from eqcheck.precision import compare_precision
 from eqcheck.result import CheckResult, Precision
-from eqcheck.runtime import MODES, caller, module_mode, safe_deepcopy, tensors_of, walk
+from eqcheck.runtime import MODES, module_mode, safe_deepcopy, tensors_of, walk
 from eqcheck.settings import STOCHASTIC, CheckSettings
-from eqcheck.trees import parts, unwrap
 
 __all__ = [
     "check_equivariance",
@@ -68,14 +67,6 @@ __all__ = [
     "MODES",
     "STOCHASTIC",
 ]
-
-# Transitional aliases for the private names other modules imported from here before the split
-# (eqcheck.inputs.scene does today). New code imports the public names from their rooms:
-# eqcheck.runtime.caller, eqcheck.trees.parts / unwrap, eqcheck.measure.round_trip, ...
-_caller = caller
-_parts = parts
-_unwrap = unwrap
-_round_trip = round_trip
 
 
 def check_equivariance(
