@@ -152,6 +152,27 @@ def test_encoder_45_degree_error_falls_with_refinement(shallow_encoder):
         assert verdicts[m].status == "failed" and verdicts[m].floor > 10 * verdicts["correct"].errors[-1], verdicts[m].reason
 
 
+def test_output_interpolation_share_by_round_trip(shallow_encoder):
+    """Why the output side is compared by a moment, not by rotating the latent: on the same exact
+    inputs, interpolating the 16x16 output field at 45 degrees (bilinear, disc mask) measured 0.12
+    for the correct encoder, and the output action's own round trip g^-1.(g.y) measured 0.14: the
+    harness's interpolation, not the encoder, is nearly all of it (the moment gives 0.024)."""
+    from eqcheck.inputs import output_round_trip
+    from eqcheck.summaries import relative_error
+
+    enc = copy.deepcopy(shallow_encoder).double()
+    render, g = field_render(), C8.element(index=1)
+    fa = FieldTypeAction(enc.out_type, mask="circle")
+    with torch.no_grad():
+        y0, y1 = enc(render(None)).tensor, enc(render(g)).tensor
+    interpolated = relative_error(fa.mask(y1), fa(g, y0))
+    share = output_round_trip(fa, g, y0)
+    moment = odd_error(moment_check(enc, enc.out_type, render, elements=[1]))
+    print(f"encoder at 45 degrees, exact inputs: interpolated output {interpolated:.3g}, its round trip {share:.3g}, "
+          f"angular moment {moment:.3g}")
+    assert share > 0.5 * interpolated and interpolated > 3 * moment, (interpolated, share, moment)
+
+
 def test_encoder_error_versus_angle(shallow_encoder):
     """The curve for the report, over every angle, with no interpolation anywhere: a band-limited
     field rendered at each angle, and the first angular moment of the group-pooled (C8-invariant)
