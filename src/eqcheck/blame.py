@@ -163,6 +163,11 @@ def trace_equivariance(
         if module_dtype(run) not in (None, tdtype):
             run = run.to(tdtype)
     x = cast(x, tdtype, module_device(run))
+    if sum(t.numel() for _, t in named_parts(x)) == 0:
+        raise InvalidArgument(
+            "x has no entries (an empty batch or zero-size tensors): a trace on nothing blames nothing; "
+            "pass at least one sample"
+        )
     in_action.validate(x)
     x = in_action.mask(x)
     dname = dtype_name(tdtype)

@@ -169,6 +169,11 @@ def _lie(call: Callable[[Any], Any], x: torch.Tensor, in_side: _Side, out_side: 
 def _prepare(fn: Any, x: Any, dtype: Any) -> tuple[Any, torch.Tensor]:
     x = unwrap(x)
     check_floating(x, "lie_derivative input")
+    if x.numel() == 0:
+        raise InvalidArgument(
+            f"lie_derivative input has no entries (shape {tuple(x.shape)}): the derivative of nothing is no "
+            "figure; pass at least one image"
+        )
     if dtype is not None:
         tdtype = getattr(torch, str(dtype).replace("torch.", ""))
         x = x.to(tdtype)

@@ -161,3 +161,9 @@ def test_trace_needs_an_input_action():
         trace_equivariance(nn.Identity(), _img(), C(4).element(index=1))
     with pytest.raises(InvalidArgument, match="nn.Module"):
         trace_equivariance(lambda x: x, _img(), C(4).element(index=1), in_action=ImageRotation(C(4)))
+
+
+def test_an_empty_batch_is_refused_not_blamed():
+    seq = torch.nn.Sequential(torch.nn.Identity())
+    with pytest.raises(InvalidArgument, match="no entries"):
+        trace_equivariance(seq, torch.rand(0, 1, 9, 9), C(4).element(index=1), in_action=ImageRotation(C(4)))

@@ -152,3 +152,8 @@ def test_the_relative_value_does_not_depend_on_the_output_scale():
     assert zero.value == 0 and zero.relative is None
     layers = lie_derivative_layers(nn.Sequential(_gaussian_conv(), _random_conv()), x, record=False)
     assert all(r.relative is not None and r.relative == pytest.approx(r.value / r.scale) for r in layers)
+
+
+def test_an_empty_batch_is_refused():
+    with pytest.raises(InvalidArgument, match="no entries"):
+        lie_derivative(nn.Identity(), torch.rand(0, 3, 9, 9, dtype=torch.float64), out="image")
