@@ -48,6 +48,8 @@ def elements(group: Group) -> SearchStrategy[Element]:
     - SO(3): first the identity and the 90/180/270-degree rotations about x, y and z, then
       near-identity rotations (angle ``<= 1e-3`` about any axis), then Haar-random rotations (a
       uniform point of the unit 4-ball normalised to a unit quaternion); shrinks likewise.
+    - D_N, O(2), O(3), S_n, E(n), direct products: :mod:`eqcheck.group_strategies` (each shrinks
+      toward the identity).
     - Other groups: ``sampled_from(elements())`` if finite (shrinks to the first), else a seeded
       ``group.sample``.
     """

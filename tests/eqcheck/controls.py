@@ -9,6 +9,9 @@ the elements to check and the status a correct checker must give:
 * POSITIVE controls are known to be equivariant (escnn's own layers, emlp's equivariant bases);
   the check must pass at exact elements.
 
+The controls of the reflection, parity, translation, permutation, product and voxel groups
+(float32 and float64 each) are in ``controls_groups.py``.
+
 escnn and emlp are imported inside the builders: importing escnn switches jax to float64
 process-wide (ENVIRONMENT.md), so nothing happens at import time.
 """

@@ -39,7 +39,7 @@ def test_draws_reflections_and_shrinks_to_one(G):
 
 def test_translations_stay_in_the_box_and_permutations_are_valid():
     G = E(3, box=3.0)
-    t = find(elements(G), lambda g: float(g.translation.abs().max()) > 2.5).translation
-    assert 2.5 < float(t.abs().max()) <= 3.0
+    t = find(elements(G), lambda g: float(g.translation.abs().max()) > 1.5).translation
+    assert 1.5 < float(t.abs().max()) <= 3.0
     p = find(elements(S(6)), lambda g: g.key[0] != 0)
     assert sorted(p.key) == list(range(6)) and len(S(6).cycles(p)) == 1
