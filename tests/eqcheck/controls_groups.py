@@ -335,6 +335,39 @@ def octa_conv(dtype: torch.dtype, broken: bool) -> Control:
               why="the subsampled grid is not symmetric about the centre" if broken else "")
 
 
+@functools.lru_cache(maxsize=None)
+def _so3_conv() -> nn.Module:
+    from escnn import gspaces
+    from escnn import nn as enn
+
+    gs = gspaces.rot3dOnR3(maximum_frequency=1)
+    tin, tout = enn.FieldType(gs, [gs.trivial_repr]), enn.FieldType(gs, [gs.irrep(1), gs.trivial_repr])
+    torch.manual_seed(41)
+    return enn.R3Conv(tin, tout, 5, padding=2)
+
+
+def _blob(size: int = 11) -> torch.Tensor:
+    """A smooth off-centre blob on a cubic grid (band-limited, so that interpolation is mild)."""
+    t = torch.linspace(-1, 1, size)
+    z, y, x = torch.meshgrid(t, t, t, indexing="ij")
+    return torch.exp(-((z - 0.2) ** 2 + (y + 0.1) ** 2 + x ** 2) / 0.1)[None, None]
+
+
+def so3_voxels(dtype: torch.dtype, broken: bool) -> Control:
+    """escnn R3Conv on rot3dOnR3 (quarter turns exact, other rotations interpolated) vs a plain Conv3d."""
+    from eqcheck.actions import FieldTypeAction
+
+    conv = _so3_conv()
+    ain, aout = FieldTypeAction(conv.in_type), FieldTypeAction(conv.out_type)
+    if broken:
+        torch.manual_seed(42)
+        fn, name = nn.Conv3d(1, 4, 5, padding=2), "plain Conv3d declared as an R3Conv (rot3dOnR3)"
+    else:
+        fn, name = (conv if dtype == torch.float32 else conv.eval().export()), "escnn R3Conv on rot3dOnR3, 11^3 voxels"
+    return _c(name, fn, _blob(), ain, aout, "failed" if broken else "passed", dtype,
+              why="its kernels are not rotation-steerable" if broken else "")
+
+
 def _d(f, *a):
     return functools.partial(f, *a)
 
@@ -353,6 +386,7 @@ NEGATIVE = [
     ("d4_rotation_only_conv", lambda dt: rotation_only_conv(D(4), dt), "D4", False),
     ("o2_rotation_only_conv", lambda dt: rotation_only_conv(O2(), dt), "O(2)", False),
     ("octa_r3conv_stride_even_grid", lambda dt: octa_conv(dt, True), "Octahedral", False),
+    ("so3_voxels_plain_conv3d", lambda dt: so3_voxels(dt, True), "SO(3) voxels", False),
 ]
 POSITIVE = [
     ("o3_linear", lambda dt: e3nn_layer("o3.Linear", dt), "O(3)", False),
@@ -367,4 +401,5 @@ POSITIVE = [
     ("d8_escnn_stack", _d(dihedral, 8), "D8", False),
     ("o2_escnn_conv", o2_conv, "O(2)", False),
     ("octa_r3conv", lambda dt: octa_conv(dt, False), "Octahedral", False),
+    ("so3_voxels_r3conv", lambda dt: so3_voxels(dt, False), "SO(3) voxels", False),
 ]

@@ -51,5 +51,5 @@ def test_positive_control_passes(make, dtype):
 def test_every_new_group_has_both_controls_in_the_default_run():
     neg = {g for _, _, g, slow in NEGATIVE if not slow}
     pos = {g for _, _, g, slow in POSITIVE if not slow}
-    for group in ("O(3)", "E(3)", "E(2)", "S5", "SO(3) x S5", "E(3) x S5", "D4", "O(2)", "Octahedral"):
+    for group in ("O(3)", "E(3)", "E(2)", "S5", "SO(3) x S5", "E(3) x S5", "D4", "O(2)", "Octahedral", "SO(3) voxels"):
         assert group in neg and group in pos, group
