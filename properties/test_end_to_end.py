@@ -29,16 +29,18 @@ LAW = ImageToMesh(C8)
 #: The end-to-end checks on exact inputs draw eqhand's hand at the rotated pose (properties/
 #: conftest.py render_hand: mesh, lights and background turned by Rz(-theta), then rasterised), and
 #: the mesh output rotates exactly, so the harness adds no error on either side: the residual is
-#: the model's own. Measured (untrained SHALLOW EMLP, 2 blocks, max pooling, float64, 128 px):
-#: 45-degree error 0.133 / 0.688 / 0.452 / 1.26 on hands 0-3; with the encoder's fibres pair-swapped
-#: 0.491 / 0.516 / 0.418 / 1.13; x5 2.75 on hand 0; on hand 0 0.149 at 256 px (no refinement
-#: trend: the filters are fixed in pixels, so a finer render changes what they see). Why so large:
-#: the vector map reads the frequency-1 part of the spatially pooled latent, 1-8 % of its norm in
-#: an untrained encoder, so the pooled latent's 2-5 % discretisation error becomes O(1) in the
-#: vectors. End to end, 45 degrees therefore gets only the labelled FALLBACK bound (gross
-#: breakage; x5 fails it, pair-swap does not); the 45-degree defects are caught with a 10x+
-#: margin at the encoder (properties/test_encoder.py, angular moment on exact inputs), and every
-#: later stage is checked exactly at all eight C8 elements.
+#: the model's own. Measured (untrained SHALLOW EMLP, 2 blocks, max pooling, float64, 128 px,
+#: test_end_to_end_45_degrees_on_several_hands_is_measured): 45-degree error on hands 0-3
+#: 0.133 / 0.688 / 0.452 / 1.26; encoder fibres pair-swapped 0.491 / 0.516 / 0.418 / 1.13; x5
+#: 2.75 / 1.99 / 0.804 / 0.99; hand 0 at 256 px 0.149 (no refinement trend). So end to end, on an
+#: untrained model, 45 degrees cannot tell a correct model from a C4-exact broken one, and no
+#: bound is asserted there (one that passed every hand would pass the mutants and the MLP too).
+#: Why: the vector map reads the frequency-1 part of the spatially pooled latent, 1-8 % of its
+#: norm in an untrained encoder, so the pooled latent's 2-5 % discretisation error becomes O(1)
+#: in the vectors. The 45-degree defects are caught with a 10x+ margin at the encoder
+#: (properties/test_encoder.py, angular moment on exact inputs), and every later stage is checked
+#: exactly at all eight C8 elements, which together give the end-to-end law at 45 degrees to the
+#: encoder's accuracy.
 E2E_SIZE = 128
 
 
@@ -208,38 +210,21 @@ def _fibre_mutant(model, perm):
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["float64", "float32"])
 def test_model_every_c8_element_on_the_rendered_hand(shallow_emlp, hand_scene, dtype):
     """End to end at all eight C8 elements, no interpolation anywhere: the hand rendered at the
-    rotated pose, the mesh compared exactly in the camera frame (Rz(-theta)). Quarter turns:
-    rounding. Odd multiples of 45 degrees: the FALLBACK loose bound (see E2E_SIZE's comment)."""
+    rotated pose, the mesh compared exactly in the camera frame (Rz(-theta)). Quarter turns are
+    asserted at rounding; the odd multiples of 45 degrees are measured and recorded for the
+    report, not bounded (see E2E_SIZE's comment), only checked to have rotated."""
     from eqcheck.inputs import check_rendered
-    from eqcheck.refinement import FALLBACK_BOUND, single_level_verdict
 
     model = copy.deepcopy(shallow_emlp).to(dtype)
     render = hand_scene(E2E_SIZE)
     r = check_rendered(model, lambda g: render(g).to(dtype), LAW.points, list(range(8)), group=C8,
-                       rtol=FALLBACK_BOUND, dtype=dtype, model="EMLP", stage="end to end",
-                       name=f"EMLP (2 blocks): rendered hand -> mesh, all C8 ({dtype}; 45 degrees: fallback bound)")
-    v = single_level_verdict(_odd_error(r), level=1.0 / E2E_SIZE)
-    print(f"end to end, rendered hand {E2E_SIZE} px, {dtype}: quarter turns "
-          f"{max(e.rel_max for e in r.elements if e.exact):.2g}; {v.reason}")
-    assert r.status == "passed" and v.passed, eqcheck.format_result(r)
+                       rtol="measure", dtype=dtype, model="EMLP", stage="end to end",
+                       name=f"EMLP (2 blocks): rendered hand -> mesh, all C8 ({dtype}; 45 degrees measured, unbounded)")
+    quarter = max(e.rel_max for e in r.elements if e.exact)
+    print(f"end to end, rendered hand {E2E_SIZE} px, {dtype}: quarter turns {quarter:.2g}, 45 degrees {_odd_error(r):.3g}")
+    assert r.status == "passed" and all(e.status == "passed" for e in r.elements if e.exact), eqcheck.format_result(r)
+    assert all(e.status == "untested" for e in r.elements if not e.exact)
     assert _odd_error(r) > 1e-4, "off the grid: a rounding-level error means nothing was rotated"
-
-
-def test_negative_control_x5_encoder_fails_end_to_end(shallow_emlp, hand_scene):
-    """The x5 automorphism at the encoder output (frequency 5 read as 1): exact at the quarter
-    turns, so only 45 degrees can catch it; end to end it fails even the fallback bound."""
-    from eqcheck.inputs import check_rendered
-    from eqcheck.refinement import FALLBACK_BOUND
-
-    model = copy.deepcopy(shallow_emlp).double()
-    render = hand_scene(E2E_SIZE)
-    kw = dict(group=C8, rtol=FALLBACK_BOUND, record=False)
-    ok = check_rendered(model, render, LAW.points, [1, 2, 3], **kw)
-    bad = check_rendered(_fibre_mutant(model, [(5 * j) % 8 for j in range(8)]), render, LAW.points, [1, 2, 3], **kw)
-    print(f"end to end x5: 45-degree error {_odd_error(bad):.3g} vs correct {_odd_error(ok):.3g} "
-          f"({_odd_error(bad) / _odd_error(ok):.1f}x); 90 degrees {bad.elements[1].rel_max:.2g}")
-    assert ok.status == "passed" and bad.status == "failed", eqcheck.format_result(bad)
-    assert bad.elements[1].status == "passed"  # C4-exact
 
 
 @pytest.mark.slow

@@ -85,7 +85,7 @@ def check_rendered(
     *,
     group: Group | None = None,
     summary: AngularMoment | None = None,
-    rtol: float | None = None,
+    rtol: float | str | None = None,
     dtype: Any = None,
     name: str | None = None,
     model: str | None = None,
@@ -99,8 +99,13 @@ def check_rendered(
     for the unrotated input); ``out_action`` (an eqcheck Action on the output, or, with ``summary``,
     the action is ``summary.act`` and ``out_action`` only names it); ``elements`` (Elements, or indices
     with ``group``); ``rtol`` (norm-relative bound at the off-grid elements: required when there are
-    any); ``dtype`` (label and tolerance table; default: the rendered input's dtype).
+    any; ``"measure"``: record the off-grid figures with status ``untested`` and the reason, no bound,
+    for models whose own error there says nothing, e.g. an untrained network); ``dtype`` (label and
+    tolerance table; default: the rendered input's dtype).
     """
+    measure_only = rtol == "measure"
+    if isinstance(rtol, str) and not measure_only:
+        raise InvalidArgument(f"rtol must be a number, None or 'measure', got {rtol!r}")
     group = group or getattr(out_action, "group", None)
     els = [group.element(index=e) if isinstance(e, int) and group is not None else e for e in elements]
     if not els or not all(isinstance(g, Element) for g in els):
@@ -139,20 +144,25 @@ def check_rendered(
         if exact:
             tol = tolerance_for(dname, True, how="rendered input, pixel permutation on the grid")
         else:
-            tol = Tolerance(atol=0.0, rtol=float(rtol), metric="norm", why=(
-                f"{dname}, off-grid element: input rendered at the rotated pose (no interpolation), output "
-                f"compared {'by ' + summary.name if summary else 'exactly'}; bound rtol={rtol:g} on the "
-                f"model's own discretisation error (caller's figure)"))
+            how = (f"{dname}, off-grid element: input rendered at the rotated pose (no interpolation), output "
+                   f"compared {'by ' + summary.name if summary else 'exactly'}; ")
+            tol = Tolerance(atol=0.0, rtol=1.0 if measure_only else float(rtol), metric="norm", why=how + (
+                "measured only, no bound (rtol='measure')" if measure_only else
+                f"bound rtol={rtol:g} on the model's own discretisation error (caller's figure)"))
         with torch.no_grad():
             a = view(call(render(g)))
             b = act(g, y0)
         figs = measure_error(a, b, dname, tol)
         passed = figs.pop("passed")
-        e = ElementError(label=g.label, radians=g.radians, exact=exact, status="passed" if passed else "failed",
-                         tolerance=tol, **figs)
+        status = "untested" if (measure_only and not exact) else ("passed" if passed else "failed")
+        e = ElementError(label=g.label, radians=g.radians, exact=exact, status=status, tolerance=tol, **figs)
+        if status == "untested":
+            e.reason = "off the grid, measured only (rtol='measure'): the figures are recorded, not judged"
         res.elements.append(e)
         res.group_elements.append(g)
     res.status = "failed" if any(e.status == "failed" for e in res.elements) else "passed"
+    if measure_only and off:
+        res.reason = f"{len(off)} off-grid element(s) measured only, not judged (rtol='measure')"
     if record:
         collect.record(res)
     return res

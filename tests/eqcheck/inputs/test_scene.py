@@ -75,6 +75,11 @@ def test_exact_output_action_needs_no_summary_and_spatial_output_needs_one():
     field = BandLimitedField(1, 3.0, seed=1)
     r = check_rendered(spin, lambda g: field.render(g, 48), PointsRotation(G), [1, 2, 3], rtol=1e-2, record=False)
     assert r.status == "passed", r
+    m = check_rendered(spin, lambda g: field.render(g, 48), PointsRotation(G), [1, 2], rtol="measure", record=False)
+    assert m.status == "passed" and m.elements[0].status == "untested" and m.elements[0].rel_norm > 0
+    assert m.elements[1].status == "passed" and "measured only" in m.reason
+    with pytest.raises(InvalidArgument, match="'measure'"):
+        check_rendered(spin, lambda g: field.render(g, 48), PointsRotation(G), [1], rtol="loose")
     with pytest.raises(InvalidArgument, match="pass rtol="):
         check_rendered(spin, lambda g: field.render(g, 48), PointsRotation(G), [1])
     with pytest.raises(InvalidArgument, match="interpolates"):
