@@ -9,19 +9,22 @@ Configurations (the authors' public code, and this project's 3-layer decoder def
 Measured: forward+backward at batch 8 in float32 (``loss = f(x).square().mean(); loss.backward()``),
 eqhand in this process and emlp.nn.pytorch in a subprocess (``benchmarks/emlp_reference.py``: it
 cannot run after escnn has been imported), one after the other so that they never compete for
-the cores; and construction with a warm basis cache. Targets: each step at least 50x faster than
-emlp.nn.pytorch, comparing the best (minimum) step time of each side (on a shared machine, noise
-only adds time; the medians are printed too); construction under 5 s. ``make bench`` runs this
+the cores; and construction with a warm basis cache. Both sides get the same number of timed
+rounds and warm-up rounds (``EQHAND_BENCH_EMLP_STEPS``, default 10, and 2 warm-ups). Targets: each
+step at least 100x faster than emlp.nn.pytorch, comparing the best process-CPU time of each side
+(one thread each: the work done; on the shared machine the wall clock adds the wait for a core,
+so the wall-clock ratio is recorded beside it); construction under 5 s. ``make bench`` runs this
 file; the emlp side alone takes minutes (its build solves the constraints of the full reps: 50-75 s
 per model on an idle machine).
-Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of emlp steps timed (default 5), and
+Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of steps timed on each side (default 10), and
 ``EQHAND_BENCH_EMLP_JSON`` to a file to keep the emlp figures there (written when missing, read
 when present: iterate on eqhand without rebuilding emlp; delete it to measure side by side again).
 
 Threads: both sides run with the same number of CPU threads, ``EQHAND_BENCH_THREADS`` (default 1;
-``0`` keeps each library's default). The default is one thread because the CI machine's 2 cores are
-shared: on an oversubscribed machine OpenMP's spin-waiting makes 2-thread timings meaningless
-(measured here under load: the decoder step took 41 ms on 1 thread and 188 ms on 2).
+``0`` keeps each library's default; ``benchmarks/conftest.py`` pins this process). The default is
+one thread because the CI machine's 2 cores are shared: on an oversubscribed machine OpenMP's
+spin-waiting makes 2-thread timings meaningless (measured here under load: the decoder step took
+41 ms on 1 thread and 188 ms on 2).
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from pathlib import Path
 
 import pytest
 import torch
+from bench_record import side_by_side
+from torch.utils.flop_counter import FlopCounterMode
 
 from eqhand.nn import count_parameters
 from eqhand.stages.decoder import Decoder
@@ -41,7 +46,9 @@ from eqhand.stages.projection import Projection3D
 
 HERE = Path(__file__).resolve().parent
 BATCH = 8
-MIN_SPEEDUP = 50.0
+MIN_SPEEDUP = 100.0
+STEPS = int(os.environ.get("EQHAND_BENCH_EMLP_STEPS", "10"))
+WARMUP = 2
 MAX_BUILD_S = 5.0
 
 CONFIGS = {
@@ -54,23 +61,15 @@ CONFIGS = {
 THREADS = int(os.environ.get("EQHAND_BENCH_THREADS", "1"))
 
 
-@pytest.fixture(scope="module", autouse=True)
-def pinned_threads():
-    """Run this module's timings with ``THREADS`` torch threads (0: leave torch's default)."""
-    before = torch.get_num_threads()
-    if THREADS > 0:
-        torch.set_num_threads(THREADS)
-    yield torch.get_num_threads()
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="module")
 def emlp_reference(tmp_path_factory) -> dict:
     """emlp.nn.pytorch's build and step times for every configuration (one subprocess)."""
     keep = os.environ.get("EQHAND_BENCH_EMLP_JSON")
     if keep and Path(keep).is_file():
         saved = json.loads(Path(keep).read_text())
-        if set(CONFIGS) <= set(saved) and all(saved[c].get("threads_requested") == THREADS for c in CONFIGS):
+        same = all(saved[c].get("threads_requested") == THREADS and len(saved[c]["steps_s"]) == STEPS
+                   and saved[c].get("warmup_rounds") == WARMUP and "steps_cpu_s" in saved[c] for c in CONFIGS if c in saved)
+        if set(CONFIGS) <= set(saved) and same:
             return saved
     out = Path(keep) if keep else tmp_path_factory.mktemp("emlp") / "reference.json"
     env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
@@ -79,8 +78,8 @@ def emlp_reference(tmp_path_factory) -> dict:
         env.update(OMP_NUM_THREADS=str(THREADS), MKL_NUM_THREADS=str(THREADS))
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
                             f" intra_op_parallelism_threads={THREADS}").strip()
-    steps = os.environ.get("EQHAND_BENCH_EMLP_STEPS", "5")
-    cmd = [sys.executable, str(HERE / "emlp_reference.py"), "--configs", *CONFIGS, "--steps", steps, "--out", str(out)]
+    cmd = [sys.executable, str(HERE / "emlp_reference.py"), "--configs", *CONFIGS, "--steps", str(STEPS),
+           "--warmup", str(WARMUP), "--out", str(out)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
     if proc.returncode != 0:
         pytest.fail(f"emlp_reference.py failed (exit {proc.returncode}):\n{proc.stderr[-4000:]}")
@@ -100,36 +99,46 @@ def _step(model: torch.nn.Module, x: torch.Tensor):
 
 
 @pytest.mark.parametrize("config", list(CONFIGS))
-def test_step_vs_emlp_nn_pytorch(benchmark, config, emlp_reference, capsys):
+def test_step_vs_emlp_nn_pytorch(config, emlp_reference, bench_record, capsys):
     make, shape = CONFIGS[config]
     torch.manual_seed(0)
     model = make()
     x = torch.randn(*shape)
-    benchmark.group = "forward+backward, batch 8"
-    benchmark.pedantic(_step(model, x), rounds=30, iterations=1, warmup_rounds=3)
-    ours_min, ours_median = benchmark.stats.stats.min, benchmark.stats.stats.median
+    step = _step(model, x)
+    with FlopCounterMode(display=False) as counter:
+        step()
+    ours = side_by_side({"eqhand": step}, rounds=STEPS, warmup=WARMUP)["eqhand"]
     ref = emlp_reference[config]
-    ref_min, ref_median = min(ref["steps_s"]), ref["step_s"]
+    ref_cpu, ref_wall = min(ref["steps_cpu_s"]), min(ref["steps_s"])
     count = count_parameters(model)
-    speedup = ref_min / ours_min  # best of the rounds on both sides: noise on a shared machine only adds
-    speedup_median = ref_median / ours_median
-    benchmark.extra_info.update(
-        emlp_step_min_s=ref_min, emlp_step_median_s=ref_median, emlp_build_s=ref["build_s"], speedup_min=speedup,
-        speedup_median=speedup_median, emlp_stored_params=ref["stored_params"], torch_threads=torch.get_num_threads(),
-        **count.as_dict(),
-    )
+    speedup = ref_cpu / ours.cpu_min_s  # best round of each side, process CPU time (one thread each)
+    speedup_wall = ref_wall / ours.min_s
+    speedup_median = ref["step_s"] / ours.median_s
+    flops = int(counter.get_total_flops())
+    bench_record.add("emlp_vs_reference", config, {
+        "reps": list(ref["reps"]), "batch": BATCH,
+        "eqhand_min_s": ours.min_s, "eqhand_median_s": ours.median_s, "eqhand_cpu_min_s": ours.cpu_min_s,
+        "emlp_min_s": ref_wall, "emlp_median_s": ref["step_s"], "emlp_cpu_min_s": ref_cpu,
+        "speedup": speedup, "speedup_wall": speedup_wall, "speedup_median": speedup_median,
+        "rounds": STEPS, "warmup_rounds": WARMUP, "threads": torch.get_num_threads(),
+        "emlp_threads": ref["torch_threads"], "emlp_build_s": ref["build_s"],
+        "eqhand_flops": flops, "eqhand_gflops": flops / ours.cpu_min_s / 1e9,
+        "target": MIN_SPEEDUP, "met": speedup >= MIN_SPEEDUP,
+    })
+    met = bench_record.target(f"EMLP {config} vs emlp.nn.pytorch", speedup, MIN_SPEEDUP)
     message = (
-        f"\n[{config}] forward+backward, batch 8: eqhand min {ours_min * 1e3:.2f} ms / median {ours_median * 1e3:.2f} ms"
-        f" vs emlp.nn.pytorch min {ref_min * 1e3:.0f} ms / median {ref_median * 1e3:.0f} ms: {speedup:.0f}x faster"
-        f" (medians: {speedup_median:.0f}x; target >= {MIN_SPEEDUP:.0f}x on the minima; threads: eqhand"
-        f" {torch.get_num_threads()}, emlp {ref['torch_threads']})\n"
+        f"\n[{config}] forward+backward, batch 8, best of {STEPS} after {WARMUP} warm-ups on both sides: eqhand"
+        f" {ours.cpu_min_s * 1e3:.2f} ms CPU ({ours.min_s * 1e3:.2f} ms wall) vs emlp.nn.pytorch {ref_cpu * 1e3:.0f} ms"
+        f" CPU ({ref_wall * 1e3:.0f} ms wall): {speedup:.0f}x faster (wall {speedup_wall:.0f}x, medians"
+        f" {speedup_median:.0f}x; target >= {MIN_SPEEDUP:.0f}x; threads: eqhand {torch.get_num_threads()}, emlp"
+        f" {ref['torch_threads']}); eqhand {flops / 1e9:.3f} GFLOP per step, {flops / ours.cpu_min_s / 1e9:.1f} GFLOP/s\n"
         f"[{config}] build: emlp.nn.pytorch {ref['build_s']:.1f} s (eqhand: see test_build_with_warm_cache)\n"
         f"[{config}] parameters: {count}; emlp.nn.pytorch stored {ref['stored_params'] / 1e6:.3f} M"
     )
     with capsys.disabled():
         print(message)
     assert ref["stored_params"] == count.dense_emlp, "dense-storage count disagrees with emlp.nn.pytorch"
-    assert speedup >= MIN_SPEEDUP, f"{config}: {speedup:.1f}x faster than emlp.nn.pytorch, expected >= {MIN_SPEEDUP}x"
+    assert met, f"{config}: {speedup:.1f}x faster than emlp.nn.pytorch, expected >= {MIN_SPEEDUP}x"
 
 
 @pytest.mark.parametrize("config", list(CONFIGS))

@@ -9,7 +9,9 @@
   its own (the stage's input detached and requiring grad), the table of docs/PERFORMANCE.md.
 * ``emlp.decoder``: the small EMLP's decoder alone, forward + backward at batch 16.
 
-Both sides of every ratio are measured in this one run with the same rounds and threads.
+Both sides of every ratio are measured in this one run with the same rounds and threads. Rates use
+the best process-CPU time of a round (one thread: the work done; on the shared machine the wall
+clock adds the wait for a core); the wall-clock times are recorded beside them.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import time
 
 import pytest
 import torch
+from bench_record import side_by_side
 from torch.utils.flop_counter import FlopCounterMode
 
 BATCH, SIZE = 16, 64
@@ -31,9 +34,9 @@ def _rounds(fn, rounds: int = ROUNDS, warmup: int = WARMUP) -> list[float]:
         fn()
     times = []
     for _ in range(rounds):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(time.process_time() - t)
     return times
 
 
@@ -44,29 +47,29 @@ def _flops(fn) -> tuple[int, dict[str, int]]:
     return int(counter.get_total_flops()), per_module
 
 
-def test_matmul_ceiling(benchmark, bench_record):
+def test_matmul_ceiling(bench_record):
     g = torch.Generator().manual_seed(0)
     a = torch.randn(MATMUL_N, MATMUL_N, generator=g)
     b = torch.randn(MATMUL_N, MATMUL_N, generator=g)
-    benchmark.group = "ceiling"
-    rounds = 20
-    benchmark.pedantic(torch.mm, args=(a, b), rounds=rounds, iterations=1, warmup_rounds=3)
-    best = benchmark.stats.stats.min
-    gflops = 2 * MATMUL_N**3 / best / 1e9
+    rounds, warmup = 20, 3
+    t = side_by_side({"mm": lambda: torch.mm(a, b)}, rounds=rounds, warmup=warmup)["mm"]
+    flop = 2 * MATMUL_N**3
+    gflops = flop / t.cpu_min_s / 1e9
     bench_record.sections["ceiling"] = {
-        "kind": "float32 matmul", "n": MATMUL_N, "gflops": gflops, "min_s": best,
-        "median_s": benchmark.stats.stats.median, "median_gflops": 2 * MATMUL_N**3 / benchmark.stats.stats.median / 1e9,
-        "rounds": rounds, "warmup_rounds": 3, "threads": torch.get_num_threads(),
+        "kind": "float32 matmul", "n": MATMUL_N, "gflops": gflops, "gflops_wall": flop / t.min_s / 1e9,
+        "median_gflops": flop / t.cpu_median_s / 1e9, "min_s": t.min_s, "cpu_min_s": t.cpu_min_s,
+        "median_s": t.median_s, "rounds": rounds, "warmup_rounds": warmup, "threads": torch.get_num_threads(),
     }
-    benchmark.extra_info.update(gflops=gflops)
-    print(f"\nceiling: float32 matmul {MATMUL_N}^3 on {torch.get_num_threads()} thread(s): {gflops:.1f} GFLOP/s (best)")
+    print(f"\nceiling: float32 matmul {MATMUL_N}^3 on {torch.get_num_threads()} thread(s): {gflops:.1f} GFLOP/s "
+          f"(best CPU time; wall {flop / t.min_s / 1e9:.1f})")
     assert gflops > 0
 
 
 def _matmul_gflops(rounds: int = 10) -> float:
     """Best float32 matmul GFLOP/s right now (measured beside each step: the load changes)."""
     a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
-    return 2 * MATMUL_N**3 / min(_rounds(lambda: torch.mm(a, b), rounds=rounds, warmup=2)) / 1e9
+    t = side_by_side({"mm": lambda: torch.mm(a, b)}, rounds=rounds, warmup=2)["mm"]
+    return 2 * MATMUL_N**3 / t.cpu_min_s / 1e9
 
 
 def _model(name: str):
@@ -95,7 +98,7 @@ def _plain(x):
 
 
 def _stage_profile(name: str, model, x: torch.Tensor) -> dict[str, dict[str, float]]:
-    """Best forward and backward time of every stage run alone (input detached)."""
+    """Best forward and backward CPU time of every stage run alone (input detached)."""
     out: dict[str, dict[str, float]] = {}
     inp = x
     for sname, stage in _stages(name, model):
@@ -105,11 +108,11 @@ def _stage_profile(name: str, model, x: torch.Tensor) -> dict[str, dict[str, flo
         fwd, bwd = [], []
         for i in range(ROUNDS // 2 + WARMUP):
             xi = inp if sname == "encoder" else _detached(inp)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             y = _plain(stage(xi))
-            t1 = time.perf_counter()
+            t1 = time.process_time()
             y.backward(grad)
-            t2 = time.perf_counter()
+            t2 = time.process_time()
             if i >= WARMUP:
                 fwd.append(t1 - t0)
                 bwd.append(t2 - t1)
@@ -127,7 +130,7 @@ def mesh_loss():
 
 
 @pytest.mark.parametrize("name", ["emlp", "mlp", "gnn"])
-def test_training_step(benchmark, bench_record, mesh_loss, name):
+def test_training_step(bench_record, mesh_loss, name):
     model = _model(name)
     g = torch.Generator().manual_seed(0)
     x = torch.rand(BATCH, 3, SIZE, SIZE, generator=g)
@@ -146,9 +149,8 @@ def test_training_step(benchmark, bench_record, mesh_loss, name):
     flops, per_module = _flops(forward_backward)
     opt.zero_grad(set_to_none=True)
     local = _matmul_gflops()
-    benchmark.group = f"training step (cpu preset, batch {BATCH}, {SIZE}px)"
-    benchmark.pedantic(step, rounds=ROUNDS, iterations=1, warmup_rounds=WARMUP)
-    best, median = benchmark.stats.stats.min, benchmark.stats.stats.median
+    t = side_by_side({"step": step}, rounds=ROUNDS, warmup=WARMUP)["step"]
+    best, median = t.cpu_min_s, t.cpu_median_s
     stages = _stage_profile(name, model, x)
     with torch.no_grad():
         pred = model(x)
@@ -160,7 +162,8 @@ def test_training_step(benchmark, bench_record, mesh_loss, name):
     for sname in list(stages):
         stages[sname]["flops"] = _stage_flops(per_module, model, name, sname)
     entry = bench_record.add("training_steps", name, {
-        "preset": "cpu", "batch": BATCH, "image_size": SIZE, "step_min_s": best, "step_median_s": median,
+        "preset": "cpu", "batch": BATCH, "image_size": SIZE, "step_min_s": t.min_s, "step_median_s": t.median_s,
+        "step_cpu_min_s": best, "step_cpu_median_s": median,
         "rounds": ROUNDS, "warmup_rounds": WARMUP, "threads": torch.get_num_threads(), "flops": flops,
         "gflops": flops / best / 1e9, "stages": stages,
         "parameters": sum(p.numel() for p in model.parameters()), "ceiling_local_gflops": local,
@@ -177,7 +180,7 @@ def _stage_flops(per_module: dict[str, int], model, name: str, stage: str) -> in
     return per_module.get(f"{type(model).__name__}.{path}")
 
 
-def test_emlp_decoder_step(benchmark, bench_record):
+def test_emlp_decoder_step(bench_record):
     """The small EMLP's decoder stage alone: forward + backward at batch 16 (its points in)."""
     model = _model("emlp")
     dec = model.decoder
@@ -190,12 +193,11 @@ def test_emlp_decoder_step(benchmark, bench_record):
 
     flops, _ = _flops(fb)
     local = _matmul_gflops()
-    benchmark.group = f"EMLP decoder (small, batch {BATCH})"
-    benchmark.pedantic(fb, rounds=30, iterations=1, warmup_rounds=3)
-    best = benchmark.stats.stats.min
+    t = side_by_side({"step": fb}, rounds=30, warmup=3)["step"]
+    best = t.cpu_min_s
     entry = bench_record.add("training_steps", "emlp.decoder", {
-        "preset": "cpu (small decoder alone)", "batch": BATCH, "image_size": None, "step_min_s": best,
-        "step_median_s": benchmark.stats.stats.median, "rounds": 30, "warmup_rounds": 3,
+        "preset": "cpu (small decoder alone)", "batch": BATCH, "image_size": None, "step_min_s": t.min_s,
+        "step_median_s": t.median_s, "step_cpu_min_s": best, "step_cpu_median_s": t.cpu_median_s, "rounds": 30, "warmup_rounds": 3,
         "threads": torch.get_num_threads(), "flops": flops, "gflops": flops / best / 1e9,
         "ceiling_local_gflops": local, "ceiling_fraction_local": flops / best / 1e9 / local,
     })
@@ -207,10 +209,12 @@ def _ceiling_note(rec, entry: dict, label: str) -> None:
     ceiling = rec.sections.get("ceiling", {}).get("gflops")
     entry["ceiling_fraction"] = entry["gflops"] / ceiling if ceiling else None
     frac = "" if not ceiling else f", {100 * entry['gflops'] / ceiling:.0f}% of the {ceiling:.0f} GFLOP/s ceiling"
-    print(f"\n{label}: best {entry['step_min_s'] * 1e3:.1f} ms, median {entry['step_median_s'] * 1e3:.1f} ms, "
+    print(f"\n{label}: best {entry['step_cpu_min_s'] * 1e3:.1f} ms CPU ({entry['step_min_s'] * 1e3:.1f} ms wall), "
           f"{entry['flops'] / 1e9:.3f} GFLOP, {entry['gflops']:.1f} GFLOP/s{frac}")
 
 
 def _ceiling_target(rec, entry: dict, label: str) -> None:
-    if entry.get("ceiling_fraction") is not None:
-        rec.target(f"{label}: fraction of the matmul ceiling", entry["ceiling_fraction"], CEILING_GOAL, unit="")
+    if entry.get("ceiling_fraction") is None:
+        pytest.skip("no ceiling measured in this session (run test_matmul_ceiling first)")
+    met = rec.target(f"{label}: fraction of the matmul ceiling", entry["ceiling_fraction"], CEILING_GOAL, unit="")
+    assert met, f"{label}: {100 * entry['ceiling_fraction']:.0f}% of the matmul ceiling, goal {100 * CEILING_GOAL:.0f}%"
