@@ -93,10 +93,7 @@ class EqHandModel(nn.Module):
         super().__init__()
         config = config or EqHandConfig()
         self.config = config
-        encoder = Encoder(
-            config.encoder_fields, config.latent_fields, num_blocks=config.num_blocks,
-            kernel_size=config.kernel_size, order=config.order,
-        )
+        encoder = Encoder.from_config(config)
         vector_map = VectorMap.from_config(config)
         # The EMLP stages import emlp (jax): only when they are built here, not for injected stand-ins.
         if projection is None:

@@ -62,6 +62,7 @@ from escnn import gspaces
 from escnn import nn as enn
 
 from eqhand.image_batch import check_image
+from eqhand.sizes import EqHandConfig
 from eqhand.stages.pooling import POOLINGS, Downsample2x, Pooling
 
 __all__ = ["Encoder", "ResidualBlock", "ExportedEncoder", "check_image"]
@@ -188,6 +189,12 @@ class Encoder(enn.EquivariantModule):
         self._register_state_dict_hook(_drop_derived)
         self._register_load_state_dict_pre_hook(_fill_derived, with_module=True)
         self.register_load_state_dict_post_hook(_after_load)
+
+    @classmethod
+    def from_config(cls, config: EqHandConfig) -> "Encoder":
+        """The encoder of :class:`eqhand.sizes.EqHandConfig` ``config`` (its sizes alone)."""
+        return cls(config.encoder_fields, config.latent_fields, num_blocks=config.num_blocks,
+                   kernel_size=config.kernel_size, order=config.order)
 
     def _apply(self, fn, recurse: bool = True):
         # .to(dtype / device), .double(), .cuda(): then put the exact bases back and, in eval mode,
