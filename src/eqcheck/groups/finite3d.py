@@ -114,7 +114,9 @@ class MatrixGroup(Group):
         return g.key == 0
 
     def __reduce__(self):
-        return (_by_name, (self.name,))
+        if self.name in ("Octahedral", "FullOctahedral"):
+            return (Octahedral, (self.name == "FullOctahedral",))
+        return (MatrixGroup, (self.name, self._mats, self.parent))
 
 
 def _signed_permutations(det: int | None) -> list[torch.Tensor]:
@@ -137,7 +139,3 @@ def Octahedral(reflections: bool = False) -> MatrixGroup:
     if reflections:
         return MatrixGroup("FullOctahedral", _signed_permutations(None), "O(3)")
     return MatrixGroup("Octahedral", _signed_permutations(1), "SO(3)")
-
-
-def _by_name(name: str) -> MatrixGroup:
-    return Octahedral(reflections=name == "FullOctahedral")

@@ -28,6 +28,17 @@ def test_axioms_and_embedding(G):
     assert sum(g.parity < 0 for g in G.elements()) == (0 if G.order == 24 else 24)
 
 
+def test_pickles_to_the_same_group():
+    import pickle
+
+    for G in (Octahedral(), Octahedral(reflections=True)):
+        assert pickle.loads(pickle.dumps(G)) is G
+    m = MatrixGroup("Klein", [torch.diag(torch.tensor(d, dtype=torch.float64)) for d in
+                              ([1.0, 1, 1], [1.0, -1, -1], [-1.0, 1, -1], [-1.0, -1, 1])], "SO(3)")
+    back = pickle.loads(pickle.dumps(m))
+    assert back == m and back.order == 4 and torch.equal(back.elements()[3].matrix, m.elements()[3].matrix)
+
+
 def test_not_a_group_is_refused():
     with pytest.raises(InvalidArgument, match="not a group"):
         MatrixGroup("bad", [torch.eye(3, dtype=torch.float64), SO3().element(degrees=90).matrix], "SO(3)")
