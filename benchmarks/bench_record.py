@@ -200,30 +200,35 @@ def to_markdown(rec: dict[str, Any]) -> str:
              f"(a shared machine: timings are noisy, ratios are measured side by side).", ""]
     c = rec.get("ceiling")
     if c:
-        lines += [f"Machine ceiling: float32 matmul {c['n']}x{c['n']}: {c['gflops']:.1f} GFLOP/s "
-                  f"({c['threads']} thread(s), best of {c['rounds']}).", ""]
+        lines += [f"Machine ceiling: float32 matmul {c['n']}x{c['n']}: {c['gflops']:.1f} GFLOP/s on the best CPU-time "
+                  f"round ({_num(c.get('gflops_wall'))} on the wall clock; {c['threads']} thread(s), best of {c['rounds']}).", ""]
     e = rec.get("emlp_vs_reference")
     if e:
-        lines += ["| EMLP layers vs emlp.nn.pytorch | eqhand min (ms) | emlp min (ms) | speed-up (min) | speed-up (median) | rounds |",
+        lines += ["Times are the best round's process CPU time (wall clock in brackets); the same rounds and "
+                  "warm-ups on both sides.", "",
+                  "| EMLP layers vs emlp.nn.pytorch | eqhand (ms) | emlp.nn.pytorch (ms) | speed-up | speed-up, wall | rounds |",
                   "|---|---|---|---|---|---|"]
         for k, v in e.items():
-            lines.append(f"| {k} | {_ms(v.get('eqhand_min_s'))} | {_ms(v.get('emlp_min_s'))} | "
-                         f"{_num(v.get('speedup'), '.0f')}x | {_num(v.get('speedup_median'), '.0f')}x | {v.get('rounds')} |")
+            lines.append(f"| {k} | {_ms(v.get('eqhand_cpu_min_s'))} ({_ms(v.get('eqhand_min_s'))}) | "
+                         f"{_ms(v.get('emlp_cpu_min_s'))} ({_ms(v.get('emlp_min_s'))}) | {_num(v.get('speedup'), '.0f')}x | "
+                         f"{_num(v.get('speedup_wall'), '.0f')}x | {v.get('rounds')} + {v.get('warmup_rounds')} |")
         lines.append("")
     x = rec.get("encoder_export")
     if x:
-        lines += ["| encoder inference | live min (ms) | exported min (ms) | speed-up |", "|---|---|---|---|"]
+        lines += ["| encoder inference | live (ms) | exported (ms) | escnn's plain export (ms) | speed-up | max rel. error |",
+                  "|---|---|---|---|---|---|"]
         for k, v in x.items():
-            lines.append(f"| {k} | {_ms(v.get('live_min_s'))} | {_ms(v.get('exported_min_s'))} | "
-                         f"{_num(v.get('speedup'), '.2f')}x |")
+            lines.append(f"| {k} | {_ms(v.get('live_cpu_min_s'))} | {_ms(v.get('exported_cpu_min_s'))} | "
+                         f"{_ms(v.get('plain_export_cpu_min_s'))} | {_num(v.get('speedup'), '.2f')}x | "
+                         f"{_num(v.get('max_rel_error'), '.1e')} |")
         lines.append("")
     t = rec.get("training_steps")
     if t:
-        lines += ["| training step | batch | min (ms) | median (ms) | GFLOP per step | GFLOP/s | of ceiling |",
+        lines += ["| training step | batch | CPU min (ms) | wall min (ms) | GFLOP per step | GFLOP/s | of ceiling |",
                   "|---|---|---|---|---|---|---|"]
         for k, v in t.items():
             frac = v.get("ceiling_fraction")
-            lines.append(f"| {k} | {v.get('batch')} | {_ms(v.get('step_min_s'))} | {_ms(v.get('step_median_s'))} | "
+            lines.append(f"| {k} | {v.get('batch')} | {_ms(v.get('step_cpu_min_s'))} | {_ms(v.get('step_min_s'))} | "
                          f"{_num((v.get('flops') or 0) / 1e9, '.3f')} | {_num(v.get('gflops'))} | "
                          f"{'-' if frac is None else f'{100 * frac:.0f}%'} |")
         lines.append("")
