@@ -297,7 +297,7 @@ def check_compatible(ckpt: Mapping[str, Any], *, model_config: Mapping[str, Any]
         if diffs:
             raise CheckpointMismatch(
                 f"{where} was written for a different model configuration:\n  " + "\n  ".join(diffs)
-                + "\nBuild the model from the checkpoint's model_config (eqhand.train.model_from_checkpoint) "
+                + "\nBuild the model from the checkpoint's model_config (eqhand.inference.model_from_checkpoint) "
                   "or train a new checkpoint for this configuration."
             )
     if model is not None:

@@ -34,6 +34,7 @@ from typing import Any
 import torch
 
 from eqhand import checkpoint as ckpt_io
+from eqhand import inference
 from eqhand.checkpoint import atomic_write_text
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
@@ -123,7 +124,7 @@ def _changed_settings(saved: Mapping[str, Any], cfg: TrainConfig) -> list[str]:
 def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits: Iterable[str], train_missing: bool,
                progress: bool, model_fn: Callable | None, neighbours: Any, topology_hash: str | None,
                eval_limit: int | None) -> dict[str, Any]:
-    from eqhand.train import model_from_checkpoint, read_log, train
+    from eqhand.train import read_log, train
 
     latest = run_dir / ckpt_io.LATEST
     done = False
@@ -146,7 +147,7 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
         trained_now = True
     train_time = time.perf_counter() - t0
     ck = ckpt_io.load_checkpoint(latest)
-    model, ck = model_from_checkpoint(ck, model_fn=model_fn, topology_hash=topology_hash)
+    model, ck = inference.model_from_checkpoint(ck, model_fn=model_fn, topology_hash=topology_hash)
     history = read_log(run_dir)
     key = {"epoch": ck["epoch"], "global_step": ck["global_step"], "splits": list(splits), "limit": eval_limit,
            "data": str(Path(data).resolve())}
@@ -356,9 +357,7 @@ def compare(preset: str = "cpu", *, data: str | os.PathLike = "data/synth", out:
     if unknown:
         raise ValueError(f"unknown models {unknown}; choose from {list(MODELS)}")
     if neighbours is None or topology_hash is None:
-        from eqhand.train import template_info
-
-        info = template_info()
+        info = inference.template_info()
         neighbours = info["neighbours"] if neighbours is None else neighbours
         topology_hash = info["topology_hash"] if topology_hash is None else topology_hash
     splits = list(splits)

@@ -83,8 +83,9 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
         return []
     import torch
 
-    from eqhand.evaluate import open_split, resize_images
-    from eqhand.train import model_from_checkpoint
+    from eqhand.data.resize import resize_images
+    from eqhand.data.splits import open_split
+    from eqhand.inference import model_from_checkpoint
 
     checks = []
     for r in runs.values():
@@ -116,9 +117,10 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
     import torch
     from PIL import Image
 
-    from eqhand.evaluate import open_split, resize_images
+    from eqhand.data.resize import resize_images
+    from eqhand.data.splits import open_split
     from eqhand.predict import overlay
-    from eqhand.train import model_from_checkpoint, template_info
+    from eqhand.inference import model_from_checkpoint, template_info
 
     faces = template_info()["faces"]
     ds = open_split(data_dir, "val_rot90")
