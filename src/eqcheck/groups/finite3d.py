@@ -132,10 +132,14 @@ def _signed_permutations(det: int | None) -> list[torch.Tensor]:
     return out
 
 
-@functools.cache
 def Octahedral(reflections: bool = False) -> MatrixGroup:
     """The 24 rotations of the cube (``"Octahedral"``), or with ``reflections=True`` all 48 of its
-    symmetries, rotations times the inversion (``"FullOctahedral"``)."""
+    symmetries, rotations times the inversion (``"FullOctahedral"``); cached."""
+    return _octahedral(bool(reflections))
+
+
+@functools.cache
+def _octahedral(reflections: bool) -> MatrixGroup:
     if reflections:
         return MatrixGroup("FullOctahedral", _signed_permutations(None), "O(3)")
     return MatrixGroup("Octahedral", _signed_permutations(1), "SO(3)")
