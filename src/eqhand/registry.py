@@ -101,7 +101,8 @@ def check_size(size: str, model: str = "") -> str:
     if size not in SIZES:
         fix = (f"{size!r} is a training schedule; it trains the {SCHEDULES[size]['base']['model_preset']!r} size"
                if size in SCHEDULES else "")
-        raise unknown_name(f"model size for model {model!r}" if model else "model size", size, SIZE_NAMES, fix)
+        kind = f"model size (of {model!r})" if model else "model size"
+        raise unknown_name(kind, size, SIZE_NAMES, fix)
     return size
 
 

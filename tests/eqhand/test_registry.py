@@ -47,7 +47,7 @@ def test_names_sizes_and_overrides_are_validated():
     assert SCHEDULE_NAMES == ("paper", "cpu")
     with pytest.raises(UsageError, match="unknown model 'cnn'"):
         build_model("cnn")
-    with pytest.raises(UsageError, match="unknown model size for model 'mlp' 'large'"):
+    with pytest.raises(UsageError, match=r"unknown model size \(of 'mlp'\) 'large'; choose one of \['paper', 'small'\]"):
         build_model("mlp", "large")
     # a schedule's name is not a size (it was an alias once): the error says which size it trains
     with pytest.raises(UsageError, match="'cpu' is a training schedule; it trains the 'small' size"):
