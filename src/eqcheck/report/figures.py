@@ -195,8 +195,8 @@ def curve_figures(curves: list[dict]) -> list[Figure]:
 def blame_figure(trace: dict, index: int, *, level: str = "modules") -> Figure:
     """Horizontal bars: each module's relative error, in forward order, coloured by status.
 
-    ``level="stages"``: the trace's top-level modules only (the caller passes them as ``layers``),
-    id ``fig-blame-{index}``; ``"modules"`` with a stage view beside it: id ``fig-blame-{index}-all``.
+    ``level="stages"``: the trace's top-level modules only (the caller passes them as ``layers``);
+    ``"modules"``: the layers as given. Both have the id ``fig-blame-{index}``.
     """
     layers = trace["layers"]
     n = max(len(layers), 1)
@@ -241,9 +241,6 @@ def blame_figure(trace: dict, index: int, *, level: str = "modules") -> Figure:
     if level == "stages":
         caption = "Stage level. " + caption
         fid, ftitle = f"fig-blame-{index}", f"Per-stage blame: {title}"
-    elif level == "all":
-        caption = f"Every traced module ({len(layers)}). " + caption
-        fid, ftitle = f"fig-blame-{index}-all", f"Per-module blame: {title}"
     else:
         fid, ftitle = f"fig-blame-{index}", f"Per-layer blame: {title}"
     return Figure(id=fid, title=ftitle, caption=caption,

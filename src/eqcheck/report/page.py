@@ -191,8 +191,8 @@ def _training_tables(tables: dict) -> list[dict]:
 
 
 def _traces(traces: list[dict]) -> list[dict]:
-    """Per trace: the stage-level figure and rows, and (when the trace has submodules) the full
-    figure, one click away in the template."""
+    """Per trace: the stage-level figure and rows, and (when the trace has submodules) every
+    module's row, one click away in the template."""
     out = []
     for i, t in enumerate(traces):
         levels = S.stage_levels(t)
@@ -201,10 +201,11 @@ def _traces(traces: list[dict]) -> list[dict]:
             failing = next((st["short"] for st in levels["stages"]
                             if st["failure_inside"] or st["module"] == t.get("first_failure")), None)
             fig = F.blame_figure({**t, "layers": stage_layers, "first_failure": failing}, i, level="stages")
-            full = F.blame_figure(t, i, level="all")
         else:
-            fig, full = F.blame_figure(t, i), None
-        out.append({"trace": t, "fig": fig, "full": full, "levels": levels})
+            fig = F.blame_figure(t, i)
+        # the submodules are a table one click away (a figure inside a closed <details> would be a
+        # figure nobody sees)
+        out.append({"trace": t, "fig": fig, "full": levels["nested"], "levels": levels})
     return out
 
 
@@ -226,7 +227,7 @@ def build_context(results: dict, *, mutants: dict | None = None, bench: dict | N
     curve_figs = F.curve_figures(curves) if curves else []
     lie_fig = F.lie_figure(lie) if lie else None
     trace_views = _traces(traces)
-    blame_figs = [f for v in trace_views for f in (v["fig"], v["full"]) if f is not None]
+    blame_figs = [v["fig"] for v in trace_views]
     mesh_figs = [
         F.Figure(id=f"fig-mesh-{i}", title=m.get("model") or f"mesh {i + 1}",
                  caption=m.get("caption") or f"Mesh picture for {m.get('model') or 'an unnamed model'} "

@@ -15,7 +15,8 @@ RANK = {"passed": 0, "untested": 1, "failed": 2, "error": 3}
 
 def expected_figure_count(results: dict) -> int:
     """Figures the page must show, counted from the results (not from the renderer)."""
-    stages = {c.get("stage") or "unnamed stage" for c in results.get("curves") or []}
+    # one curve figure per stage and kind of inputs (curves on other inputs never share an axis)
+    stages = {(c.get("stage") or "unnamed stage", c.get("inputs") or None) for c in results.get("curves") or []}
     training_curves = bool((results.get("training") or {}).get("curves"))
     return (len(stages) + len(results.get("traces") or []) + bool(results.get("lie"))
             + len(results.get("meshes") or []) + training_curves)

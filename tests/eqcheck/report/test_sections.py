@@ -43,10 +43,10 @@ def test_flat_traces_stay_flat():
 
 def test_blame_opens_at_stage_level_with_every_module_one_click_away():
     html = render_html({**MINIMAL, "traces": [_trace()]})
-    assert 'id="fig-blame-0"' in html and 'id="fig-blame-0-all"' in html
+    assert html.count('id="fig-blame-') == 1  # one visible figure per trace: the stage level
     details = html[html.index('<details class="submodules"'):]
     details = details[:details.index("</details>")]
-    assert 'id="fig-blame-0-all"' in details and "All 6 traced modules" in details
+    assert "All 6 traced modules" in details and ">net.3 <span" in details and "<figure" not in details
     stage_table = html[html.index('<table class="trace stages">'):]
     stage_table = stage_table[:stage_table.index("</table>")]
     assert "first failure inside: stages.encoder.net.3" in stage_table
