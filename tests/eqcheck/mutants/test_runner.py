@@ -93,3 +93,14 @@ def test_a_targets_own_tests_run_first_even_inside_a_selected_folder(tmp_path):
     first = ["suite/test_b.py"]
     assert _expanded(["suite", "-q"], first, tmp_path) == ["suite/test_a.py", "suite/test_b.py", "-q"]
     assert _expanded(["suite"], [], tmp_path) == ["suite"]  # nothing to put first: left to pytest
+
+
+def test_cli_mutate_refuses_bad_arguments_with_status_2(capsys):
+    from eqcheck.cli import main
+
+    assert main(["mutate", "--target", "a:b:c", "--", "tests"]) == 2
+    assert "Class:submodule.path" in capsys.readouterr().err
+    assert main(["mutate", "--target", "Encoder", "--kinds", "fibre-swap", "--", "tests"]) == 2
+    assert "known kinds" in capsys.readouterr().err
+    assert main(["mutate", "--target", "Encoder"]) == 2
+    assert "after --" in capsys.readouterr().err
