@@ -12,9 +12,12 @@ report, status 1; ``eqhand --debug ...`` (or ``EQHAND_DEBUG=1``) shows the trace
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
+import types
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +25,7 @@ from typing import Any
 from eqhand import __version__, parameters
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
+from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
 from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES
 
 __all__ = ["main", "build_parser"]
@@ -45,8 +49,6 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         if v is not None:
             o[opt] = v
     if getattr(args, "authors_code", False):
-        from eqhand.presets import AUTHORS_CODE
-
         for k, v in AUTHORS_CODE.items():
             o.setdefault(k, v)
     for item in getattr(args, "set", None) or []:
@@ -59,12 +61,6 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def _check_setting(key: str, value: Any) -> Any:
     """``value`` if it has the type of TrainConfig's field ``key``; else a UsageError naming both."""
-    import dataclasses
-    import types
-    import typing
-
-    from eqhand.presets import TrainConfig
-
     hints = typing.get_type_hints(TrainConfig)
     if key not in hints:
         raise UsageError(f"--set {key}=...: no training setting {key!r}",
@@ -208,8 +204,6 @@ def _at_least(value: int | None, low: int, option: str) -> None:
 def _train_config(args: argparse.Namespace) -> Any:
     """The TrainConfig from the preset and the options; a ValueError/TypeError while building it is
     the options' fault (an out-of-range or mistyped value), so it becomes a UsageError here."""
-    from eqhand.presets import get_preset
-
     overrides = _overrides(args)
     try:
         return get_preset(args.preset, args.model, **overrides).validate()

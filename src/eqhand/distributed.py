@@ -27,10 +27,11 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import Dataset, DistributedSampler
 
-from eqhand.errors import UsageError
+from eqhand.errors import EqhandError, UsageError
 
 __all__ = [
     "DistContext",
+    "LaunchError",
     "init_from_env",
     "init_process_group",
     "shutdown",
@@ -42,6 +43,10 @@ __all__ = [
     "default_device",
     "parse_device",
 ]
+
+
+class LaunchError(EqhandError, RuntimeError):
+    """A distributed run was launched without the environment torchrun sets."""
 
 
 def parse_device(text: str) -> torch.device:
@@ -114,7 +119,7 @@ def init_from_env(device: torch.device | str | None = None) -> DistContext:
         return DistContext(device=torch.device(device) if device is not None else default_device())
     missing = [v for v in ("RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT") if v not in os.environ]
     if missing:
-        raise RuntimeError(
+        raise LaunchError(
             f"WORLD_SIZE={world} but {missing} are not set: launch distributed runs with "
             f"`torchrun --nproc-per-node={world} -m eqhand.cli train ...`"
         )
@@ -131,7 +136,7 @@ def shutdown(ctx: DistContext) -> None:
 def local_batch_size(global_batch: int, ctx: DistContext) -> int:
     """``global_batch / world_size``; raises when it does not divide (the update would differ)."""
     if global_batch % ctx.world_size:
-        raise ValueError(
+        raise UsageError(
             f"batch_size={global_batch} is not divisible by the {ctx.world_size} DDP ranks: each rank takes "
             f"batch_size / world_size samples per step. Choose a batch size that is a multiple of {ctx.world_size}."
         )

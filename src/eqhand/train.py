@@ -39,7 +39,7 @@ from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
-from eqhand.errors import OutputExistsError, UsageError
+from eqhand.errors import EqhandError, OutputExistsError, UsageError
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.data.verification import check_dataset_root
@@ -54,6 +54,7 @@ from eqhand.registry import MODELS
 
 __all__ = [
     "TrainResult",
+    "TrainingDiverged",
     "train",
     "seed_everything",
     "deterministic",
@@ -72,6 +73,10 @@ __all__ = [
 PLOT_EVERY_S = 20.0
 
 ModelFn = Callable[[Mapping[str, Any]], nn.Module]
+
+
+class TrainingDiverged(EqhandError, FloatingPointError):
+    """The training loss became NaN or infinite: the settings (learning rate, clipping) are the user's to change."""
 
 
 @dataclasses.dataclass
@@ -179,7 +184,8 @@ def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Data
     if cfg.max_train_samples is not None and cfg.max_train_samples < len(train_set):  # type: ignore[arg-type]
         train_set = Subset(train_set, range(cfg.max_train_samples))
     if len(train_set) == 0:  # type: ignore[arg-type]
-        raise ValueError("train: the training set is empty")
+        raise UsageError("train: the training set is empty", fix="generate samples (eqhand data synth --n-train N) "
+                         "or raise --max-train-samples")
     return train_set, val_set
 
 
@@ -315,7 +321,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                 losses = loss_fn(pred, target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
                                  laplacian_weight=w_l)
                 if not torch.isfinite(losses["total"]):
-                    raise FloatingPointError(
+                    raise TrainingDiverged(
                         f"training loss became {float(losses['total'])} at epoch {epoch + 1}, step {global_step + 1}; "
                         f"lower the learning rate (lr={lr:g}) or set grad_clip")
                 optimizer.zero_grad(set_to_none=True)
