@@ -52,7 +52,9 @@ fuzz: setup
 bench: setup
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-columns=min,mean,median,rounds -p no:cacheprovider --eqcheck-no-report
 
-# MUTANTS_FLAGS=--fresh starts over instead of resuming reports/mutants.json.
+# MUTANTS_FLAGS=--fresh starts over instead of resuming reports/mutants.json. The negative controls
+# are left out: they check the checks on modules broken on purpose, so a kill must come from a test
+# of the model itself (and their fixed float32 constants do not run under --eqcheck-dtype float64).
 mutants: setup
 	$(BIN)/eqcheck mutate --jobs 2 --dtype float32 --dtype float64 $(MUTANTS_FLAGS) \
 	  --target 'Encoder=encoder@properties/test_encoder.py' \
@@ -60,7 +62,7 @@ mutants: setup
 	  --target 'Projection3D=projection@properties/test_projection.py' \
 	  --target 'Decoder=decoder@properties/test_decoder.py' \
 	  --target 'CameraFrame=frame@properties/test_end_to_end.py' \
-	  -- properties
+	  -- properties -k 'not negative_control'
 
 report: setup
 	$(BIN)/eqcheck report --results reports/results.json --out reports/
