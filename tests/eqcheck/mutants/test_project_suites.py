@@ -1,8 +1,8 @@
 """The project's property suites against mutants of the project's model: the fast subset of
 ``make mutants`` (which runs every applicable mutant, float32 and float64, in under 10 minutes).
 
-Each case runs one pytest subprocess, ``pytest -x --eqcheck-mutant=ID properties/test_<stage>.py``,
-and requires a kill. The three are those the C4-only suites used to miss: fibre channels swapped in
+Each case runs one pytest subprocess, ``pytest -x --eqcheck-mutant=ID properties/test_<stage>.py -k
+"not negative_control"``, and requires a kill by a test of the model itself. The three are those the C4-only suites used to miss: fibre channels swapped in
 pairs at the encoder (exact at the quarter turns, wrong at 45 degrees), the wrong frequency 5 at the
 vector map (also C4-exact), and a fixed rotation about z after the decoder (exact for every
 rotation about z, wrong for SO(3)).
@@ -44,6 +44,6 @@ def test_every_stage_admits_its_subgroup_mutants():
     ("Decoder/point-fixed-rz", "properties/test_decoder.py"),
 ])
 def test_the_stage_suite_kills_the_mutant(mutant, suite):
-    r = run_one(mutant, [suite], cwd=ROOT)
+    r = run_one(mutant, [suite, "-k", "not negative_control"], cwd=ROOT)  # a kill by a test of the model
     assert r["mutated_calls"] > 0, (r, r["output_tail"])
     assert r["status"] == "killed", r
