@@ -88,3 +88,17 @@ def test_negative_control_perturbed_weights_fail(projection):
 
     r = eqcheck.check_equivariance(Perturbed(broken), v, a_in, a_out, record=False)
     assert r.status == "failed" and max(e.rel_max for e in r.elements) > 1e-2, eqcheck.format_result(r)
+
+
+def test_negative_control_scalar_following_x_fails(projection):
+    """A "scalar" z that follows the x axis (``z + 0.5 x``): invariant at the identity only, so the
+    check at generic angles must fail it (the z-invariance test above sees the same)."""
+
+    def leaky(v):
+        p = projection(v)
+        return torch.cat([p[..., :2], p[..., 2:] + 0.5 * p[..., :1]], dim=-1)
+
+    v = torch.randn(2, projection.in_vectors, 2, generator=torch.Generator().manual_seed(5))
+    a_in, a_out = actions(projection)
+    r = eqcheck.check_equivariance(leaky, v, a_in, a_out, elements=G.sample(3, generator=6), record=False)
+    assert r.status == "failed" and min(e.rel_max for e in r.elements) > 1e-2, eqcheck.format_result(r)
