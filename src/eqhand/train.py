@@ -40,6 +40,7 @@ from torch.utils.data import DataLoader, Dataset, Subset
 from eqhand import checkpoint as ckpt_io
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
 from eqhand.errors import EqhandError, OutputExistsError, UsageError
+from eqhand.outputs import OutputFolder
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.data.verification import check_dataset_root
@@ -249,7 +250,9 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
     train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)  # before creating OUT: bad data leaves nothing
     created = not out.exists()
     if ctx.is_main:
-        out.mkdir(parents=True, exist_ok=True)
+        folder = OutputFolder(out, "train", force=overwrite, option="--out")  # a file or unwritable: refused
+        if not latest.exists():  # a new run never replaces a log, plot or best.pt that eqhand train did not write
+            folder.claim([LOG_NAME, PLOT_NAME, ckpt_io.LATEST, ckpt_io.BEST])
         ckpt_io.clean_temporaries(out)  # debris of a write killed in a previous run
         if overwrite and not resume:
             best_path.unlink(missing_ok=True)  # the old run's best must not outlive it
@@ -261,8 +264,10 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         try:
             model = fn(mcfg)
         except (ValueError, TypeError) as exc:  # the constructor refused the settings: the user's to change
-            if created and ctx.is_main and not any(out.iterdir()):
-                out.rmdir()
+            if created and ctx.is_main:  # leave no run folder behind: only what this call wrote is removed
+                (out / ".eqhand-train.json").unlink(missing_ok=True)
+                if not any(out.iterdir()):
+                    out.rmdir()
             raise UsageError(f"cannot build model {cfg.model!r} with these settings: {exc}",
                              fix="change the option it names (eqhand train --help)") from None
         model = model.to(ctx.device)

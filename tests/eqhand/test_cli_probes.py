@@ -124,6 +124,12 @@ CASES = [
      r"eqhand: error: cannot build model 'mlp' with these settings: .*image_size", "no:rx18"),
     ("x19-eval-checkpoint-of-an-unknown-model", "eqhand", ["eval", "{R}/unknown.pt", "--data", "{R}/ds"], 2,
      r"eqhand: error: unknown model 'nope'", None),
+    ("x20-train-would-replace-a-user-log", "eqhand", ["train", "--model", "mlp", "--data", "{R}/ds", "--out",
+     "{R}/userrun", "--epochs", "1"], 2,
+     r"eqhand: error: --out .*userrun already holds 1 file\(s\) that eqhand train did not write .*\(log.jsonl\)",
+     "kept:userrun/log.jsonl"),
+    ("x21-train-out-is-a-file", "eqhand", ["train", "--model", "mlp", "--data", "{R}/ds", "--out", "{R}/afile.txt"],
+     2, r"eqhand: error: --out .*afile.txt is a file; expected a folder", None),
     ("x17-clean-a-dataset-of-its-own", "eqhand", ["data", "synth", "--out", "{R}/ds_clean", "--n-train", "1", "--n-val",
      "1", "--size", "16", "--workers", "1", "--clean", "--no-progress"], 0, "", None),
 ]
@@ -177,6 +183,8 @@ def _make_probe_folder(R: Path) -> dict:
     (R / "foreign" / "thesis.tex").write_text("precious")
     (R / "userdir").mkdir()
     (R / "userdir" / "img.ply").write_text("the user's own mesh")
+    (R / "userrun").mkdir()
+    (R / "userrun" / "log.jsonl").write_text("the user's own log")
     (R / "afile.txt").write_text("a plain file")
     (R / "random.bin").write_bytes(np.random.default_rng(0).integers(0, 256, 4096, dtype=np.uint8).tobytes())
     Image.new("RGB", (16, 16), (200, 120, 90)).save(R / "img.png")
