@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from eqcheck import atomic
+
 __all__ = ["atomic_write_bytes", "atomic_write_json", "png_bytes", "npz_bytes", "sha256", "file_sha256",
            "ManifestWriter"]
 
@@ -24,21 +26,13 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, durable: bool = False) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder + ``os.replace``).
+    """Write ``data`` to ``path`` atomically (:func:`eqcheck.atomic.atomic_write_bytes`).
 
     ``durable`` also fsyncs the file before the rename (used for the manifests). Samples skip it:
     an interrupted process cannot leave a partial file under the final name either way, and after
     a power loss the hash checks on resume catch a sample whose content did not reach the disk.
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        if durable:
-            fh.flush()
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
+    atomic.atomic_write_bytes(path, data, fsync=durable)
 
 
 def atomic_write_json(path: str | os.PathLike, obj) -> None:
@@ -85,8 +79,8 @@ class ManifestWriter:
         text = json.dumps({**header, "samples": ["\0"]}, indent=2, sort_keys=True) + "\n"
         self.head, self.tail = text.split('"\\u0000"')
         self.empty = json.dumps({**header, "samples": []}, indent=2, sort_keys=True) + "\n"
-        self.tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        self.fh = open(self.tmp, "w")
+        self._target = atomic.atomic_open(path, "w", encoding="utf-8", fsync=True)
+        self.fh = self._target.__enter__()
         self.fh.write(self.head)
 
     def add(self, entry: dict) -> None:
@@ -96,16 +90,14 @@ class ManifestWriter:
         self.n += 1
 
     def close(self, keep: bool) -> None:
-        if keep and self.n == 0:
+        """Move the manifest into place (``keep``), or drop it: an incomplete split has no manifest."""
+        if not keep:
+            self._target.__exit__(RuntimeError, RuntimeError("incomplete split"), None)  # removes the temporary
+            return
+        if self.n == 0:
             self.fh.seek(0)
             self.fh.truncate()
             self.fh.write(self.empty)
-        elif keep:
-            self.fh.write(self.tail)
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-        self.fh.close()
-        if keep:
-            os.replace(self.tmp, self.path)
         else:
-            self.tmp.unlink(missing_ok=True)
+            self.fh.write(self.tail)
+        self._target.__exit__(None, None, None)

@@ -235,12 +235,20 @@ def _present(out: Path, splits, index: int) -> list[tuple[str, dict]] | None:
     return entries
 
 
+_TEMPORARY = re.compile(r"\.([0-9]+\.(png|npz)|manifest\.json|run\.json|dataset\.json)\.(.+\.tmp|tmp-[0-9]+)")
+
+
+def _temporaries(out: Path) -> set[Path]:
+    """Temporary files of the generator's interrupted writes (``.NAME.*.tmp``, and ``.NAME.tmp-PID`` of
+    older versions, for its own NAMEs only: a user's hidden file is never taken for one)."""
+    return {p for p in out.rglob(".*tmp*") if p.is_file() and _TEMPORARY.fullmatch(p.name)}
+
+
 def _cleanup_temporaries(out: Path) -> int:
-    n = 0
-    for p in out.rglob(".*.tmp-*"):
+    stale = _temporaries(out)
+    for p in stale:
         p.unlink(missing_ok=True)
-        n += 1
-    return n
+    return len(stale)
 
 
 def owned_files(out: Path, spec_dict: dict | None) -> set[Path]:
@@ -281,7 +289,7 @@ def _clean(out: Path, force: bool) -> None:
     """Delete the files this generator wrote in ``out`` (:func:`owned_files`), and the folders that end
     up empty; refuse (unless ``force``) when ``out`` holds anything else, which is then kept."""
     owned = owned_files(out, _read_json_or_none(out / "run.json"))
-    temporaries = set(out.rglob(".*.tmp-*"))
+    temporaries = _temporaries(out)
     split_dirs = {out / s for s in SPLITS}
     foreign = sorted(p for p in out.rglob("*") if p not in owned and p not in temporaries and p not in split_dirs
                      and not (p.is_dir() and any(q.is_relative_to(p) for q in split_dirs)))
