@@ -14,7 +14,8 @@ SO(3) (which dispatches here):
 
 >>> from hypothesis import given
 >>> from eqcheck.groups import S
->>> @given(group_elements(S(6)))
+>>> from eqcheck.strategies import elements
+>>> @given(group_elements(S(6), elements))
 ... def test_sign(g):
 ...     assert (g * g).parity == 1
 >>> test_sign()
@@ -23,6 +24,7 @@ SO(3) (which dispatches here):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from hypothesis import strategies as st
 from hypothesis.strategies import SearchStrategy
@@ -43,10 +45,13 @@ __all__ = ["group_elements"]
 NEAR_IDENTITY = 1e-3
 
 
-def group_elements(group: Group) -> SearchStrategy[Element] | None:
-    """The strategy for ``group``, or ``None`` when ``group`` is not one of those above."""
-    from eqcheck.strategies import elements
+def group_elements(group: Group, elements: Callable[[Group], SearchStrategy[Element]]
+                   ) -> SearchStrategy[Element] | None:
+    """The strategy for ``group``, or ``None`` when ``group`` is not one of those above.
 
+    ``elements`` draws the elements of a factor or of the rotation part (O(3), E(n), products):
+    :func:`eqcheck.strategies.elements` passes itself, so that this module sits below it.
+    """
     if isinstance(group, DihedralGroup):
         return st.tuples(st.integers(0, group.N - 1), st.booleans()).map(
             lambda kf: group.element(index=kf[0], flip=kf[1]))

@@ -26,6 +26,7 @@ from hypothesis.strategies import SearchStrategy
 
 from eqcheck.actions.base import Action
 from eqcheck.errors import InvalidArgument, check_positive_int, check_type
+from eqcheck.group_strategies import group_elements
 from eqcheck.groups import CyclicGroup, Element, Group, SO2Group, SO3Group
 
 __all__ = ["elements", "generic_elements", "special_examples", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
@@ -74,9 +75,7 @@ def elements(group: Group) -> SearchStrategy[Element]:
             .map(lambda q: group.element(quaternion=q))
         )
         return st.one_of(st.sampled_from(group.special_elements()), near, haar)
-    from eqcheck.group_strategies import group_elements  # D_N, O(2), O(3), S_n, E(n), products
-
-    more = group_elements(group)
+    more = group_elements(group, elements)  # D_N, O(2), O(3), S_n, E(n), products
     if more is not None:
         return more
     if group.is_finite:

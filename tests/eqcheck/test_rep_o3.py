@@ -4,13 +4,13 @@ import doctest
 
 import torch
 
-import eqcheck.rep_o3
+import eqcheck.representations.o3
 from eqcheck.groups import O3
 from eqcheck.representations import irrep, vector
 
 
 def test_doctest():
-    r = doctest.testmod(eqcheck.rep_o3)
+    r = doctest.testmod(eqcheck.representations.o3)
     assert r.attempted > 0 and r.failed == 0
 
 

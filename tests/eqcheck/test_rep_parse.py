@@ -6,16 +6,16 @@ import importlib.util
 import pytest
 import torch
 
-import eqcheck.rep_parse
-import eqcheck.rep_products
+import eqcheck.representations.parse
+import eqcheck.representations.products
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import O3, SO3, C, DirectProduct, E, S
-from eqcheck.rep_parse import parse_rep
-from eqcheck.rep_products import outer, pullback
+from eqcheck.representations.parse import parse_rep
+from eqcheck.representations.products import outer, pullback
 from eqcheck.representations import irrep, vector
 
 
-@pytest.mark.parametrize("mod", [eqcheck.rep_parse, eqcheck.rep_products])
+@pytest.mark.parametrize("mod", [eqcheck.representations.parse, eqcheck.representations.products])
 def test_doctests(mod):
     r = doctest.testmod(mod)
     assert r.attempted > 0 and r.failed == 0

@@ -6,15 +6,15 @@ import doctest
 import numpy as np
 import pytest
 
-import eqcheck.rep_planar
-import eqcheck.rep_symmetric
+import eqcheck.representations.planar
+import eqcheck.representations.symmetric
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import SO3, D, S
-from eqcheck.rep_symmetric import sign
+from eqcheck.representations.symmetric import sign
 from eqcheck.representations import irrep
 
 
-@pytest.mark.parametrize("mod", [eqcheck.rep_planar, eqcheck.rep_symmetric])
+@pytest.mark.parametrize("mod", [eqcheck.representations.planar, eqcheck.representations.symmetric])
 def test_doctests(mod):
     r = doctest.testmod(mod)
     assert r.attempted > 0 and r.failed == 0

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 import eqcheck.representations as R
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import O2, O3, SO2, SO3, C, D, DirectProduct, E, S
-from eqcheck.representations import Representation, direct_sum, irrep, regular, tensor, trivial, vector
+from eqcheck.representations import Representation, direct_sum, irrep, parse_rep, regular, tensor, trivial, vector
 from eqcheck.strategies import elements
 
 ATOL = 1e-12
@@ -36,8 +36,9 @@ REPS = [
 ]
 
 
-def test_doctest():
-    result = doctest.testmod(R)
+@pytest.mark.parametrize("module", [R, R.base, R.irreps])
+def test_doctest(module):
+    result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
 
 
@@ -156,10 +157,10 @@ def test_invalid_representations():
 
 
 def test_str_round_trips_through_parse():
-    """``Representation.parse(str(rep))`` has the same matrices, for every rep above (the one
+    """``parse_rep(str(rep))`` has the same matrices, for every rep above (the one
     vocabulary in which stages declare their in_rep / out_rep)."""
     for rep in REPS:
-        back = Representation.parse(str(rep))
+        back = parse_rep(str(rep))
         assert back.dim == rep.dim and str(back) == str(rep), str(rep)
         for g in rep.group.sample(3, generator=1) + rep.group.special_elements()[:3]:
             assert torch.allclose(back(g), rep(g), atol=1e-12), (str(rep), g.label)

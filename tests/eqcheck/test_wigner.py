@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-import eqcheck.wigner as W
+import eqcheck.representations.wigner as W
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import SO3
-from eqcheck.wigner import real_spherical_harmonics, wigner_d
+from eqcheck.representations.wigner import real_spherical_harmonics, wigner_d
 
 HAVE_E3NN = importlib.util.find_spec("e3nn") is not None
 

@@ -14,7 +14,7 @@ from eqcheck.actions.permutation import EdgeIndexPermutation, EdgePermutation, N
 from eqcheck.actions.points import PointsRotation
 from eqcheck.actions.product import ProductAction
 from eqcheck.actions.reflection import ImageReflection
-from eqcheck.actions.reps import RepAction
+from eqcheck.actions.reps import RepAction, e3nn_actions
 from eqcheck.actions.structured import Structured
 from eqcheck.actions.translation import Positions, PseudoVectors, Vectors
 from eqcheck.actions.trivial import Trivial
@@ -25,6 +25,7 @@ __all__ = [
     "ImageRotation",
     "FieldTypeAction",
     "RepAction",
+    "e3nn_actions",
     "PointsRotation",
     "Pair",
     "Trivial",

@@ -37,6 +37,7 @@ from eqcheck.actions.base import Action
 from eqcheck.actions.image import ImageRotation
 from eqcheck.actions.reflection import ImageReflection
 from eqcheck.actions.voxel import VoxelRotation
+from eqcheck.interop.escnn import eqcheck_group, escnn_element
 from eqcheck.errors import InvalidArgument, ShapeMismatch
 from eqcheck.groups import DihedralGroup, Element, Group, O2Group
 
@@ -70,8 +71,6 @@ def describe_field_type(field_type: Any) -> str:
 
 
 def _eqcheck_group(field_type: Any) -> Group:
-    from eqcheck.interop.escnn import eqcheck_group
-
     return eqcheck_group(field_type.gspace)
 
 
@@ -116,8 +115,6 @@ class FieldTypeAction(Action):
 
     def escnn_element(self, g: Element) -> Any:
         """The escnn fibre-group element that moves space as ``g`` does (same angle for C_N / SO(2))."""
-        from eqcheck.interop.escnn import escnn_element
-
         return escnn_element(self.field_type.gspace, self.group.coerce(g))
 
     def fibre_matrix(self, g: Element) -> torch.Tensor:

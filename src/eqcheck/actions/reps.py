@@ -7,7 +7,7 @@ trailing axes (row-major):
 .. math::  (g.x)_{..., i} = \\sum_j \\rho(g)_{ij}\\, x_{..., j}.
 
 ``rho`` is an eqcheck :class:`~eqcheck.representations.Representation`, its text
-(``"O(3): 4x0e + 2x1o"``, :mod:`eqcheck.rep_parse`), an e3nn ``Irreps`` or an escnn
+(``"O(3): 4x0e + 2x1o"``, :mod:`eqcheck.representations.parse`), an e3nn ``Irreps`` or an escnn
 ``Representation`` (:mod:`eqcheck.interop`), or an **emlp**
 ``Rep`` bound to a group (``emlp.reps.V(emlp.groups.SO(3))``, ``954 * V``, ``V**2 + V``, ...),
 read directly: its matrix is ``rep.rho_dense(M)`` with ``M`` the group element's defining matrix,
@@ -45,57 +45,18 @@ import numpy as np
 import torch
 
 from eqcheck.actions.base import Action
+from eqcheck.actions.pair import Pair
 from eqcheck.errors import EqcheckError, InvalidArgument, ShapeMismatch
 from eqcheck.groups import SO2, SO3, C, Element, Group
-from eqcheck.representations import Representation
+from eqcheck.interop.e3nn import from_e3nn, is_e3nn_irreps
+from eqcheck.interop.emlp import eqcheck_group_of as _eqcheck_group_of_emlp
+from eqcheck.interop.emlp import emlp_group_of, is_emlp_rep
+from eqcheck.interop.escnn import from_escnn, is_escnn_representation
+from eqcheck.representations import Representation, parse_rep
 
-__all__ = ["RepAction", "is_emlp_rep", "emlp_group_of"]
+__all__ = ["RepAction", "e3nn_actions", "is_emlp_rep", "emlp_group_of"]
 
 _CACHE_SIZE = 1024
-
-
-def is_emlp_rep(rep: Any) -> bool:
-    """True for an emlp ``Rep`` (checked without importing emlp)."""
-    return type(rep).__module__.startswith("emlp.") and hasattr(rep, "rho_dense")
-
-
-def _emlp_groups_in(rep: Any) -> list[Any]:
-    """The emlp groups bound anywhere in ``rep`` (ScalarRep's ``G`` is a shared global: skipped)."""
-    found = []
-    if type(rep).__name__ != "ScalarRep" and getattr(rep, "G", None) is not None:
-        found.append(rep.G)
-    sub = getattr(rep, "reps", None)
-    if isinstance(sub, dict):
-        for r in sub:
-            found += _emlp_groups_in(r)
-    return found
-
-
-def emlp_group_of(rep: Any) -> Any | None:
-    """The emlp group ``rep`` is bound to, or ``None`` (unbound, or scalars only)."""
-    groups = _emlp_groups_in(rep)
-    for G in groups[1:]:
-        if G != groups[0]:
-            raise InvalidArgument(f"emlp rep {rep} mixes groups {groups[0]} and {G}; bind it to one group")
-    return groups[0] if groups else None
-
-
-def _eqcheck_group_of_emlp(G: Any) -> Group:
-    from eqcheck.groups import O2, O3, S
-
-    kind, args = type(G).__name__, tuple(getattr(G, "args", ()))
-    if kind == "SO" and args in ((2,), (3,)):
-        return SO2() if args == (2,) else SO3()
-    if kind == "O" and args in ((2,), (3,)):  # with reflections: rho(M) at the element's orthogonal matrix
-        return O2() if args == (2,) else O3()
-    if kind == "S" and len(args) == 1:  # emlp's V of S(n) is the permutation matrix
-        return S(int(args[0]))
-    if kind == "Z" and len(args) == 1:
-        return C(int(args[0]))
-    raise InvalidArgument(
-        f"RepAction reads emlp reps of SO(2), O(2), SO(3), O(3), S(n) and Z(n); got a rep of "
-        f"{G}. Wrap other groups in an eqcheck Representation instead"
-    )
 
 
 def _rho64(rep: Any, M: np.ndarray) -> np.ndarray:
@@ -176,9 +137,6 @@ def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
 
 def _foreign(rep: Any) -> Any:
     """An e3nn ``Irreps`` or escnn ``Representation`` as an eqcheck Representation (else unchanged)."""
-    from eqcheck.interop.e3nn import from_e3nn, is_e3nn_irreps
-    from eqcheck.interop.escnn import from_escnn, is_escnn_representation
-
     if is_e3nn_irreps(rep):
         return from_e3nn(rep)
     if is_escnn_representation(rep):
@@ -209,9 +167,7 @@ class RepAction(Action):
     always_exact = True
 
     def __init__(self, rep: Any, shape: Any = None, group: Group | None = None):
-        if isinstance(rep, str):  # "O(3): 4x0e + 2x1o", "C8: regular" (eqcheck.rep_parse)
-            from eqcheck.rep_parse import parse_rep
-
+        if isinstance(rep, str):  # "O(3): 4x0e + 2x1o", "C8: regular" (eqcheck.representations.parse)
             rep = parse_rep(rep)
         elif type(rep).__module__.startswith("e3nn.") or type(rep).__module__.startswith("escnn."):
             rep = _foreign(rep)
@@ -328,3 +284,18 @@ class RepAction(Action):
         lead = x.shape[: x.dim() - len(self.shape)]
         flat = x.reshape(*lead, self.dim)
         return (flat @ rho.T).reshape(x.shape)
+
+
+def e3nn_actions(module: Any, group: Group | None = None) -> tuple[Any, Any]:
+    """``(in_action, out_action)`` for an e3nn module, from its irreps attributes."""
+    def act(irreps: Any) -> Any:
+        return RepAction(from_e3nn(irreps, group))
+
+    out = getattr(module, "irreps_out", None)
+    if out is None:
+        raise InvalidArgument(f"e3nn_actions: {type(module).__name__} has no irreps_out; pass the actions yourself")
+    if getattr(module, "irreps_in1", None) is not None and getattr(module, "irreps_in2", None) is not None:
+        return Pair(act(module.irreps_in1), act(module.irreps_in2)), act(out)
+    if getattr(module, "irreps_in", None) is None:
+        raise InvalidArgument(f"e3nn_actions: {type(module).__name__} has no irreps_in (nor irreps_in1/2)")
+    return act(module.irreps_in), act(out)

@@ -29,6 +29,10 @@ import torch
 
 from eqcheck.errors import InvalidArgument, check_finite_float, check_one_of
 from eqcheck.groups.base import Element, Group, as_generator
+from eqcheck.groups.o2 import O2
+from eqcheck.groups.o3 import O3
+from eqcheck.groups.so2 import SO2
+from eqcheck.groups.so3 import SO3
 
 __all__ = ["EuclideanGroup", "E"]
 
@@ -46,8 +50,6 @@ class EuclideanGroup(Group):
     order = None
 
     def __init__(self, n: int, box: float, reflections: bool):
-        from eqcheck.groups import O2, O3, SO2, SO3
-
         self.n = n
         self.box = box
         self.reflections = reflections

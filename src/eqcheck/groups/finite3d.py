@@ -24,6 +24,7 @@ import torch
 
 from eqcheck.errors import InvalidArgument, check_int
 from eqcheck.groups.base import Element, Group, as_generator, one_parametrisation
+from eqcheck.groups.o3 import O3
 
 __all__ = ["MatrixGroup", "Octahedral"]
 
@@ -105,8 +106,6 @@ class MatrixGroup(Group):
         return self._mats[g.key].clone()
 
     def _label(self, g: Element) -> str:
-        from eqcheck.groups.o3 import O3
-
         inner = O3()._label(O3().element(matrix=self._mats[g.key]))[len("O(3) ("):-1]
         return f"{self.name}[{g.key}] ({inner})"
 

@@ -14,6 +14,16 @@ import re
 
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups.base import Group
+from eqcheck.groups.cyclic import C
+from eqcheck.groups.dihedral import D
+from eqcheck.groups.euclidean import E
+from eqcheck.groups.finite3d import Octahedral
+from eqcheck.groups.o2 import O2
+from eqcheck.groups.o3 import O3
+from eqcheck.groups.product import DirectProduct
+from eqcheck.groups.so2 import SO2
+from eqcheck.groups.so3 import SO3
+from eqcheck.groups.symmetric import S
 
 __all__ = ["parse_group", "split_top_level"]
 
@@ -42,24 +52,22 @@ def split_top_level(text: str, sep: str) -> list[str]:
 
 def parse_group(name: str) -> Group:
     """The eqcheck group named ``name`` (see the module docstring); raises naming the known forms."""
-    from eqcheck import groups as g
-
     if not isinstance(name, str):
         raise InvalidArgument(f"a group name must be a string such as 'C8' or 'SO(3)', got {name!r}")
     text = name.strip()
     factors = split_top_level(text, " x ")
     if len(factors) > 1:
-        return g.DirectProduct(*(parse_group(f) for f in factors))
+        return DirectProduct(*(parse_group(f) for f in factors))
     m = re.fullmatch(r"([CDS])(\d+)", text)
     if m:
-        return {"C": g.C, "D": g.D, "S": g.S}[m.group(1)](int(m.group(2)))
-    simple = {"SO(2)": g.SO2, "SO(3)": g.SO3, "O(2)": g.O2, "O(3)": g.O3, "Octahedral": g.Octahedral,
-              "FullOctahedral": lambda: g.Octahedral(reflections=True)}
+        return {"C": C, "D": D, "S": S}[m.group(1)](int(m.group(2)))
+    simple = {"SO(2)": SO2, "SO(3)": SO3, "O(2)": O2, "O(3)": O3, "Octahedral": Octahedral,
+              "FullOctahedral": lambda: Octahedral(reflections=True)}
     if text in simple:
         return simple[text]()
     m = re.fullmatch(r"(S?E)\(([23])(?:,\s*box=([^)]+))?\)", text)
     if m:
         special, n = m.group(1) == "SE", int(m.group(2))
         box = float(m.group(3)) if m.group(3) else 1.0
-        return g.E(n, box=box, reflections=not special)
+        return E(n, box=box, reflections=not special)
     raise InvalidArgument(f"unknown group name {name!r}; expected one of {KNOWN}")

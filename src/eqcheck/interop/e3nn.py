@@ -1,13 +1,13 @@
-"""e3nn ``Irreps`` and modules read directly: :func:`from_e3nn`, :func:`e3nn_actions`.
+"""e3nn ``Irreps`` read directly: :func:`from_e3nn` (modules: :func:`eqcheck.actions.e3nn_actions`).
 
 An e3nn ``Irreps`` (``o3.Irreps("4x0e + 2x1o + 1x2e")``) becomes the eqcheck Representation of
-the same text (:mod:`eqcheck.rep_parse`), of O(3) by default, or of E(3) (the translations act
+the same text (:mod:`eqcheck.representations.parse`), of O(3) by default, or of E(3) (the translations act
 trivially on features) or SO(3) (parity dropped) when asked. The basis is e3nn's: eqcheck's
-real Wigner-D are e3nn's (:mod:`eqcheck.wigner`; ``1o`` is ``(x, y, z)`` in e3nn 0.6, measured),
+real Wigner-D are e3nn's (:mod:`eqcheck.representations.wigner`; ``1o`` is ``(x, y, z)`` in e3nn 0.6, measured),
 so features are compared component for component with no change of basis. Data written in the
 textbook ``(y, z, x)`` order of the z-polar harmonics use ``"1o(z)"`` instead.
 
-:func:`e3nn_actions` reads a module's ``irreps_in`` / ``irreps_out`` (``o3.Linear``,
+:func:`eqcheck.actions.e3nn_actions` reads a module's ``irreps_in`` / ``irreps_out`` (``o3.Linear``,
 ``nn.Gate``, ...) or ``irreps_in1`` / ``irreps_in2`` / ``irreps_out`` (tensor products: the
 input action is a :class:`~eqcheck.actions.Pair` for ``module(x1, x2)`` called on a tuple).
 
@@ -22,8 +22,9 @@ from typing import Any
 
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import O3, Group
+from eqcheck.representations import parse_rep
 
-__all__ = ["from_e3nn", "e3nn_actions", "is_e3nn_irreps"]
+__all__ = ["from_e3nn", "is_e3nn_irreps"]
 
 
 def is_e3nn_irreps(obj: Any) -> bool:
@@ -34,8 +35,6 @@ def is_e3nn_irreps(obj: Any) -> bool:
 def from_e3nn(irreps: Any, group: Group | None = None):
     """The eqcheck Representation of an e3nn ``Irreps`` / ``Irrep`` (or its string), of ``group``
     (default O(3); E(3) / SE(3) and SO(3) accepted)."""
-    from eqcheck.rep_parse import parse_rep
-
     if not (is_e3nn_irreps(irreps) or isinstance(irreps, str)):
         raise InvalidArgument(f"from_e3nn expects an e3nn Irreps (or its string), got {irreps!r} of type "
                               f"{type(irreps).__name__}")
@@ -43,20 +42,3 @@ def from_e3nn(irreps: Any, group: Group | None = None):
     if not text:
         raise InvalidArgument("from_e3nn: the Irreps is empty (dimension 0); there is nothing to act on")
     return parse_rep(text, O3() if group is None else group)
-
-
-def e3nn_actions(module: Any, group: Group | None = None) -> tuple[Any, Any]:
-    """``(in_action, out_action)`` for an e3nn module, from its irreps attributes."""
-    from eqcheck.actions import Pair, RepAction
-
-    def act(irreps: Any) -> Any:
-        return RepAction(from_e3nn(irreps, group))
-
-    out = getattr(module, "irreps_out", None)
-    if out is None:
-        raise InvalidArgument(f"e3nn_actions: {type(module).__name__} has no irreps_out; pass the actions yourself")
-    if getattr(module, "irreps_in1", None) is not None and getattr(module, "irreps_in2", None) is not None:
-        return Pair(act(module.irreps_in1), act(module.irreps_in2)), act(out)
-    if getattr(module, "irreps_in", None) is None:
-        raise InvalidArgument(f"e3nn_actions: {type(module).__name__} has no irreps_in (nor irreps_in1/2)")
-    return act(module.irreps_in), act(out)

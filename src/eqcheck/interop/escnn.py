@@ -36,6 +36,7 @@ import torch
 
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import O2, O3, SO2, SO3, C, CyclicGroup, D, Element, Group, MatrixGroup, Octahedral
+from eqcheck.representations import Representation
 
 __all__ = ["eqcheck_group", "escnn_element", "from_escnn", "is_escnn_representation"]
 
@@ -145,8 +146,6 @@ def from_escnn(rep: Any, gspace: Any | None = None):
     table); ``gspace`` is needed for the element map of groups acting on space (defaults: the
     gspace that escnn builds for the group, e.g. ``flipRot2dOnR2(N)`` for D_N).
     """
-    from eqcheck.representations import Representation
-
     if not is_escnn_representation(rep):
         raise InvalidArgument(f"from_escnn expects an escnn Representation, got {rep!r} of type {type(rep).__name__}")
     gspace = gspace if gspace is not None else _default_gspace(rep.group)

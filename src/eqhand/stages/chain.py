@@ -13,7 +13,7 @@ element acts on the vector map's SO(2) vectors and on the decoder's SO(3) points
 ``Rz(theta) = diag(R(theta), 1)``.
 
 Declarations are eqcheck :class:`~eqcheck.representations.Representation` s (``in_rep`` /
-``out_rep``; ``str(rep)`` is their parsable text, ``Representation.parse(str(rep))`` gives them
+``out_rep``; ``str(rep)`` is their parsable text, ``eqcheck.parse_rep(str(rep))`` gives them
 back). Links between fields on the pixel grid (escnn ``FieldType`` s: the encoder's latent and the
 vector map's input, whose action also moves pixels) are compared as escnn types.
 

@@ -10,7 +10,8 @@ import eqcheck  # noqa: E402
 from eqcheck.actions import Pair, RepAction  # noqa: E402
 from eqcheck.errors import InvalidArgument  # noqa: E402
 from eqcheck.groups import O3, SO3, E  # noqa: E402
-from eqcheck.interop.e3nn import e3nn_actions, from_e3nn, is_e3nn_irreps  # noqa: E402
+from eqcheck.actions import e3nn_actions  # noqa: E402
+from eqcheck.interop.e3nn import from_e3nn, is_e3nn_irreps  # noqa: E402
 
 from .e3nn_float64 import e3nn_matrix  # noqa: E402
 

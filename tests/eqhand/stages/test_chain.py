@@ -8,7 +8,7 @@ import torch
 from model_standins import StandinDecoder, StandinProjection
 
 from eqcheck.groups import SO2, SO3, C
-from eqcheck.representations import Representation, irrep, trivial, vector
+from eqcheck.representations import Representation, irrep, parse_rep, trivial, vector
 from eqhand.model import EqHandModel, model_config
 from eqhand.stages.chain import RepresentationMismatch, same_on
 
@@ -33,7 +33,7 @@ def test_the_model_chains_and_its_declarations_parse_back():
     reps = [model.vector_map.out_rep, model.projection.in_rep, model.projection.out_rep, model.decoder.in_rep,
             model.decoder.out_rep, model.camera_frame.in_rep]
     for rep in reps:
-        assert same_on(Representation.parse(str(rep)), rep, G45), str(rep)
+        assert same_on(parse_rep(str(rep)), rep, G45), str(rep)
     assert model.out_rep is model.camera_frame.out_rep and model.symmetry.name == "ImageToMesh(C8)"
 
 

@@ -34,11 +34,10 @@ import math
 
 import numpy as np
 import torch
-from scipy.special import lpmv
 
 from eqcheck.errors import InvalidArgument, check_int, check_one_of
 
-__all__ = ["wigner_d", "real_spherical_harmonics", "POLAR_AXES"]
+__all__ = ["associated_legendre", "wigner_d", "real_spherical_harmonics", "POLAR_AXES"]
 
 POLAR_AXES = ("y", "z")
 #: the largest degree offered: factorials of 2l stay exact in float64 well beyond this.
@@ -50,6 +49,27 @@ def _check_l(l: int) -> int:
     if not 0 <= l <= MAX_L:
         raise InvalidArgument(f"the degree l of an SO(3) irrep must be in 0..{MAX_L}, got l={l}")
     return l
+
+
+def associated_legendre(l: int, m: int, x: np.ndarray) -> np.ndarray:
+    """``P_l^m(x)`` for ``0 <= m <= l``, without the Condon-Shortley phase, by the standard
+    three-term recurrence (numpy only: eqcheck's core has no scipy):
+    ``P_m^m = (2m-1)!! (1-x^2)^{m/2}``, ``P_{m+1}^m = (2m+1) x P_m^m``,
+    ``(l-m) P_l^m = (2l-1) x P_{l-1}^m - (l+m-1) P_{l-2}^m``."""
+    x = np.asarray(x, dtype=np.float64)
+    pmm = np.ones_like(x)
+    if m > 0:
+        s = np.sqrt(np.clip(1.0 - x * x, 0.0, None))
+        double_factorial = 1.0
+        for k in range(1, 2 * m, 2):
+            double_factorial *= k
+        pmm = double_factorial * s ** m
+    if l == m:
+        return pmm
+    prev, cur = pmm, (2 * m + 1) * x * pmm
+    for ll in range(m + 2, l + 1):
+        prev, cur = cur, ((2 * ll - 1) * x * cur - (ll + m - 1) * prev) / (ll - m)
+    return cur
 
 
 def real_spherical_harmonics(l: int, points: np.ndarray, polar: str = "y") -> np.ndarray:
@@ -66,7 +86,7 @@ def real_spherical_harmonics(l: int, points: np.ndarray, polar: str = "y") -> np
     out = np.empty((p.shape[0], 2 * l + 1))
     for m in range(0, l + 1):
         norm = math.sqrt((2 * l + 1) / (4 * math.pi) * math.factorial(l - m) / math.factorial(l + m))
-        legendre = (-1) ** m * lpmv(m, l, cos_t)  # (-1)^m cancels scipy's Condon-Shortley phase
+        legendre = associated_legendre(l, m, cos_t)
         if m == 0:
             out[:, l] = norm * legendre
         else:

@@ -16,7 +16,7 @@ import torch
 
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group, SymmetricGroup
-from eqcheck.representations import Representation
+from eqcheck.representations.base import Representation
 
 __all__ = ["sign"]
 

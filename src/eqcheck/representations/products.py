@@ -21,7 +21,7 @@ import torch
 
 from eqcheck.errors import InvalidArgument, check_type
 from eqcheck.groups import DirectProduct, DirectProductGroup, Element, EuclideanGroup, Group
-from eqcheck.representations import Representation, trivial
+from eqcheck.representations.base import Representation, trivial
 
 __all__ = ["outer", "pullback"]
 

@@ -14,21 +14,20 @@ Building blocks (all orthogonal):
 * :func:`trivial` ``(G)``: ``rho(g) = [[1]]``;
 * :func:`regular` ``(G)``, finite G: the permutation ``rho(g) e_h = e_{gh}``; for C_N,
   ``rho(k)[i, j] = 1`` iff ``i = j + k mod N``, escnn's ``regular_repr`` channel order;
-* :func:`irrep` ``(G, k)``: C_N / SO(2) frequency k: ``[[1]]`` for k = 0, ``R(k theta)`` for
+* :func:`~eqcheck.representations.irrep` ``(G, k)`` (in :mod:`.irreps`): C_N / SO(2) frequency k: ``[[1]]`` for k = 0, ``R(k theta)`` for
   0 < k (< N/2 for C_N), ``[[cos(pi index)]]`` for k = N/2 (N even), escnn's ``irrep(k)``;
   SO(3): ``l = 0`` trivial, ``l = 1`` the vector representation, ``l >= 2`` real Wigner-D; O(3),
-  D_N, O(2): with parity (see :func:`irrep`);
+  D_N, O(2): with parity;
 * :func:`vector` ``(G)``: the defining representation (``g.matrix``);
 * ``a + b`` (:func:`direct_sum`, block diagonal), ``n * a`` (``n`` copies), :func:`tensor`
   (Kronecker product).
 
 >>> from eqcheck.groups import C
->>> from eqcheck.representations import irrep, regular, trivial
->>> rho = 2 * trivial(C(8)) + irrep(C(8), 1) + regular(C(8))
+>>> rho = 2 * trivial(C(8)) + regular(C(8))
 >>> rho.dim, rho.name
-(12, '2*trivial+irrep(1)+regular')
+(10, '2*trivial+regular')
 >>> rho(C(8).element(index=2)).shape
-torch.Size([12, 12])
+torch.Size([10, 10])
 """
 
 from __future__ import annotations
@@ -51,12 +50,7 @@ from eqcheck.groups import (
     SO3Group,
 )
 
-__all__ = ["Representation", "trivial", "regular", "irrep", "vector", "direct_sum", "tensor", "parse_rep"]
-
-
-def parse_rep(text: str, group: Group | None = None) -> "Representation":
-    """``Representation.parse``: the representation written ``text`` (``"C8: regular"``, ``"O(3): 2x1o+0e"``)."""
-    return Representation.parse(text, group)
+__all__ = ["Representation", "trivial", "regular", "vector", "direct_sum", "tensor", "renamed"]
 
 
 class Representation:
@@ -132,17 +126,8 @@ class Representation:
 
     def __str__(self) -> str:
         """``"<group>: <summands>"``, e.g. ``"C8: 2*trivial+irrep(1)+regular"``; parsed back by
-        :meth:`parse` (``Representation.parse(str(rep))`` has the same matrices)."""
+        :func:`eqcheck.parse_rep` (``parse_rep(str(rep))`` has the same matrices)."""
         return f"{self.group.name}: {self.name}"
-
-    @staticmethod
-    def parse(text: str, group: Group | None = None) -> "Representation":
-        """The representation written ``text`` (see :mod:`eqcheck.rep_parse`): ``"C8: regular"``,
-        ``"SO(2): 3*irrep(1)+trivial"``, ``"O(3): 4x0e + 2x1o + 1x2e"`` (e3nn Irreps strings), or the
-        summands alone with ``group=``."""
-        from eqcheck.rep_parse import parse_rep
-
-        return parse_rep(text, group)
 
     def __repr__(self) -> str:
         return f"<Representation {self.name} of {self.group.name}, dim {self.dim}>"
@@ -221,66 +206,6 @@ def regular(group: Group) -> Representation:
     return Representation(group, n, matrix, "regular")
 
 
-def irrep(group: Group, k: int, parity: int | None = None, polar: str = "y") -> Representation:
-    """The irreducible representation of frequency ``k`` (C_N, SO(2), D_N, O(2)) or degree
-    ``l = k`` (SO(3), O(3)).
-
-    C_N: ``0 <= k <= N // 2``; SO(2): ``k >= 0``; SO(3): any ``l`` (the real Wigner-D of
-    :mod:`eqcheck.wigner`, e3nn's basis; ``polar="z"``: the textbook basis); O(3): ``(l, parity)``
-    (:mod:`eqcheck.rep_o3`, named ``"1o"``, ``"2e"``); D_N / O(2): :mod:`eqcheck.rep_planar`
-    (``parity`` picks the 1D irreps); E(n): the rotations' irrep, ignoring translations.
-    """
-    check_type(group, Group, "group")
-    k = check_int(k, "k")
-    if k < 0:
-        raise InvalidArgument(
-            f"irrep frequency must be >= 0, got k={k} (R(-k theta) is R(k theta) conjugated by a flip)"
-        )
-    if isinstance(group, SO3Group):
-        if k == 0 and polar == "y":
-            return _renamed(trivial(group), "irrep(0)")
-        if k == 1 and polar == "y":
-            return _renamed(vector(group), "irrep(1)")
-        from eqcheck.rep_o3 import so3_irrep
-
-        return so3_irrep(k, polar)
-    if isinstance(group, O3Group):
-        from eqcheck.rep_o3 import o3_irrep
-
-        return o3_irrep(k, parity, polar)
-    if isinstance(group, (DihedralGroup, O2Group)):
-        from eqcheck.rep_planar import planar_irrep
-
-        return planar_irrep(group, k, parity)
-    if isinstance(group, EuclideanGroup):
-        from eqcheck.rep_products import pullback
-
-        return pullback(irrep(group.rotations, k, parity, polar), group)
-    if isinstance(group, CyclicGroup):
-        if k > group.N // 2:
-            raise InvalidArgument(
-                f"{group.name} has irreps of frequency 0..{group.N // 2}, got k={k}; frequency k is "
-                f"equivalent to N - k = {group.N - k} for C_N"
-            )
-        if 2 * k == group.N:
-            return Representation(
-                group, 1, lambda g: torch.tensor([[math.cos(math.pi * g.index)]], dtype=torch.float64), f"irrep({k})"
-            )
-    elif not isinstance(group, SO2Group):
-        raise InvalidArgument(
-            f"irrep() knows C_N, SO(2), SO(3), D_N, O(2), O(3) and E(n), got {group.name}; for S_n use "
-            f"trivial, sign (eqcheck.rep_symmetric) or vector (the permutation representation)")
-    if k == 0:
-        return _renamed(trivial(group), "irrep(0)")
-
-    def matrix(g: Element) -> torch.Tensor:
-        t = k * g.radians
-        c, s = math.cos(t), math.sin(t)
-        return torch.tensor([[c, -s], [s, c]], dtype=torch.float64)
-
-    return Representation(group, 2, matrix, f"irrep({k})")
-
-
 def vector(group: Group) -> Representation:
     """The defining representation ``rho(g) = g.matrix`` (2x2 ``R(theta)``, 3x3, the ``n x n``
     permutation matrix of S_n); for E(n) its linear part ``R`` (vectors ignore translations)."""
@@ -290,5 +215,6 @@ def vector(group: Group) -> Representation:
     return Representation(group, group.matrix_size, lambda g: g.matrix, "vector")
 
 
-def _renamed(rep: Representation, name: str) -> Representation:
+def renamed(rep: Representation, name: str) -> Representation:
+    """``rep`` under another name (the same matrices)."""
     return Representation(rep.group, rep.dim, rep._matrix, name)

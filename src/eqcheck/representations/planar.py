@@ -25,7 +25,7 @@ import torch
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import DihedralGroup, Element, Group, O2Group
 from eqcheck.groups.dihedral import planar_matrix
-from eqcheck.representations import Representation
+from eqcheck.representations.base import Representation
 
 __all__ = ["planar_irrep"]
 

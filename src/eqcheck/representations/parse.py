@@ -30,6 +30,10 @@ import re
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import DirectProductGroup, Group, parse_group
 from eqcheck.groups.names import split_top_level
+from eqcheck.representations.base import direct_sum, regular, tensor, trivial, vector
+from eqcheck.representations.irreps import irrep
+from eqcheck.representations.products import outer
+from eqcheck.representations.symmetric import sign
 
 __all__ = ["parse_rep"]
 
@@ -59,8 +63,6 @@ def parse_rep(text: str, group: Group | None = None):
 
 
 def _sum(text: str, group: Group, whole: str):
-    from eqcheck.representations import direct_sum
-
     terms = [t.strip() for t in split_top_level(text, "+")]
     if not all(terms):
         raise InvalidArgument(f"parse_rep({whole!r}): an empty summand; write summands joined by '+'")
@@ -78,11 +80,7 @@ def _sum(text: str, group: Group, whole: str):
 
 
 def _body(text: str, group: Group, whole: str):
-    from eqcheck.representations import tensor
-
     if text.startswith("["):
-        from eqcheck.rep_products import outer
-
         if not isinstance(group, DirectProductGroup):
             raise InvalidArgument(f"parse_rep({whole!r}): [a]x[b] is an outer product, for a product group; got {group.name}")
         parts = split_top_level(text, "x")
@@ -101,32 +99,28 @@ def _body(text: str, group: Group, whole: str):
 
 
 def _atom(text: str, group: Group, whole: str):
-    from eqcheck import representations as R
-
     try:
         if text == "trivial":
-            return R.trivial(group)
+            return trivial(group)
         if text == "regular":
-            return R.regular(group)
+            return regular(group)
         if text == "vector":
-            return R.vector(group)
+            return vector(group)
         if text == "sign":
-            from eqcheck.rep_symmetric import sign
-
             return sign(group)
         m = _E3NN.match(text)
         if m:
             l, p, z = int(m.group(1)), 1 if m.group(2) == "e" else -1, "z" if m.group(3) else "y"
             if group.name == "SO(3)":
-                return R.irrep(group, l, polar=z)
-            return R.irrep(group, l, p, polar=z)
+                return irrep(group, l, polar=z)
+            return irrep(group, l, p, polar=z)
         m = _IRREP.match(text)
         if m:
             k, sgn, z = int(m.group(1)), m.group(2), "z" if m.group(3) else "y"
             parity = None if not sgn else (1 if sgn == "+" else -1)
             if group.name in ("O(3)",) and parity is None:
                 raise InvalidArgument(f"O(3) irreps are written with their parity: '{k}e' or '{k}o'")
-            return R.irrep(group, k, parity, polar=z) if z == "z" else R.irrep(group, k, parity)
+            return irrep(group, k, parity, polar=z) if z == "z" else irrep(group, k, parity)
     except InvalidArgument as e:
         raise InvalidArgument(f"parse_rep({whole!r}): {e}") from None
     raise InvalidArgument(f"parse_rep({whole!r}): unknown summand {text!r} for {group.name}; expected one of {ATOMS}")

@@ -1,6 +1,6 @@
 """Irreps of SO(3) of any degree and of O(3) with parity, named as in e3nn (``"2e"``, ``"1o"``).
 
-SO(3): ``irrep(l)(R) = D_l(R)``, the real Wigner-D matrix of :mod:`eqcheck.wigner`.
+SO(3): ``irrep(l)(R) = D_l(R)``, the real Wigner-D matrix of :mod:`eqcheck.representations.wigner`.
 O(3) = SO(3) x {1, inversion}: the irrep ``(l, p)`` with parity ``p = +1`` ("e", even) or
 ``-1`` ("o", odd) is
 
@@ -23,8 +23,8 @@ import torch
 
 from eqcheck.errors import InvalidArgument, check_one_of
 from eqcheck.groups import O3, SO3, Element
-from eqcheck.representations import Representation
-from eqcheck.wigner import wigner_d
+from eqcheck.representations.base import Representation
+from eqcheck.representations.wigner import wigner_d
 
 __all__ = ["so3_irrep", "o3_irrep", "irrep_name"]
 
