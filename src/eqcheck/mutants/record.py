@@ -20,14 +20,13 @@ stage is ``killed / (killed + survived + error)``; *not reached* mutants are lis
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
+
+from eqcheck.atomic import atomic_write_text
 
 __all__ = ["SCHEMA", "STATUSES", "load_record", "save_record", "write_json_atomic", "score_table", "format_score"]
 
@@ -55,20 +54,7 @@ def load_record(path: str | Path) -> dict[str, Any]:
 def write_json_atomic(path: str | Path, payload: Any) -> Path:
     """``payload`` as JSON at ``path``: a temporary file in the same folder, then ``os.replace``
     (a reader never sees half a file; an interrupted write leaves the old one)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(payload, indent=1, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, json.dumps(payload, indent=1, allow_nan=False) + "\n")
 
 
 def save_record(path: str | Path, record: dict[str, Any]) -> Path:
