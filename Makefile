@@ -30,7 +30,6 @@ setup: $(STAMP)
 # end), then the browser tests, which open the report just written in headless Chromium.
 verify: setup
 	bash scripts/ensure-chromium.sh
-	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser"
 	EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser --eqcheck-no-report tests/eqcheck/report
 

@@ -1,5 +1,6 @@
-"""The rooms of eqcheck's core (docs/EQCHECK_API.md): layered with no cycle, no private names
-imported across modules, ``__all__`` in each, none over 450 lines."""
+"""The rooms of eqcheck's core (docs/EQCHECK_API.md): no private names imported across modules,
+``__all__`` in each, none over 450 lines. Their layering (no upward import, no cycle) is
+.importlinter's contract, checked by tests/test_architecture.py and `make verify`."""
 
 from __future__ import annotations
 
@@ -10,14 +11,13 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "eqcheck"
 
-#: Lowest first: a room may import only the rooms before it.
+#: The rooms, lowest first (as in .importlinter).
 LAYERS = [
     ["trees"], ["runtime"], ["jsonnum", "tolerance"], ["layer_result"], ["result"],
     ["declarations", "elements", "measure"], ["settings"], ["loop"], ["formatting", "precision"],
     ["check"], ["blame", "lie"],
 ]
 ROOMS = [m for layer in LAYERS for m in layer]
-LEVEL = {m: i for i, layer in enumerate(LAYERS) for m in layer}
 
 
 def _tree(name: str) -> ast.Module:
@@ -41,10 +41,7 @@ def test_each_room_is_small_and_says_what_it_exports(name):
 
 
 @pytest.mark.parametrize("name", ROOMS)
-def test_rooms_import_only_lower_rooms_and_no_private_names(name):
+def test_rooms_import_no_private_names(name):
     for module, names in _imports(name):
-        other = module.removeprefix("eqcheck.").split(".")[0]
-        if other in LEVEL:
-            assert LEVEL[other] < LEVEL[name], f"eqcheck.{name} imports the higher room {module}"
         private = [n for n in names if n.startswith("_")]
         assert not private, f"eqcheck.{name} imports private names {private} from {module}"
