@@ -255,7 +255,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     ensure_data(data_dir, data_size, n_train, n_val, seed)
     timings["data_s"] = time.perf_counter() - t0
 
-    wanted = list(models) if models else ["emlp", "mlp", "gnn"]
+    wanted = list(models) if models else list(MODEL_NAMES)
     jobs = default_jobs() if jobs is None else jobs
     done: dict[str, Any] = {}
     result: dict[str, Any] = {}
