@@ -39,6 +39,7 @@ def bench_threads():
     import torch
 
     before = torch.get_num_threads()
+    _record()  # created first: it records torch's default thread count
     if THREADS > 0:
         torch.set_num_threads(THREADS)
     _record().threads = torch.get_num_threads()
