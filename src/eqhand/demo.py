@@ -183,7 +183,7 @@ def split_lanes(models: Sequence[str], jobs: int) -> list[list[str]]:
 def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, threads: int, overrides: dict | None,
                  poll_s: float = 15.0) -> dict[str, float]:
     """Train (and evaluate) each lane in its own process; returns each lane's wall time (s)."""
-    from eqhand.train import read_log
+    from eqhand.run_log import read_log
 
     procs = []
     for k, lane in enumerate(lanes):
