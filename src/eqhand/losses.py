@@ -238,7 +238,8 @@ class HandLoss(MeshLoss):
     ``forward(pred, target, joints=None, has_mesh=None, laplacian_weight=None)``: ``has_mesh (B,)``
     bool (None: all samples have meshes, which is exactly :class:`MeshLoss`); ``joints (B, 21, 3)``
     the true joints (needed for samples without a mesh). Returns ``total`` (the per-sample losses
-    averaged over the batch), ``vertex``, ``laplacian`` (mesh samples, unweighted), ``joint`` and
+    averaged over the batch), ``vertex`` (mesh samples, unweighted), ``laplacian`` (Eq. 2 on mesh
+    samples and ``L_t`` on joints-only ones, averaged over the batch, unweighted), ``joint`` and
     ``template_laplacian`` (joints-only samples, unweighted; 0 when there are none).
     """
 
@@ -275,4 +276,7 @@ class HandLoss(MeshLoss):
         lj = joint_loss(p, joints.to(pred.device)[only] / self.unit_mm, self.joint_weights)
         lt = template_laplacian_loss(p, self.template_vertices / self.unit_mm, self.laplacian)
         total = total + (self.lambda_j * lj + wl * lt) * (int(only.sum()) / b)
+        # the Laplacian column of the training log: Eq. 2 on mesh samples, L_t on joints-only ones
+        n_m = int(has_mesh.sum())
+        out["laplacian"] = (out["laplacian"] * n_m + lt * (b - n_m)) / b
         return {**out, "total": total, "joint": lj, "template_laplacian": lt}
