@@ -19,20 +19,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from eqcheck.actions.image import quarter_turns as _element_quarter_turns
+from eqcheck.groups import SO2
+
+__all__ = ["quarter_turns", "rz_deg", "rotate_points", "rotate_directions", "rotate_pixels", "rotate_image"]
+
 
 def _exact_cos_sin(theta_deg: float) -> tuple[float, float]:
-    q = float(theta_deg) / 90.0
-    if q == round(q):
-        k = int(round(q)) % 4
+    k = quarter_turns(theta_deg)
+    if k is not None:
         return ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[k]
     t = np.radians(float(theta_deg))
     return float(np.cos(t)), float(np.sin(t))
 
 
 def quarter_turns(theta_deg: float) -> int | None:
-    """``k`` in 0..3 if ``theta_deg`` is a multiple of 90 degrees (``k * 90`` mod 360), else None."""
-    q = float(theta_deg) / 90.0
-    return int(round(q)) % 4 if q == round(q) else None
+    """``k`` in 0..3 if ``theta_deg`` is a multiple of 90 degrees (``k * 90`` mod 360), else None.
+
+    The harness's own test, :func:`eqcheck.actions.image.quarter_turns`, on the SO(2) element of
+    that angle: the model's data and eqcheck's actions agree on which rotations are exact.
+    """
+    return _element_quarter_turns(SO2().element(degrees=float(theta_deg)))
 
 
 def rz_deg(theta_deg: float) -> np.ndarray:
