@@ -87,13 +87,13 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
     return Path(path)
 
 
-def clean_temporaries(folder: str | os.PathLike) -> list[Path]:
-    """Delete the temporary files an interrupted :func:`atomic_torch_save` / :func:`atomic_write_text`
-    left in ``folder`` (``.NAME.*.tmp``); returns them. Call before writing, never during."""
+def clean_temporaries(folder: str | os.PathLike, names: tuple[str, ...] = (LATEST, BEST)) -> list[Path]:
+    """Delete the temporary files an interrupted atomic write of one of ``names`` left in ``folder``
+    (``.NAME.*.tmp``; a user's other hidden files are kept); returns them. Call before writing."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
-    stale = [p for p in folder.glob(".*.tmp") if p.is_file()]
+    stale = [p for p in folder.glob(".*.tmp") if p.is_file() and any(p.name.startswith(f".{n}.") for n in names)]
     for p in stale:
         p.unlink(missing_ok=True)
     return stale

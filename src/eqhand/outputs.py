@@ -4,7 +4,8 @@ The rule (issue 14): eqhand never deletes or replaces a file it did not write. A
 writes into a folder keeps a record of the names it wrote there (``OUT/.eqhand-<tool>.json``);
 ``OutputFolder(out, tool).claim(names)`` refuses, before anything is written, a name that exists
 in ``out`` and is not in that record, unless ``force`` (then the user asked for it by name).
-Identity: after ``claim(names)`` and the writes, ``recorded(out, tool) >= set(names)``.
+Identity: after ``claim(names)`` and the writes, ``recorded(out, tool) >= set(names)``. Temporary
+files a killed write of one of those names left (``.NAME.*.tmp``) are removed when the folder is opened.
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ class OutputFolder:
                               expected="a folder this user can create files in",
                               fix=f"choose another {option} (or fix its permissions / attributes)") from None
         self.written = recorded(self.path, tool)
+        mine = self.written | {_record_path(self.path, tool).name}
+        for stale in self.path.glob(".*.tmp"):  # a killed earlier write of one of this tool's own files
+            if stale.is_file() and any(stale.name.startswith(f".{n}.") for n in mine):
+                stale.unlink(missing_ok=True)
 
     def claim(self, names: Iterable[str]) -> None:
         """Refuse (:class:`OutputExistsError`) if any of ``names`` exists but was not written by ``tool``."""

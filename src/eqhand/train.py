@@ -253,7 +253,7 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         folder = OutputFolder(out, "train", force=overwrite, option="--out")  # a file or unwritable: refused
         if not latest.exists():  # a new run never replaces a log, plot or best.pt that eqhand train did not write
             folder.claim([LOG_NAME, PLOT_NAME, ckpt_io.LATEST, ckpt_io.BEST])
-        ckpt_io.clean_temporaries(out)  # debris of a write killed in a previous run
+        ckpt_io.clean_temporaries(out, (ckpt_io.LATEST, ckpt_io.BEST, LOG_NAME, PLOT_NAME))  # killed writes' debris
         if overwrite and not resume:
             best_path.unlink(missing_ok=True)  # the old run's best must not outlive it
     barrier(ctx)

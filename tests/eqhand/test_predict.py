@@ -140,11 +140,14 @@ def test_output_folder_rules(checkpoint, tmp_path):
     predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)
     predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)  # its own file: replaced again
     (out / "notes.ply").write_text("the user's")
+    (out / ".hand.ply.k1ll3d.tmp").write_bytes(b"")  # a killed write of predict's own file
+    (out / ".notes.ply.x.tmp").write_text("a user's hidden file")
     other = tmp_path / "notes.png"
     Image.new("RGB", (16, 16)).save(other)
     with pytest.raises(FileExistsError, match="did not write and would replace.*notes.ply.*--force"):
         predict(checkpoint, [other], out, formats=["ply"], with_overlay=False)
     assert (out / "notes.ply").read_text() == "the user's"
+    assert not (out / ".hand.ply.k1ll3d.tmp").exists() and (out / ".notes.ply.x.tmp").exists()
     predict(checkpoint, [other], out, formats=["ply"], with_overlay=False, force=True)
     assert (out / "notes.ply").read_bytes() != b"the user's"
 

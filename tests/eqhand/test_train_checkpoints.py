@@ -73,8 +73,9 @@ def test_a_crash_at_either_write_resumes_to_a_consistent_identical_run(uninterru
     assert latest["epoch"] == 2
     assert best["epoch"] >= latest["best"]["epoch"]  # best.pt is never older than the best latest.pt records
     assert list(tmp_path.glob(".*.tmp"))
+    (tmp_path / ".notes.txt.mine.tmp").write_text("a user's hidden file")
     res = run(tmp_path, resume=True)
-    assert not list(tmp_path.glob(".*.tmp"))  # cleaned on start
+    assert [p.name for p in tmp_path.glob(".*.tmp")] == [".notes.txt.mine.tmp"]  # ours cleaned on start, theirs kept
     latest, best, ok = consistent(tmp_path)
     assert ok and res.best["epoch"] == best["epoch"] == uninterrupted[1]["epoch"]
     assert same_weights(best, uninterrupted[1]) and same_weights(latest, uninterrupted[0])
