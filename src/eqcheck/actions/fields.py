@@ -28,12 +28,12 @@ eqcheck.errors.ShapeMismatch: FieldTypeAction(C8: 4 regular): expected 32 channe
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Any
 
 import torch
 
 from eqcheck.actions.base import Action
+from eqcheck.actions.cache import LRU
 from eqcheck.actions.image import ImageRotation
 from eqcheck.actions.reflection import ImageReflection
 from eqcheck.actions.voxel import VoxelRotation
@@ -111,7 +111,7 @@ class FieldTypeAction(Action):
         self.image = _spatial_action(self.group, self.grid_dim, interpolation, mask)
         self.always_exact = spatial is False
         self.name = f"FieldTypeAction({self.group.name}: {describe_field_type(field_type).split(' field')[0]})"
-        self._cache: OrderedDict = OrderedDict()
+        self._cache = LRU(_CACHE_SIZE)
 
     def escnn_element(self, g: Element) -> Any:
         """The escnn fibre-group element that moves space as ``g`` does (same angle for C_N / SO(2))."""
@@ -120,16 +120,8 @@ class FieldTypeAction(Action):
     def fibre_matrix(self, g: Element) -> torch.Tensor:
         """``rho(g)`` read from the FieldType: float64 ``(C, C)``, cached per element."""
         g = self.group.coerce(g)
-        m = self._cache.get(g)
-        if m is None:
-            rho = self.field_type.representation(self.escnn_element(g))
-            m = torch.as_tensor(rho, dtype=torch.float64).clone()
-            self._cache[g] = m
-            if len(self._cache) > _CACHE_SIZE:
-                self._cache.popitem(last=False)
-        else:
-            self._cache.move_to_end(g)
-        return m
+        return self._cache.get(g, lambda: torch.as_tensor(
+            self.field_type.representation(self.escnn_element(g)), dtype=torch.float64).clone())
 
     def is_exact(self, g: Element) -> bool:
         """True when the spatial part is exact (multiples of 90 degrees, the cube's symmetries),

@@ -31,12 +31,12 @@ True
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 
 import torch
 import torch.nn.functional as F
 
 from eqcheck.actions.base import Action
+from eqcheck.actions.cache import LRU
 from eqcheck.errors import InvalidArgument, ShapeMismatch, check_ndim_at_least, check_one_of
 from eqcheck.groups import CyclicGroup, Element, Group, SO2Group
 
@@ -91,7 +91,7 @@ class ImageRotation(Action):
         self.interpolation = check_one_of(interpolation, INTERPOLATIONS, "interpolation")
         self.mask_kind = check_one_of(mask, MASKS, "mask")
         self.name = f"ImageRotation({group.name}, {interpolation}" + (", circle mask)" if mask else ")")
-        self._grids: OrderedDict = OrderedDict()
+        self._grids = LRU(_CACHE_SIZE)
         self._masks: dict = {}
 
     def is_exact(self, g: Element) -> bool:
@@ -139,22 +139,16 @@ class ImageRotation(Action):
         return y.reshape(*lead, S, S)
 
     def _grid(self, g: Element, S: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-        key = (g, S, dtype, str(device))
-        grid = self._grids.get(key)
-        if grid is None:
+        def make() -> torch.Tensor:
             # Normalised coordinates (align_corners=True): u along columns (right), v along rows
             # (down), both in [-1, 1] at the outermost pixel centres. Output pixel p samples the
             # source at R(-theta) p in the y-up frame, i.e. (u, v) -> (c u - s v, s u + c v).
             t = torch.linspace(-1.0, 1.0, S, dtype=torch.float64)
             v, u = torch.meshgrid(t, t, indexing="ij")
             c, s = math.cos(g.radians), math.sin(g.radians)
-            grid = torch.stack((c * u - s * v, s * u + c * v), dim=-1)[None].to(dtype=dtype, device=device)
-            self._grids[key] = grid
-            if len(self._grids) > _CACHE_SIZE:
-                self._grids.popitem(last=False)
-        else:
-            self._grids.move_to_end(key)
-        return grid
+            return torch.stack((c * u - s * v, s * u + c * v), dim=-1)[None].to(dtype=dtype, device=device)
+
+        return self._grids.get((g, S, dtype, str(device)), make)
 
     def mask(self, y: torch.Tensor) -> torch.Tensor:
         """``M y``: pixels outside the inscribed disc set to zero (``y`` itself when unmasked)."""

@@ -38,13 +38,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 import torch
 
 from eqcheck.actions.base import Action
+from eqcheck.actions.cache import LRU
 from eqcheck.actions.pair import Pair
 from eqcheck.errors import EqcheckError, InvalidArgument, ShapeMismatch
 from eqcheck.groups import SO2, SO3, C, Element, Group
@@ -210,7 +210,7 @@ class RepAction(Action):
         self.dim = dim
         self.shape = self._check_shape(shape, dim, rep_name)
         self.name = f"RepAction({rep_name}, dim {dim})"
-        self._cache: OrderedDict = OrderedDict()
+        self._cache = LRU(_CACHE_SIZE)
         self._cross_checked = False
 
     @staticmethod
@@ -250,18 +250,14 @@ class RepAction(Action):
     def matrix(self, g: Element) -> torch.Tensor:
         """``rho(g)``: float64 CPU tensor ``(dim, dim)``, cached per element."""
         g = self.group.coerce(g)
-        m = self._cache.get(g)
-        if m is None:
-            m = self._compute(g)
-            if m.shape != (self.dim, self.dim):
-                raise ShapeMismatch(
-                    f"{self.name}: rho({g.label}) has shape {tuple(m.shape)}, expected ({self.dim}, {self.dim})"
-                )
-            self._cache[g] = m
-            if len(self._cache) > _CACHE_SIZE:
-                self._cache.popitem(last=False)
-        else:
-            self._cache.move_to_end(g)
+        return self._cache.get(g, lambda: self._checked(g))
+
+    def _checked(self, g: Element) -> torch.Tensor:
+        m = self._compute(g)
+        if m.shape != (self.dim, self.dim):
+            raise ShapeMismatch(
+                f"{self.name}: rho({g.label}) has shape {tuple(m.shape)}, expected ({self.dim}, {self.dim})"
+            )
         return m
 
     def _compute(self, g: Element) -> torch.Tensor:

@@ -27,13 +27,13 @@ True
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Any
 
 import torch
 import torch.nn.functional as F
 
 from eqcheck.actions.base import Action
+from eqcheck.actions.cache import LRU
 from eqcheck.errors import InvalidArgument, ShapeMismatch, check_ndim_at_least, check_one_of
 from eqcheck.groups import O3, Element, Group
 
@@ -71,7 +71,7 @@ class VoxelRotation(Action):
         self.interpolation = check_one_of(interpolation, ("bilinear", "nearest"), "interpolation")
         self.always_exact = group.is_finite and all(signed_permutation(g.matrix) for g in group.elements())
         self.name = f"VoxelRotation({group.name}, {interpolation})"
-        self._cache: OrderedDict = OrderedDict()
+        self._cache = LRU(_CACHE_SIZE)
 
     def array_matrix(self, g: Element) -> torch.Tensor:
         """``A M^{-1} A^{-1}``: the map from output to source array coordinates (float64)."""
@@ -98,20 +98,15 @@ class VoxelRotation(Action):
         S = x.shape[-1]
         B = self.array_matrix(g)
         if self.is_exact(g):
-            key = self._key(g, S, x.dtype, x.device, True)
-            src = self._cache.get(key)
-            if src is None:
+
+            def make_index() -> torch.Tensor:
                 c = (S - 1) / 2
                 grid = torch.stack(torch.meshgrid(*[torch.arange(S, dtype=torch.float64)] * 3, indexing="ij"), -1) - c
-                src = (grid @ B.T + c).round().long().to(x.device)
-                self._store(key, src)
+                return (grid @ B.T + c).round().long().to(x.device)
+
+            src = self._cache.get(self._key(g, S, x.dtype, x.device, True), make_index)
             return x[..., src[..., 0], src[..., 1], src[..., 2]]
         return self._interpolate(g, B, x)
-
-    def _store(self, key: tuple, value: torch.Tensor) -> None:
-        self._cache[key] = value
-        if len(self._cache) > _CACHE_SIZE:
-            self._cache.popitem(last=False)
 
     def _interpolate(self, g: Element, B: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         if not x.is_floating_point():
@@ -119,14 +114,13 @@ class VoxelRotation(Action):
         S = x.shape[-1]
         if S == 1:
             return x.clone()
-        key = self._key(g, S, x.dtype, x.device, False)
-        grid = self._cache.get(key)
-        if grid is None:
+
+        def make_grid() -> torch.Tensor:
             t = torch.linspace(-1.0, 1.0, S, dtype=torch.float64)
             a = torch.stack(torch.meshgrid(t, t, t, indexing="ij"), -1)  # (d, h, w) normalised
-            src = a @ B.T
-            grid = src.flip(-1)[None].to(dtype=x.dtype, device=x.device)  # grid_sample wants (w, h, d)
-            self._store(key, grid)
+            return (a @ B.T).flip(-1)[None].to(dtype=x.dtype, device=x.device)  # grid_sample wants (w, h, d)
+
+        grid = self._cache.get(self._key(g, S, x.dtype, x.device, False), make_grid)
         lead = x.shape[:-4] if x.dim() >= 4 else ()
         flat = x.reshape(-1, x.shape[-4] if x.dim() >= 4 else 1, S, S, S)
         y = F.grid_sample(flat, grid.expand(flat.shape[0], S, S, S, 3), mode=self.interpolation,
