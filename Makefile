@@ -40,7 +40,7 @@ properties: setup
 	$(BIN)/python -m pytest -m equivariance properties
 
 demo: setup
-	$(BIN)/python -m eqhand.demo
+	$(BIN)/python -m eqhand.apps.demo
 
 # The loaders' fuzz tests at the thorough profile (make verify runs them at the fast one).
 fuzz: setup

@@ -37,7 +37,7 @@ def _predict_child(side: int) -> dict:
     from PIL import Image
 
     import eqhand.checkpoint as ck
-    from eqhand.predict import predict_files
+    from eqhand.apps.predict import predict_files
     from training_standins import TOPOLOGY_HASH, PlainNet, faces, model_fn
 
     torch.manual_seed(0)

@@ -34,8 +34,8 @@ def test_an_upward_import_breaks_the_contract(tmp_path):
     src = tmp_path / "src"
     shutil.copytree(ROOT / "src", src, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
     init = src / "eqhand" / "nn" / "__init__.py"
-    init.write_text(init.read_text(encoding="utf-8") + "\nimport eqhand.cli  # an upward import\n",
+    init.write_text(init.read_text(encoding="utf-8") + "\nimport eqhand.apps.cli  # an upward import\n",
                     encoding="utf-8")
     run = _lint(src, tmp_path)
     assert run.returncode != 0, run.stdout[-4000:]
-    assert "BROKEN" in run.stdout and "eqhand.nn" in run.stdout and "eqhand.cli" in run.stdout, run.stdout[-4000:]
+    assert "BROKEN" in run.stdout and "eqhand.nn" in run.stdout and "eqhand.apps" in run.stdout, run.stdout[-4000:]

@@ -1,6 +1,6 @@
 """Data-parallel training with torch.distributed: DDP, launched by ``torchrun``.
 
-``torchrun --nproc-per-node=2 -m eqhand.cli train ...`` sets ``RANK``, ``WORLD_SIZE``,
+``torchrun --nproc-per-node=2 -m eqhand.apps.cli train ...`` sets ``RANK``, ``WORLD_SIZE``,
 ``LOCAL_RANK``, ``MASTER_ADDR`` and ``MASTER_PORT``; :func:`init_from_env` reads them and starts
 the process group with **gloo** on CPU and **nccl** on CUDA (one GPU per local rank). Without
 those variables everything runs in one process and the same code paths are used with
@@ -121,7 +121,7 @@ def init_from_env(device: torch.device | str | None = None) -> DistContext:
     if missing:
         raise LaunchError(
             f"WORLD_SIZE={world} but {missing} are not set: launch distributed runs with "
-            f"`torchrun --nproc-per-node={world} -m eqhand.cli train ...`"
+            f"`torchrun --nproc-per-node={world} -m eqhand.apps.cli train ...`"
         )
     return init_process_group(int(os.environ["RANK"]), world, "env://", local_rank=int(os.environ["LOCAL_RANK"]),
                               device=device)

@@ -2,7 +2,7 @@
 
 Every exception raised because of what the user gave (an argument, a file, a folder) derives from
 :class:`EqhandError`; its message is one line naming what was expected, what was found and the
-fix. The command line (:mod:`eqhand.cli`) prints that line and exits with status 2; any other
+fix. The command line (:mod:`eqhand.apps.cli`) prints that line and exits with status 2; any other
 exception is a bug in eqhand and exits with status 1 and a pointer to report it.
 
 The identity the CLI keeps: ``exit status 2  <=>  isinstance(exc, EqhandError) or

@@ -32,7 +32,7 @@ def _child(case: dict, out_path: str, err_path: str) -> None:
         if case.get("cli") == "eqcheck":
             from eqcheck.cli import main
         else:
-            from eqhand.cli import main
+            from eqhand.apps.cli import main
         sys.argv = [case.get("cli", "eqhand"), *case["argv"]]
         rc = main(case["argv"])
     except SystemExit as exc:  # argparse errors, --help
@@ -59,10 +59,10 @@ def main() -> None:
     import eqcheck.cli  # noqa: F401
     import eqcheck.report  # noqa: F401
     import eqhand.checkpoint  # noqa: F401
-    import eqhand.cli  # noqa: F401
+    import eqhand.apps.cli  # noqa: F401
     import eqhand.data.storage  # noqa: F401
     import eqhand.data.verification  # noqa: F401
-    import eqhand.predict  # noqa: F401
+    import eqhand.apps.predict  # noqa: F401
     import eqhand.registry  # noqa: F401
     import eqhand.train  # noqa: F401 - none of these imports escnn or jax (the probes build no model)
 

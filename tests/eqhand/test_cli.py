@@ -13,8 +13,8 @@ from PIL import Image
 import eqhand.evaluate as evaluate_mod
 import eqhand.inference as inference_mod
 import eqhand.train as train_mod
-from eqhand.cli import build_parser, main
-from eqhand.compare import compare, count_parameters
+from eqhand.apps.cli import build_parser, main
+from eqhand.apps.compare import compare, count_parameters
 from training_standins import TOPOLOGY_HASH, BarData, PlainNet, SymmetrisedNet, faces, neighbours
 from eqhand.evaluate import Rotated90
 
@@ -194,15 +194,15 @@ def test_count_parameters_reads_stages_exposed_as_properties():
 
 
 def test_demo_merges_its_results_into_the_report_json(tmp_path):
-    from eqhand.demo import _merge_results
+    from eqhand.apps.demo import _merge_results
 
     path = tmp_path / "results.json"
-    fresh = _merge_results(path, {"tables": {}}, [{"name": "a", "test": "eqhand.demo"}], [])
+    fresh = _merge_results(path, {"tables": {}}, [{"name": "a", "test": "eqhand.apps.demo"}], [])
     assert fresh["schema"] == "eqcheck.results/1" and [c["name"] for c in fresh["checks"]] == ["a"]
     path.write_text(json.dumps({"schema": "eqcheck.results/1", "created": "x",
                                 "checks": [{"name": "suite", "test": "properties/test_x.py::t"},
-                                           {"name": "old demo", "test": "eqhand.demo"}]}))
-    merged = _merge_results(path, {"tables": {"table2": {}}}, [{"name": "new demo", "test": "eqhand.demo"}], [])
+                                           {"name": "old demo", "test": "eqhand.apps.demo"}]}))
+    merged = _merge_results(path, {"tables": {"table2": {}}}, [{"name": "new demo", "test": "eqhand.apps.demo"}], [])
     assert [c["name"] for c in merged["checks"]] == ["suite", "new demo"]  # the demo's own are replaced
     assert merged["training"] == {"tables": {"table2": {}}}
 
@@ -212,7 +212,7 @@ def test_mini_demo_end_to_end(tmp_path):
     """The demo on 16 + 4 hands at 64 px, 1 epoch, EMLP and MLP: every file appears and the JSON validates."""
     from eqcheck.report import validate_results
 
-    from eqhand.demo import run_demo
+    from eqhand.apps.demo import run_demo
 
     summary = run_demo(data_dir=tmp_path / "data", runs_dir=tmp_path / "runs", out=tmp_path / "reports",
                        models=["emlp", "mlp"], overrides={"epochs": 1}, n_train=16, n_val=4, data_size=64,
@@ -231,7 +231,7 @@ def test_mini_demo_end_to_end(tmp_path):
 
 
 def test_params_is_forwarded_with_its_options(monkeypatch, capsys):
-    import eqhand.parameters as params
+    import eqhand.apps.parameters as params
 
     seen = {}
     monkeypatch.setattr(params, "main", lambda argv: seen.setdefault("argv", argv) and 0)
@@ -256,7 +256,7 @@ def test_the_py3nj_warning_is_silenced_and_only_it():
     import sys
 
     code = ("import warnings, sys\n"
-            "if sys.argv[1] == 'quiet':\n    from eqhand.cli import _quiet_known_warnings; _quiet_known_warnings()\n"
+            "if sys.argv[1] == 'quiet':\n    from eqhand.apps.cli import _quiet_known_warnings; _quiet_known_warnings()\n"
             "import escnn\nwarnings.warn('another warning stays')\n")
     procs = {k: subprocess.Popen([sys.executable, "-c", code, k], stderr=subprocess.PIPE, text=True)
              for k in ("quiet", "plain")}

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from eqhand.parameters import PAPER_TABLE3, format_table, main, parameter_rows
+from eqhand.apps.parameters import PAPER_TABLE3, format_table, main, parameter_rows
 
 
 def test_rows_add_up_and_baselines_match_table_3():

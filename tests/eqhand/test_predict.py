@@ -6,7 +6,7 @@ import torch
 import trimesh
 from PIL import Image
 
-from eqhand.predict import NotAnImage, export_mesh, load_image, overlay, predict_files
+from eqhand.apps.predict import NotAnImage, export_mesh, load_image, overlay, predict_files
 from eqhand.presets import TrainConfig
 from eqhand.hand.template import template
 from eqhand.train import train

@@ -11,7 +11,7 @@ import trimesh
 from PIL import Image
 
 from eqhand.hand.skeleton import JOINT_NAMES
-from eqhand.predict import predict_files
+from eqhand.apps.predict import predict_files
 from eqhand.presets import TrainConfig
 from eqhand.train import train
 from training_standins import BarData, faces, model_fn

@@ -68,7 +68,7 @@ def test_device_selection():
 
 
 def test_the_cli_and_the_parameter_table_offer_the_registry_names():
-    from eqhand.cli import build_parser
+    from eqhand.apps.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices
     train = {a.dest: a for a in sub["train"]._actions}

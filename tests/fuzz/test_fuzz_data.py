@@ -103,10 +103,6 @@ def test_params_and_pose_gt_mat(params, pose):
     _load_real_world(params, pose)
 
 
-@pytest.mark.xfail(raises=(ValueError, TypeError), strict=False,
-                   reason="known bug found by this fuzz test (owner of data/realworld.py): a params.mat whose "
-                          "cam_param / bbox / pose_gt is a cell array of strings raises a bare ValueError from "
-                          "np.asarray(..., dtype=float64) instead of a DataFileError")
 @FUZZ
 @given(params=_mat_files(strings_everywhere=True), pose=_mat_files(strings_everywhere=True))
 def test_params_and_pose_gt_mat_with_mistyped_variables(params, pose):

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import eqhand.checkpoint as ck
 from eqhand.errors import EqhandError
-from eqhand.predict import load_image
+from eqhand.apps.predict import load_image
 from fuzzing import FUZZ, damaged_bytes, json_values, mutated
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "eqhand"))

@@ -147,7 +147,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     """Execute parsed arguments from :func:`register` or :func:`main`'s parser.
 
-    Errors propagate to the caller's error boundary (``eqhand.cli.main`` or :func:`main`).
+    Errors propagate to the caller's error boundary (``eqhand.apps.cli.main`` or :func:`main`).
     """
     return int(args._run(args) or 0)
 

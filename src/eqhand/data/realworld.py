@@ -100,6 +100,18 @@ def _need(mat: dict, key: str, path: Path) -> np.ndarray:
     return mat[key]
 
 
+def _numbers(mat: dict, key: str, path: Path) -> np.ndarray:
+    """Variable ``key`` of ``mat`` as a float64 array; a clear error when it holds anything else
+    (strings, cells, structs) instead of numbers."""
+    value = _need(mat, key, path)
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        kind = getattr(np.asarray(value, dtype=object), "dtype", None)
+        raise DataFileError(path, f"variable {key!r} holds {kind} data, expected numbers (a numeric MATLAB "
+                                  "matrix, as Ge et al.'s release ships)") from None
+
+
 def _strings(arr: np.ndarray) -> list[str]:
     """MATLAB cell arrays of strings or char matrices -> list of str."""
     a = np.asarray(arr)
@@ -243,8 +255,8 @@ class RealWorldDataset(Dataset):
         pp = self.root / "params.mat"
         params = _loadmat(pp)
         paths = _strings(_need(params, "image_path", pp))
-        cam = np.asarray(_need(params, "cam_param", pp), dtype=np.float64)
-        bbox = np.asarray(_need(params, "bbox", pp), dtype=np.float64)
+        cam = _numbers(params, "cam_param", pp)
+        bbox = _numbers(params, "bbox", pp)
         n = len(paths)
         if cam.shape != (n, 4):
             raise DataFileError(pp, f"cam_param has shape {cam.shape}, expected ({n}, 4) = [fx, fy, u0, v0] per image")
@@ -257,7 +269,7 @@ class RealWorldDataset(Dataset):
         if np.any(bbox[:, 2] <= 0):
             raise DataFileError(pp, "bbox has a non-positive width")
         gp = self.root / "pose_gt.mat"
-        joints = np.asarray(_need(_loadmat(gp), "pose_gt", gp), dtype=np.float64)
+        joints = _numbers(_loadmat(gp), "pose_gt", gp)
         if joints.shape != (n, 21, 3):
             raise DataFileError(gp, f"pose_gt has shape {joints.shape}, expected ({n}, 21, 3) (cm, camera frame)")
         if not np.all(np.isfinite(joints)):

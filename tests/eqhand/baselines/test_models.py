@@ -18,7 +18,7 @@ from eqhand.baselines import (
     chebyshev_laplacian,
 )
 from eqhand.hand.template import template
-from eqhand.parameters import PAPER_TABLE3
+from eqhand.apps.parameters import PAPER_TABLE3
 from eqhand.sizes import SIZES
 
 TINY = dict(image_size=32, channels=4, encoder_widths=(16,), latent=16, reshaper_hidden=(16,),

@@ -1,4 +1,4 @@
-"""``python -m eqhand.demo`` (what ``make demo`` runs): the paper's comparison on synthetic data.
+"""``python -m eqhand.apps.demo`` (what ``make demo`` runs): the paper's comparison on synthetic data.
 
 1. The synthetic data under ``data/synth`` (``eqhand data synth``: 500 training and 83 validation
    hands at 256 x 256 plus the rotated validation sets; resumes an interrupted generation). The
@@ -54,7 +54,7 @@ def _log(msg: str) -> None:
 
 def ensure_data(data_dir: Path, size: int | None, n_train: int | None, n_val: int | None, seed: int) -> None:
     """Generate the synthetic dataset with ``eqhand data synth`` (it resumes; a finished set is kept)."""
-    from eqhand.cli import main as cli_main
+    from eqhand.apps.cli import main as cli_main
 
     argv = ["data", "synth", "--out", str(data_dir), "--seed", str(seed)]
     if size is not None:
@@ -101,7 +101,7 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
                                      name=f"{r['label']} trained ({ck['train_config']['preset']} preset): "
                                           f"image -> mesh, C{n}")
             d = res.to_json()
-            d["test"] = "eqhand.demo"
+            d["test"] = "eqhand.apps.demo"
             # C4 elements are exact pixel permutations: the EMLP must pass, the baselines are the
             # negative controls. The 45-degree elements of C8 interpolate: measured, no expectation.
             d["expected"] = ("passed" if r["model"] == "emlp" else "failed") if n == 4 else None
@@ -119,7 +119,7 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
 
     from eqhand.data.resize import resize_images
     from eqhand.data.splits import open_split
-    from eqhand.predict import overlay
+    from eqhand.apps.predict import overlay
     from eqhand.inference import model_from_checkpoint, template_info
 
     faces = template_info()["faces"]
@@ -156,7 +156,7 @@ def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[
     if results.get("schema") != "eqcheck.results/1":
         results = {"schema": "eqcheck.results/1", "checks": []}
     results["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    results["checks"] = [c for c in results.get("checks", []) if c.get("test") != "eqhand.demo"] + checks
+    results["checks"] = [c for c in results.get("checks", []) if c.get("test") != "eqhand.apps.demo"] + checks
     results["meshes"] = meshes
     results["training"] = training
     return results
@@ -187,7 +187,7 @@ def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, thre
 
     procs = []
     for k, lane in enumerate(lanes):
-        argv = [sys.executable, "-m", "eqhand.demo", "--worker", "--threads", str(threads), "--data", str(data_dir),
+        argv = [sys.executable, "-m", "eqhand.apps.demo", "--worker", "--threads", str(threads), "--data", str(data_dir),
                 "--runs", str(runs_dir), "--out", str(runs_dir / f".lane{k}-reports"), "--models", *lane]
         if overrides and overrides.get("epochs"):
             argv += ["--epochs", str(overrides["epochs"])]
@@ -208,7 +208,7 @@ def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, thre
                     if other.poll() is None:
                         other.terminate()
                 raise RuntimeError(f"the training lane {key} failed with status {proc.returncode} (its output is above); "
-                                   f"run it alone with `python -m eqhand.demo --jobs 1 --models {' '.join(lane)}`")
+                                   f"run it alone with `python -m eqhand.apps.demo --jobs 1 --models {' '.join(lane)}`")
             _log(f"lane {key} done in {seconds[key]:.0f} s")
         progress = []
         for lane, proc, _ in procs:
@@ -234,7 +234,7 @@ def _worker(models: Sequence[str], *, data_dir: Path, runs_dir: Path, out: Path,
     """One lane: train and evaluate ``models`` one after the other on ``threads`` threads."""
     import torch
 
-    from eqhand.compare import compare
+    from eqhand.apps.compare import compare
 
     torch.set_num_threads(threads)
     compare("cpu", data=data_dir, out=out, runs_dir=runs_dir, models=list(models), overrides=overrides, progress=False)
@@ -246,7 +246,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
              n_train: int | None = None, n_val: int | None = None, seed: int = 0, progress: bool = True,
              data_size: int | None = None, jobs: int | None = None) -> dict:
     """The demo (see the module docstring); returns the comparison's result and the timings."""
-    from eqhand.compare import compare
+    from eqhand.apps.compare import compare
     from eqhand.evaluate import write_json
 
     t0 = time.perf_counter()
@@ -335,7 +335,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m eqhand.demo", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m eqhand.apps.demo", description=__doc__.split("\n\n")[0])
     p.add_argument("--data", type=Path, default=Path("data/synth"), help="dataset directory (default data/synth)")
     p.add_argument("--data-size", type=int, help="image size to generate (default: the data command's, 256)")
     p.add_argument("--runs", type=Path, default=Path("runs"), help="run directories (default runs/)")

@@ -1,7 +1,7 @@
 """The ``eqhand`` command line: data, train, eval, compare, predict, params.
 
 ``main(argv=None) -> int``; ``eqhand SUBCOMMAND --help`` explains every option. Distributed
-training: ``torchrun --nproc-per-node=N -m eqhand.cli train ...`` (gloo on CPU, nccl on CUDA).
+training: ``torchrun --nproc-per-node=N -m eqhand.apps.cli train ...`` (gloo on CPU, nccl on CUDA).
 One error boundary (:func:`main`): an error the user can fix (an :class:`eqhand.errors.EqhandError`
 such as a missing file, a mismatched checkpoint, a file that is not an image, or an environment
 ``OSError`` such as a folder that cannot be written) prints one ``eqhand: error: ...`` line and
@@ -22,7 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from eqhand import __version__, parameters
+from eqhand import __version__
+from eqhand.apps import parameters
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
@@ -187,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "unless a prediction has the same name)")
     p.set_defaults(func=_cmd_predict)
 
-    # params (eqhand.parameters)
+    # params (eqhand.apps.parameters)
     p = sub.add_parser("params", help="the parameter table per component, model and preset (Table 3); "
                                       "`eqhand params --help` lists its options", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the parameter table (see eqhand params --help)")
@@ -258,7 +259,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from eqhand.compare import compare
+    from eqhand.apps.compare import compare
 
     _at_least(args.limit, 1, "--limit")
     res = compare(args.preset, data=args.data, out=args.out, runs_dir=args.runs, models=args.models,
@@ -271,7 +272,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _cmd_predict(args: argparse.Namespace) -> int:
     from eqhand.distributed import parse_device
-    from eqhand.predict import predict_files
+    from eqhand.apps.predict import predict_files
 
     _at_least(args.batch_size, 1, "--batch-size")
     _at_least(args.max_pixels, 1, "--max-pixels")

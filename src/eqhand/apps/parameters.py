@@ -18,7 +18,7 @@ The paper's baselines are counted on the meta device (``torch.device("meta")``):
 allocated. The paper's GNN total (348.02 M) is not the sum of its components (235.73 + 11.73 +
 0.56 = 248.02 M); the table shows the paper's printed figure and notes the discrepancy.
 
-Run ``python -m eqhand.parameters`` (the CLI exposes it as ``eqhand params``).
+Run ``python -m eqhand.apps.parameters`` (the CLI exposes it as ``eqhand params``).
 """
 
 from __future__ import annotations
