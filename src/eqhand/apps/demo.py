@@ -15,7 +15,7 @@
 4. Tables 1-3 under ``reports/`` (Markdown, CSV, JSON), the end-to-end equivariance check of each
    trained model, overlays of the models' meshes on a rotated validation image, all merged into
    ``reports/results.json`` (the ``training``, ``meshes`` and the demo's ``checks``) and rendered to
-   ``reports/index.html`` by ``eqcheck.report.render`` when it is installed.
+   ``reports/index.html`` by ``eqcheck.report.render``.
 
 The expected outcome (the paper's effect): the EMLP's rotated error close to its fixed error (ratio
 near 1), the baselines' rotated error many times their fixed error. Every step resumes, so an
@@ -74,14 +74,11 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
     C4 (multiples of 90 degrees: exact pixel permutations, the pass/fail verdict) and C8 (adds the
     45-degree elements, which interpolate: measured against eqcheck's approximate tolerance).
     """
-    try:
-        from eqcheck.actions import ImageToMesh
-        from eqcheck.check import check_equivariance
-        from eqcheck.groups import C
-    except ImportError as exc:
-        _log(f"eqcheck's check is not available ({exc}); skipping the equivariance checks")
-        return []
     import torch
+
+    from eqcheck.actions import ImageToMesh
+    from eqcheck.check import check_equivariance
+    from eqcheck.groups import C
 
     from eqhand.data.resize import resize_images
     from eqhand.data.splits import open_split
@@ -309,13 +306,9 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     training = {"preset": "cpu", "dataset": f"synthetic ({data_dir})", "tables": tables, "curves": result["curves"]}
     results = _merge_results(out / "results.json", training, checks, meshes)
     write_json(results, out / "results.json")
-    html = None
-    try:
-        from eqcheck.report import render
-    except ImportError:
-        _log("eqcheck.report is not installed: wrote the tables and results.json only")
-    else:
-        html = render(results, out)
+    from eqcheck.report import render  # jinja2 and matplotlib: only when the report is drawn
+
+    html = render(results, out)
     timings["total_s"] = time.perf_counter() - t0
     summary = {"timings": timings, "tables": result["tables"], "html": str(html) if html else None,
                "paths": {k: str(v) for k, v in result["paths"].items()}}

@@ -43,11 +43,11 @@ import numpy as np
 from .kinematics import RestSkeleton, rest_skeleton
 from .shape import HandShape
 from .skeleton import FINGERS, N_JOINTS, finger_chain
+from .topology import DEFAULT_N_VERTICES, PALM_RING, RING, Topology, build_topology, counts
 
-DEFAULT_N_VERTICES = 954
-RING = 8  # vertices per finger ring
-PALM_RING = 20  # vertices per palm ring
-PORT_FIRST_RING = 2  # the thumb port spans palm rings 2..4 on the radial side
+__all__ = ["DEFAULT_N_VERTICES", "REGION_DORSAL", "REGION_PALMAR", "REGION_NAIL", "Template", "template",
+           "topology_hash"]
+
 
 # Region labels (Template.regions) used by the shading for skin tone variation.
 REGION_DORSAL, REGION_PALMAR, REGION_NAIL = 0, 1, 2
@@ -89,23 +89,6 @@ _BLEND_MM = (8.0, 5.0, 4.0)  # skinning blend half-widths at the MCP (thumb CMC)
 _FINGER_ANGLES = np.radians([135.0, 90.0, 45.0, 0.0, -45.0, -90.0, -135.0, 180.0])
 
 
-def _counts(n_vertices: int) -> tuple[int, int, int]:
-    """(palm_rings, finger_rings, thumb_rings) for a vertex count."""
-    if n_vertices == DEFAULT_N_VERTICES:
-        return 11, 18, 18
-    palm_rings = 11 if (n_vertices - 234) % 8 == 0 else 12
-    rest = n_vertices - 14 - 20 * palm_rings
-    if n_vertices % 4 != 2 or rest < 40 * 6:
-        raise ValueError(
-            f"template(n_vertices={n_vertices}) is not available: the tube construction gives "
-            "V = 20*palm_rings + 32*finger_rings + 8*thumb_rings + 14, so V must be 2 mod 4 and at "
-            f"least {14 + 220 + 240}; 954 is the paper's count"
-        )
-    finger_rings = rest // 40
-    thumb_rings = (rest - 32 * finger_rings) // 8
-    return palm_rings, finger_rings, thumb_rings
-
-
 def _stations(n: int, thumb: bool) -> list[tuple[int, float, float]]:
     base = _THUMB_STATIONS_18 if thumb else _FINGER_STATIONS_18
     if n == 18:
@@ -120,130 +103,6 @@ def _stations(n: int, thumb: bool) -> list[tuple[int, float, float]]:
         b = min(int(p), 2)
         out.append((b, float(p - b), float(np.interp(p, pos, rad))))
     return out + list(base[-2:])
-
-
-@dataclass(frozen=True)
-class _Topology:
-    faces: np.ndarray
-    palm_rings: list  # list of arrays of 20 ids (-1 where removed)
-    web: np.ndarray  # 3 ids
-    cap: np.ndarray  # 7 ids
-    tubes: dict  # finger -> list of ring id arrays (ring 0 = base ring), plus cap centre id
-    tips: dict
-    port: np.ndarray  # 8 ids of the thumb port boundary (palm vertices)
-    n_vertices: int
-
-
-def _build_topology(palm_rings: int, finger_rings: int, thumb_rings: int) -> _Topology:
-    next_id = [0]
-
-    def new(n: int) -> np.ndarray:
-        ids = np.arange(next_id[0], next_id[0] + n)
-        next_id[0] += n
-        return ids
-
-    p0 = PORT_FIRST_RING
-    rings = []
-    for r in range(palm_rings):
-        ring = np.full(PALM_RING, -1)
-        keep = np.ones(PALM_RING, bool)
-        if r == p0 + 1:
-            keep[9] = False  # the radial side vertex in the middle of the thumb port
-        ring[keep] = new(int(keep.sum()))
-        rings.append(ring)
-    web = new(3)
-    cap = new(7)
-    quads: list[tuple[int, int, int, int]] = []
-    for r in range(palm_rings - 1):
-        for p in range(PALM_RING):
-            if r in (p0, p0 + 1) and p in (8, 9):
-                continue  # the thumb port
-            q = (p + 1) % PALM_RING
-            quads.append((rings[r][p], rings[r][q], rings[r + 1][q], rings[r + 1][p]))
-    # Wrist cap: b_i at p=i, f_i at p=18-i, s0 at p=19, s8 at p=9; interior row m_1..m_7.
-    bottom = rings[0]
-    m = [bottom[19]] + list(cap) + [bottom[9]]
-    for i in range(8):
-        quads.append((bottom[i], bottom[i + 1], m[i + 1], m[i]))
-        quads.append((m[i], m[i + 1], bottom[18 - (i + 1)], bottom[18 - i]))
-    top = rings[-1]
-
-    def b(i):
-        return top[i]
-
-    def f(i):
-        return top[18 - i]
-
-    def s(i):
-        return {0: top[19], 8: top[9], 2: web[0], 4: web[1], 6: web[2]}[i]
-
-    tubes, tips = {}, {}
-    port = np.array(
-        [rings[p0][8], rings[p0 + 1][8], rings[p0 + 2][8], rings[p0 + 2][9],
-         rings[p0 + 2][10], rings[p0 + 1][10], rings[p0][10], rings[p0][9]]
-    )
-    column = {"little": 0, "ring": 1, "middle": 2, "index": 3}
-    for finger in FINGERS:
-        if finger == "thumb":
-            base = port
-            n = thumb_rings
-        else:
-            k = column[finger]
-            base = np.array([b(2 * k), b(2 * k + 1), b(2 * k + 2), s(2 * k + 2),
-                             f(2 * k + 2), f(2 * k + 1), f(2 * k), s(2 * k)])
-            n = finger_rings
-        tubes[finger] = [base]
-    # allocate tube vertices in skeleton order (thumb, index, middle, ring, little)
-    for finger in FINGERS:
-        n = thumb_rings if finger == "thumb" else finger_rings
-        ring_list = tubes[finger]
-        for _ in range(n):
-            ring_list.append(new(RING))
-        tips[finger] = int(new(1)[0])
-        for i in range(n):
-            a, c = ring_list[i], ring_list[i + 1]
-            for k in range(RING):
-                kk = (k + 1) % RING
-                quads.append((a[k], a[kk], c[kk], c[k]))
-        last, centre = ring_list[-1], tips[finger]
-        for k in (0, 2, 4, 6):
-            quads.append((last[k], last[k + 1], last[(k + 2) % RING], centre))
-    q = np.array(quads, dtype=np.int64)
-    faces = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]], axis=0)
-    faces = _orient(faces, next_id[0])
-    return _Topology(faces, rings, web, cap, tubes, tips, port, next_id[0])
-
-
-def _orient(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """Make the winding consistent (breadth-first over shared edges); raises if non-manifold."""
-    faces = faces.copy()
-    edge_faces: dict[tuple[int, int], list[int]] = {}
-    for fi, tri in enumerate(faces):
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            edge_faces.setdefault((min(a, b), max(a, b)), []).append(fi)
-    bad = [e for e, fs in edge_faces.items() if len(fs) != 2]
-    if bad:
-        raise RuntimeError(f"template construction is not a closed manifold: {len(bad)} edges, e.g. {bad[:3]}")
-    seen = np.zeros(len(faces), bool)
-    seen[0] = True
-    queue = [0]
-    while queue:
-        fi = queue.pop()
-        tri = faces[fi]
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            for fj in edge_faces[(min(a, b), max(a, b))]:
-                if fj == fi or seen[fj]:
-                    continue
-                t2 = list(faces[fj])
-                # consistent iff the neighbour traverses the shared edge as (b, a)
-                directed = {(t2[0], t2[1]), (t2[1], t2[2]), (t2[2], t2[0])}
-                if (a, b) in directed:
-                    faces[fj] = faces[fj][[0, 2, 1]]
-                seen[fj] = True
-                queue.append(fj)
-    if not seen.all():
-        raise RuntimeError("template construction has more than one connected component")
-    return faces
 
 
 def _smooth(x: float) -> float:
@@ -266,7 +125,7 @@ class Template:
     regions: np.ndarray
     parts: dict
     counts: tuple[int, int, int]
-    _topo: _Topology = field(repr=False)
+    _topo: Topology = field(repr=False)
     _stations: dict = field(repr=False)
 
     # ------------------------------------------------------------------ geometry
@@ -457,7 +316,7 @@ def _positions(tpl: Template, sk: RestSkeleton) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- weights, regions
-def _weights_and_regions(topo: _Topology, stations: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+def _weights_and_regions(topo: Topology, stations: dict) -> tuple[np.ndarray, np.ndarray, dict]:
     sk = rest_skeleton(HandShape())
     w = np.zeros((topo.n_vertices, N_JOINTS))
     regions = np.full(topo.n_vertices, REGION_DORSAL, dtype=np.int64)
@@ -517,8 +376,8 @@ def _weights_and_regions(topo: _Topology, stations: dict) -> tuple[np.ndarray, n
 @functools.lru_cache(maxsize=8)
 def template(n_vertices: int = DEFAULT_N_VERTICES) -> Template:
     """The template mesh with ``n_vertices`` vertices (954 by default; cached: do not modify its arrays)."""
-    palm_rings, finger_rings, thumb_rings = _counts(int(n_vertices))
-    topo = _build_topology(palm_rings, finger_rings, thumb_rings)
+    palm_rings, finger_rings, thumb_rings = counts(int(n_vertices))
+    topo = build_topology(palm_rings, finger_rings, thumb_rings)
     if topo.n_vertices != n_vertices:
         raise RuntimeError(f"template construction gave {topo.n_vertices} vertices, expected {n_vertices}")
     stations = {f: _stations(thumb_rings if f == "thumb" else finger_rings, f == "thumb") for f in FINGERS}
