@@ -75,7 +75,7 @@ def _rep_group(rep: Any) -> tuple[str | None, int | None]:
     if group is not None and hasattr(group, "name"):
         return str(group.name), getattr(group, "N", None)
     try:
-        from eqcheck.actions.reps import emlp_group_of, is_emlp_rep
+        from eqcheck.interop.emlp import emlp_group_of, is_emlp_rep
     except ImportError:  # pragma: no cover - emlp missing
         return None, None
     if not is_emlp_rep(rep):
@@ -90,18 +90,26 @@ def _rep_group(rep: Any) -> tuple[str | None, int | None]:
     return str(G), None
 
 
+def _dims(rep: Any, mult: int = 1) -> tuple[int, int]:
+    """(scalar dimensions, dimensions in larger irreducible parts) of a representation, whatever
+    the nesting: an emlp SumRep (``reps``: {summand: multiplicity}, summands possibly sums
+    themselves, e.g. ``n * (V + Scalar)``) or an eqcheck Representation (``flat_parts``)."""
+    parts = getattr(rep, "reps", None)
+    if isinstance(parts, dict) and parts:
+        totals = [_dims(leaf, mult * m) for leaf, m in parts.items()]
+        return sum(t[0] for t in totals), sum(t[1] for t in totals)
+    if callable(getattr(rep, "flat_parts", None)) and getattr(rep, "parts", None):
+        totals = [_dims(leaf, mult) for leaf in rep.flat_parts()]
+        return sum(t[0] for t in totals), sum(t[1] for t in totals)
+    size = rep.size() if callable(getattr(rep, "size", None)) else getattr(rep, "dim", 0)
+    return (mult, 0) if size == 1 else (0, mult * int(size))
+
+
 def _rep_kind(rep: Any, group: str | None) -> str | None:
     size = rep.size() if callable(getattr(rep, "size", None)) else getattr(rep, "dim", None)
     if not isinstance(size, int) or group is None:
         return None
-    parts = getattr(rep, "reps", None)  # emlp SumRep: {leaf rep: multiplicity}
-    scalars = vectors = 0
-    if isinstance(parts, dict):
-        for leaf, mult in parts.items():
-            if leaf.size() == 1:
-                scalars += mult
-            else:
-                vectors += mult * leaf.size()
+    scalars, vectors = _dims(rep)
     if group == "SO(2)":
         if scalars == 0 and size % 2 == 0:
             return "vectors"

@@ -115,3 +115,22 @@ def test_bad_ids_say_the_format():
         mutant_from_id("Encoder")
     with pytest.raises(ValueError, match="unknown mutant kind"):
         mutant_from_id("Encoder/nope")
+
+
+def test_nested_sums_are_read_whatever_their_form():
+    """``n * (V + Scalar)`` (x, y rotate, z invariant) as an eqcheck Representation and as an emlp
+    rep: points with an invariant z either way, so ``scalar-from-x`` applies and nothing else breaks."""
+    from emlp.groups import SO
+    from emlp.reps import Scalar, V
+
+    from eqcheck import trivial
+
+    class Points(torch.nn.Module):
+        def __init__(self, rep):
+            super().__init__()
+            self.out_rep = rep
+
+    for rep in (2 * (irrep(SO2(), 1) + trivial(SO2())), (2 * (V + Scalar))(SO(2))):
+        sig = read_signature(Points(rep))
+        assert (sig.out_kind, sig.group) == ("points_z", "SO(2)"), rep
+        assert "scalar-from-x" in [m.kind.name for m in mutants_for(Points(rep), "Points")]
