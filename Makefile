@@ -21,7 +21,7 @@ $(STAMP): requirements/stack.txt pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q -c requirements/stack.txt -e ".[test]" 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -m pip install -q --no-deps escnn==1.0.11 2>&1 | grep -v "is ignored: it is neither" || true
-	$(BIN)/python -c "import torch, escnn, emlp, eqcheck, eqhand; print('stack ok: torch', torch.__version__)"
+	$(BIN)/python -W ignore::UserWarning -c "import torch, escnn, emlp, eqcheck, eqhand; print('stack ok: torch', torch.__version__)"
 	@touch $(STAMP)
 
 setup: $(STAMP)
