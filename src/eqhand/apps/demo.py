@@ -100,8 +100,12 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
             d = res.to_json()
             d["test"] = "eqhand.apps.demo"
             # C4 elements are exact pixel permutations: the EMLP must pass, the baselines are the
-            # negative controls. The 45-degree elements of C8 interpolate: measured, no expectation.
-            d["expected"] = ("passed" if r["model"] == "emlp" else "failed") if n == 4 else None
+            # negative controls (C8 contains the same quarter turns, so they fail there too). The
+            # EMLP's 45-degree elements interpolate: measured, no expectation.
+            if r["model"] != "emlp":
+                d["expected"] = "failed"
+            else:
+                d["expected"] = "passed" if n == 4 else None
             checks.append(d)
             worst = d.get("worst") or {}
             _log(f"{r['label']}: end-to-end check C{n}: {d.get('status')} (worst {worst.get('label')}: "
