@@ -60,7 +60,7 @@ mutants: setup
 	  --target 'VectorMap=vector map@properties/test_vector_map.py' \
 	  --target 'Projection3D=projection@properties/test_projection.py' \
 	  --target 'Decoder=decoder@properties/test_decoder.py' \
-	  --target 'CameraFrame=frame@properties/test_end_to_end.py' \
+	  --target 'CameraFrame=frame@properties/test_frame.py' \
 	  -- properties -k 'not negative_control'
 
 report: setup
