@@ -23,7 +23,7 @@ import jinja2
 from eqcheck.atomic import atomic_write_bytes as _atomic_write_bytes
 from eqcheck.report import figures as F
 from eqcheck.report import sections as S
-from eqcheck.report.paper import PAPER_TABLES
+from eqcheck.report.paper import METRIC_LABELS, PAPER_TABLES
 from eqcheck.report.schema import NONFINITE, is_finite, validate_results
 
 __all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes"]
@@ -177,7 +177,7 @@ def _training_tables(tables: dict) -> list[dict]:
             rows.append({"model": model, "cells": cells, "extra": [mine.get(k) for k in extra]})
         out.append({"key": pt.key, "title": pt.title, "caption": pt.caption,
                     "headers": [h for _, h in pt.metrics] + [h for _, _, h in pt.ratios],
-                    "extra": extra, "rows": rows,
+                    "extra": [METRIC_LABELS.get(k, k) for k in extra], "rows": rows,
                     "measured": bool(ours)})
     for key, table in tables.items():
         if key in known:

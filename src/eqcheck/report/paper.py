@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["PaperTable", "PAPER_TABLES"]
+__all__ = ["PaperTable", "PAPER_TABLES", "METRIC_LABELS"]
 
 
 @dataclass(frozen=True)
@@ -69,3 +69,19 @@ PAPER_TABLES: tuple[PaperTable, ...] = (
         },
     ),
 )
+
+#: Headers for the metrics a run reports beyond the paper's columns (results JSON keys of
+#: ``training.tables``, docs/RESULTS_SCHEMA.md); a key not listed is shown as it is.
+METRIC_LABELS: dict[str, str] = {
+    "rot45_mm": "all 45° multiples (mm)",
+    "fixed_pa_mm": "PA-MPVPE fixed (mm)",
+    "rot90_pa_mm": "PA-MPVPE rot90 (mm)",
+    "fixed_f5": "F@5 mm fixed",
+    "fixed_f15": "F@15 mm fixed",
+    "fixed_mpjpe_mm": "MPJPE fixed (mm)",
+    "rotated_mpjpe_mm": "MPJPE rotated (mm)",
+    "fixed_pa_mpjpe_mm": "PA-MPJPE fixed (mm)",
+    "fixed_auc": "3D PCK AUC 20-50 mm, fixed",
+    "fixed_orient_deg": "orientation error fixed (°)",
+    "epochs": "epochs",
+}
