@@ -143,7 +143,7 @@ class MetricAccumulator:
 
     >>> acc = MetricAccumulator()
     >>> v = torch.zeros(2, 4, 3)
-    >>> acc.update(v, v)
+    >>> _ = acc.update(v, v)
     >>> acc.summary()["mpvpe"]
     0.0
     """
@@ -152,8 +152,11 @@ class MetricAccumulator:
         self.thresholds_mm = tuple(thresholds_mm)
         self._values: dict[str, list[torch.Tensor]] = {}
 
+    def _metrics(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+        return mesh_metrics(pred, target, self.thresholds_mm)
+
     def update(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
-        batch = mesh_metrics(pred, target, self.thresholds_mm)
+        batch = self._metrics(pred, target)
         for k, v in batch.items():
             self._values.setdefault(k, []).append(v.cpu())
         return batch
@@ -161,11 +164,15 @@ class MetricAccumulator:
     def per_sample(self) -> dict[str, torch.Tensor]:
         return {k: torch.cat(v) for k, v in self._values.items()}
 
-    def summary(self) -> dict[str, float]:
+    def _per_sample_or_raise(self) -> dict[str, torch.Tensor]:
         if not self._values:
-            raise ValueError("MetricAccumulator.summary: no batch was added; call update(pred, target) first")
-        out = {k: float(torch.cat(v).mean()) for k, v in self._values.items()}
-        out["count"] = int(sum(x.numel() for x in self._values["mpvpe"]))
+            raise ValueError(f"{type(self).__name__}.summary: no batch was added; call update(pred, target) first")
+        return self.per_sample()
+
+    def summary(self) -> dict[str, float]:
+        per = self._per_sample_or_raise()
+        out = {k: float(v.mean()) for k, v in per.items()}
+        out["count"] = int(per["mpvpe"].numel())
         return out
 
 
@@ -222,26 +229,18 @@ def joint_metrics(pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.T
             "orientation_deg": orientation_error_deg(pred, target)}
 
 
-class JointMetricAccumulator:
+class JointMetricAccumulator(MetricAccumulator):
     """:func:`joint_metrics` over batches; :meth:`summary` gives means, the median orientation error,
     the share of samples whose orientation is more than 45 degrees off, and the count."""
 
     def __init__(self) -> None:
-        self._values: dict[str, list[torch.Tensor]] = {}
+        self._values = {}
 
-    def update(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
-        batch = joint_metrics(pred, target)
-        for k, v in batch.items():
-            self._values.setdefault(k, []).append(v.cpu())
-        return batch
-
-    def per_sample(self) -> dict[str, torch.Tensor]:
-        return {k: torch.cat(v) for k, v in self._values.items()}
+    def _metrics(self, pred: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+        return joint_metrics(pred, target)
 
     def summary(self) -> dict[str, float]:
-        if not self._values:
-            raise ValueError("JointMetricAccumulator.summary: no batch was added; call update(pred, target) first")
-        per = self.per_sample()
+        per = self._per_sample_or_raise()
         out = {k: float(v.mean()) for k, v in per.items()}
         o = per["orientation_deg"]
         out["orientation_median_deg"] = float(o.median())
