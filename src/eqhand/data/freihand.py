@@ -31,7 +31,7 @@ from torch.utils.data import Dataset
 from ..hand.handedness import chirality
 from ..render import project_with_K
 from .errors import DataFileError
-from .realworld import N_VERTICES, virtual_camera, warp_to_virtual
+from .realworld import N_VERTICES, read_square_crop, virtual_camera, warp_to_virtual
 from .samples import record_to_sample
 
 __all__ = ["FreiHandDataset", "looks_like_freihand"]
@@ -88,17 +88,9 @@ class FreiHandDataset(Dataset):
         return len(self.indices)
 
     def record(self, k: int) -> dict:
-        from PIL import Image
-
         i = self.indices[k]
         path = self.images[i]
-        try:
-            with Image.open(path) as im:
-                image = np.asarray(im.convert("RGB"))
-        except Exception as exc:
-            raise DataFileError(path, f"is not a readable image ({exc})") from None
-        if image.shape[0] != image.shape[1]:
-            raise DataFileError(path, f"is {image.shape[1]}x{image.shape[0]}, expected a square crop")
+        image = read_square_crop(path)
         a = i % len(self.K)
         K, joints = self.K[a].copy(), self.xyz[a] * 1000.0
         size = image.shape[0]

@@ -61,7 +61,7 @@ from .errors import DataFileError
 from .samples import record_to_sample
 
 __all__ = ["ARM_RANGE", "N_PAPER", "N_TEMPLATE_WITH_ARM", "N_VERTICES", "RealWorldDataset", "TRAIN_INDICES",
-           "VAL_INDICES", "looks_like_ge2019", "read_obj", "remove_arm", "split_indices", "virtual_camera",
+           "VAL_INDICES", "looks_like_ge2019", "read_obj", "read_square_crop", "remove_arm", "split_indices", "virtual_camera",
            "warp_to_virtual"]
 
 ARM_RANGE = (473, 529)
@@ -110,6 +110,21 @@ def _numbers(mat: dict, key: str, path: Path) -> np.ndarray:
         kind = getattr(np.asarray(value, dtype=object), "dtype", None)
         raise DataFileError(path, f"variable {key!r} holds {kind} data, expected numbers (a numeric MATLAB "
                                   "matrix, as Ge et al.'s release ships)") from None
+
+
+def read_square_crop(path: Path) -> np.ndarray:
+    """The RGB crop at ``path`` as ``(S, S, 3)`` uint8; a :class:`DataFileError` naming the file when
+    it is not a readable image or not square (both real-world layouts ship square crops)."""
+    from PIL import Image  # Pillow: only when an image is read
+
+    try:
+        with Image.open(path) as im:
+            image = np.asarray(im.convert("RGB"))
+    except Exception as exc:
+        raise DataFileError(path, f"is not a readable image ({exc})") from None
+    if image.shape[0] != image.shape[1]:
+        raise DataFileError(path, f"is {image.shape[1]}x{image.shape[0]}, expected a square crop")
+    return image
 
 
 def _strings(arr: np.ndarray) -> list[str]:
@@ -309,21 +324,13 @@ class RealWorldDataset(Dataset):
 
     def record(self, k: int) -> dict:
         """The numpy record of the ``k``-th selected sample (image ``(S, S, 3)`` uint8, full size)."""
-        from PIL import Image
-
         if not -len(self) <= k < len(self):
             raise IndexError(f"sample {k} out of range for {len(self)} samples")
         i = self.indices[k]
         img_path = self.root / self.params.image_paths[i]
         if not img_path.is_file():
             raise DataFileError(img_path, f"is missing (listed as image_path[{i}] in {self.root / 'params.mat'})")
-        try:
-            with Image.open(img_path) as im:
-                image = np.asarray(im.convert("RGB"))
-        except Exception as exc:
-            raise DataFileError(img_path, f"is not a readable image ({exc})") from None
-        if image.shape[0] != image.shape[1]:
-            raise DataFileError(img_path, f"is {image.shape[1]}x{image.shape[0]}, expected a square crop")
+        image = read_square_crop(img_path)
         size = image.shape[0]
         joints = self.params.joints_cm[i] * 10.0
         K = self.crop_intrinsics(i, size)
