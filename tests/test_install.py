@@ -4,7 +4,7 @@ The core of the distribution is eqcheck's: ``torch``, ``numpy``, ``hypothesis`` 
 (pyproject.toml). This test proves it without a network: a new venv sees exactly the closure of
 those four distributions (symlinked from the project's venv, through a ``.pth`` file), and
 ``pip install --no-index`` of a copy of the project must succeed there, so a core dependency
-outside that closure would fail the install. In that venv it then runs a check on a plain torch
+outside that closure would fail the install (negative control: adding emlp does). In that venv it then runs a check on a plain torch
 module and a pytest session with the eqcheck plugin, and asserts that escnn, emlp and jax are
 neither importable nor imported.
 """
@@ -65,7 +65,9 @@ def _link_distributions(dists: list[md.Distribution], site: Path) -> None:
                 (site / top).symlink_to(src)
 
 
-def test_core_install_in_a_bare_venv(tmp_path):
+def _bare_venv_install(tmp_path: Path, extra_core_dependency: str | None = None) -> tuple[Path, dict, subprocess.CompletedProcess]:
+    """A venv that sees only the core closure, and ``pip install --no-index`` of a copy of the project
+    (optionally with one more core dependency written into its pyproject.toml)."""
     dists = closure(CORE + BUILD)
     names = {d.metadata["Name"].lower() for d in dists}
     assert not names & set(HEAVY), f"the core closure pulls in {sorted(names & set(HEAVY))}"
@@ -80,12 +82,29 @@ def test_core_install_in_a_bare_venv(tmp_path):
     shutil.copytree(ROOT, project, ignore=shutil.ignore_patterns(
         ".venv", ".git", "reports", "data", "runs", "build", "*.egg-info", "__pycache__", "tests",
         "properties", "benchmarks", "docs", ".hypothesis"))
+    if extra_core_dependency:
+        toml = project / "pyproject.toml"
+        text = toml.read_text(encoding="utf-8")
+        toml.write_text(text.replace('  "pytest>=8",\n]', f'  "pytest>=8",\n  "{extra_core_dependency}",\n]', 1),
+                        encoding="utf-8")
+        assert extra_core_dependency in toml.read_text(encoding="utf-8")
 
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "PIP_"))}
     env.update(PIP_DISABLE_PIP_VERSION_CHECK="1", PIP_NO_INPUT="1")
     install = subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "--no-build-isolation",
          "-q", str(project)], capture_output=True, text=True, env=env, cwd=tmp_path)
+    return py, env, install
+
+
+def test_a_heavy_core_dependency_fails_the_bare_install(tmp_path):
+    """Negative control: were emlp a core dependency, the bare venv (no index) could not install."""
+    _, _, install = _bare_venv_install(tmp_path, extra_core_dependency="emlp>=1.0.3")
+    assert install.returncode != 0 and "emlp" in install.stderr, install.stdout + install.stderr
+
+
+def test_core_install_in_a_bare_venv(tmp_path):
+    py, env, install = _bare_venv_install(tmp_path)
     assert install.returncode == 0, f"core install failed:\n{install.stdout}\n{install.stderr}"
 
     probe = textwrap.dedent("""
