@@ -25,7 +25,6 @@ import json
 import math
 import os
 import random
-import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -38,6 +37,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
+from eqcheck.atomic import atomic_write_bytes
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
 from eqhand.errors import EqhandError, OutputExistsError, UsageError
 from eqhand.outputs import OutputFolder
@@ -404,8 +404,7 @@ def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path) ->
     if have == want or (have is not None and have > latest_ck["epoch"]):
         return  # consistent, or ahead from a crash after the best write (the epoch is repeated)
     if want == latest_ck["epoch"]:
-        shutil.copyfile(latest, best_path.with_name(f".{best_path.name}.repair.tmp"))
-        os.replace(best_path.with_name(f".{best_path.name}.repair.tmp"), best_path)
+        atomic_write_bytes(best_path, latest.read_bytes())
         print(f"eqhand train: repaired {best_path}: it held epoch {have}, the best is epoch {want}", file=sys.stderr)
     else:
         print(f"eqhand train: warning: {best_path} holds epoch {have} but the best was epoch {want}, whose weights "
