@@ -240,3 +240,65 @@ def test_end_to_end_45_degrees_on_several_hands_is_measured(shallow_emlp, hand_s
         rows.append(errs)
         print(f"hand {index}: correct {errs[0]:.3g}, pair-swap {errs[1]:.3g}, x5 {errs[2]:.3g}")
     assert all(r[0] > 1e-4 for r in rows)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["float64", "float32"])
+def test_every_c8_element_on_the_real_data_path_after_the_encoder(shallow_emlp, hand_scene, dtype):
+    """The composition behind the end-to-end law at 45 degrees, checked on the rendered hand itself:
+    every stage after the encoder is exact at all eight C8 elements *on the input it really gets*
+    (forward hooks record it). The vector map is checked under the latent's fibre action alone
+    (it pools over the grid, so any rearrangement of the pixels leaves it unchanged), the
+    projection, decoder and camera frame under their declared SO(2) / SO(3) actions. Then
+    ``M(render(g)) - g M(render(e)) = T(V(E(render(g)))) - T(V(rho(g) E(render(e))))`` with ``T``
+    exactly equivariant: the whole end-to-end residual at 45 degrees is the encoder's own, which
+    properties/test_encoder.py judges by its refinement verdict (and kills the 45-degree-only
+    mutants there with a 10x+ margin)."""
+    from eqcheck import FieldTypeAction
+
+    model = copy.deepcopy(shallow_emlp).to(dtype)
+    seen: dict = {}
+    hooks = [model.stages[n].register_forward_hook(lambda m, i, o, n=n: seen.__setitem__(n, i[0]))
+             for n in ("vector_map", "projection", "decoder", "camera_frame")]
+    with torch.no_grad():
+        model(hand_scene(E2E_SIZE)(None).to(dtype))
+    for h in hooks:
+        h.remove()
+    latent = seen["vector_map"].tensor  # (B, C, n, n)
+    b, c, n, _ = latent.shape
+    fibres = latent.permute(0, 2, 3, 1).reshape(b * n * n, c)  # one fibre per pixel: rho(g) acts on each
+
+    def vector_map(z):
+        return model.vector_map(z.reshape(b, n, n, c).permute(0, 3, 1, 2))
+
+    checks = {
+        "vector map": (vector_map, fibres, FieldTypeAction(model.encoder.out_type, spatial=False), model.vector_map.out_rep),
+        "projection": (model.projection, seen["projection"], model.projection.in_rep, model.projection.out_rep),
+        "decoder": (model.decoder, seen["decoder"], model.decoder.in_rep, model.decoder.out_rep),
+        "camera frame": (model.camera_frame, seen["camera_frame"], model.camera_frame.in_rep, model.camera_frame.out_rep),
+    }
+    for stage, (fn, x, ia, oa) in checks.items():
+        r = eqcheck.check_equivariance(fn, x, ia, oa, elements=[C8.element(index=k) for k in range(8)], dtype=dtype,
+                                       model="EMLP", stage=stage,
+                                       name=f"{stage} on the rendered hand's own path, all C8 ({dtype})")
+        assert r.status == "passed" and len(r.elements) == 8, eqcheck.format_result(r)
+        odd = max(e.rel_max for e in r.elements if e.radians is not None and abs(math.degrees(e.radians) % 90 - 45) < 1e-6)
+        print(f"{stage} on the rendered hand's path, {dtype}: worst 45-degree error {odd:.2g} (rounding)")
+
+
+def test_negative_control_c4_only_stage_fails_on_the_real_data_path(shallow_emlp, hand_scene):
+    """The same check on a stage that is right on C4 and wrong on C8 (the vectors cubed component
+    by component before the projection: (x, y) -> (x^3, y^3) commutes with the quarter turns
+    only) passes at the quarter turns and fails at every odd multiple of 45 degrees."""
+    model = copy.deepcopy(shallow_emlp).double()
+    seen: dict = {}
+    hook = model.projection.register_forward_hook(lambda m, i, o: seen.__setitem__("v", i[0]))
+    with torch.no_grad():
+        model(hand_scene(E2E_SIZE)(None).double())
+    hook.remove()
+    r = eqcheck.check_equivariance(lambda v: model.projection(v**3), seen["v"], model.projection.in_rep,
+                                   model.projection.out_rep, elements=[C8.element(index=k) for k in range(8)],
+                                   record=False)
+    assert r.status == "failed", eqcheck.format_result(r)
+    quarter = [e for e in r.elements if abs(math.degrees(e.radians) % 90) < 1e-6 or abs(math.degrees(e.radians) % 90 - 90) < 1e-6]
+    assert len(quarter) == 4 and all(e.status == "passed" for e in quarter), eqcheck.format_result(r)
+    assert sum(e.status == "failed" for e in r.elements) == 4, eqcheck.format_result(r)

@@ -21,6 +21,9 @@ reads the slope over the whole ladder and over its finest step:
   the loose bound for gross breakage (``bound``, default 0.5), for models that accept one size.
 
 :func:`refine` runs a measurement ``level -> error`` over a ladder and returns the verdict.
+:func:`check_refined` is the whole check on rendered inputs (:func:`eqcheck.inputs.check_rendered`
+at every level of the ladder): a :class:`~eqcheck.result.CheckResult` whose on-grid elements are
+judged at rounding at every level and whose off-grid elements carry their refinement verdicts.
 
 >>> v = refinement_verdict([0.2, 0.1, 0.05], [0.1, 0.05, 0.024])
 >>> v.status, round(v.slope, 2)
@@ -36,9 +39,14 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from eqcheck import collect
 from eqcheck.errors import InvalidArgument
+from eqcheck.inputs import BandLimitedField, check_rendered
+from eqcheck.result import CheckResult
+from eqcheck.tolerance import Tolerance, tolerance_for
 
-__all__ = ["Refinement", "refinement_verdict", "single_level_verdict", "refine", "MIN_SLOPE", "FALLBACK_BOUND"]
+__all__ = ["Refinement", "refinement_verdict", "single_level_verdict", "refine", "check_refined", "MIN_SLOPE",
+           "FALLBACK_BOUND"]
 
 #: The smallest log-log slope that counts as "the error falls with refinement". Measured (float64,
 #: untrained 2-block C8 encoder, angular moment m=1, one continuous band-limited field rendered at
@@ -137,3 +145,100 @@ def refine(measure: Callable[[Any], float], ladder: Sequence[Any], level_of: Cal
     if len(steps) == 1:
         return single_level_verdict(errors[0], level=level_of(steps[0]))
     return refinement_verdict([level_of(s) for s in steps], errors, min_slope=min_slope)
+
+
+def check_refined(
+    fn: Callable[[Any], Any],
+    scene: Any,
+    out_action: Any,
+    elements: Sequence[Any],
+    ladder: Sequence[Any],
+    *,
+    level_of: Callable[[Any], float] | None = None,
+    group: Any = None,
+    summary: Any = None,
+    dtype: Any = None,
+    min_slope: float = MIN_SLOPE,
+    name: str | None = None,
+    model: str | None = None,
+    stage: str | None = None,
+    expected: str | None = None,
+    record: bool = True,
+) -> CheckResult:
+    """The equivariance check on rendered inputs over a refinement ladder, every element judged.
+
+    ``scene`` is a :class:`~eqcheck.inputs.BandLimitedField` (``ladder``: image sizes; the level of
+    a size is the field's bandwidth in cycles per pixel there) or any ``scene(step) -> render``
+    with ``render(g) -> input`` (then ``level_of(step)`` gives the refinement parameter ``h``,
+    coarse = large). At every step :func:`eqcheck.inputs.check_rendered` measures ``f(render(g))``
+    against ``out(g, f(render(e)))`` with nothing interpolated. The verdict per element:
+
+    * on the grid (multiples of 90 degrees): the rounding tolerance, at **every** level (the
+      element's figures are the worst level's);
+    * off the grid: :func:`refinement_verdict` of its ``rel_norm`` errors over the ladder: passed
+      when they fall at slope ``>= min_slope``, failed when they plateau. The element's figures
+      are the finest level's, its tolerance the largest error that finest step could have and
+      still pass (``e_prev * (h_fine / h_prev) ** min_slope``), its ``reason`` the verdict. An
+      element already at rounding at the finest level (``rel_max`` within the dtype's rounding
+      tolerance) passes: a flat ladder there is no floor, there is nothing left to fall.
+
+    ``result.reason`` gives the ladder and every off-grid element's slope and floor. A model that
+    accepts one size only: use :func:`eqcheck.inputs.check_rendered` with a bound (the fallback).
+    """
+    steps = list(ladder)
+    if isinstance(scene, BandLimitedField):
+        field = scene
+        if level_of is None:
+            level_of = field.cycles_per_pixel
+        scene = lambda size: (lambda g: field.render(g, int(size)))  # noqa: E731
+    elif not callable(scene):
+        raise InvalidArgument(f"scene must be a BandLimitedField or a callable step -> render(g), got {type(scene).__name__}")
+    if len(steps) < 2:
+        raise InvalidArgument(f"a refinement ladder needs at least two steps, got {steps!r}; with one size use "
+                              f"eqcheck.inputs.check_rendered with a bound (the labelled fallback)")
+    level_of = level_of or (lambda s: float(s))
+    levels = [float(level_of(s)) for s in steps]
+    if len(set(levels)) != len(levels):
+        raise InvalidArgument(f"the ladder's levels must differ, got {dict(zip(steps, levels))}")
+    runs = [check_rendered(fn, scene(s), out_action, elements, group=group, summary=summary, rtol="measure",
+                           dtype=dtype, record=False) for s in steps]
+    order = sorted(range(len(steps)), key=lambda i: -levels[i])  # coarse -> fine
+    finest = runs[order[-1]]
+    res = CheckResult(
+        name=name or finest.name.replace("rendered input", "rendered input, refinement ladder"),
+        group=finest.group, in_action=f"rendered at the rotated pose (sampled, exact), ladder {steps}",
+        out_action=finest.out_action, dtype=finest.dtype, status="passed", model=model, stage=stage,
+        expected=expected,
+    )
+    notes = []
+    for j, e_fine in enumerate(finest.elements):
+        per_level = [runs[i].elements[j] for i in order]
+        if e_fine.exact:
+            worst = max(per_level, key=lambda e: e.ratio if e.ratio is not None else float("inf"))
+            e = dataclasses.replace(worst)
+            e.status = "failed" if any(x.status != "passed" for x in per_level) else "passed"
+        else:
+            hs, errs = [levels[i] for i in order], [x.rel_norm for x in per_level]
+            v = refinement_verdict(hs, errs, min_slope=min_slope)
+            bound = errs[-2] * (hs[-1] / hs[-2]) ** min_slope
+            rounding = tolerance_for(finest.dtype, True).rtol
+            if e_fine.rel_max <= rounding:  # nothing left to fall: a slope there means nothing, a flat ladder no floor
+                v = dataclasses.replace(v, status="passed", floor=None, reason=(
+                    f"at rounding at the finest level (rel_max {e_fine.rel_max:.3g} <= {rounding:g}, the "
+                    f"{finest.dtype} rounding tolerance): no discretisation error left to fall "
+                    f"[cycles/px: error {', '.join(f'{a:.3g}: {b:.3g}' for a, b in zip(hs, errs))}]"))
+                bound = max(bound, rounding)
+            e = dataclasses.replace(e_fine, status=v.status, ratio=errs[-1] / bound if bound > 0 else float("inf"))
+            e.tolerance = Tolerance(atol=0.0, rtol=bound, metric="norm", why=(
+                f"{finest.dtype}, off-grid element: refinement verdict over {len(hs)} levels "
+                f"(slope >= {min_slope:g}); the finest step may err at most rtol={bound:.3g}"))
+            e.reason = v.reason
+            notes.append(f"{e.label}: slope {v.slope:.2f}" + (f", floor {v.floor:.3g}" if v.floor is not None else ""))
+        res.elements.append(e)
+        res.group_elements.append(finest.group_elements[j])
+    res.status = "failed" if any(e.status == "failed" for e in res.elements) else "passed"
+    ladder_txt = ", ".join(f"{s} ({h:.3g})" for s, h in zip(steps, levels))
+    res.reason = f"refinement ladder {ladder_txt}" + (f"; off the grid {'; '.join(notes)}" if notes else "")
+    if record:
+        collect.record(res)
+    return res

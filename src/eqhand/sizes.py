@@ -47,7 +47,9 @@ class EqHandConfig:
     - ``image_size``: the size the config is meant for (the encoder accepts any ``H = W``
       divisible by ``2**num_blocks``; the latent grid is pooled away by the vector map).
     - ``order``: C_N of the encoder (8). ``encoder_fields``: regular fields per layer (8 = 64
-      channels); ``latent_fields``: out of the final convolution; ``num_blocks``, ``kernel_size``.
+      channels); ``latent_fields``: out of the final convolution; ``num_blocks``, ``kernel_size``;
+      ``encoder_pooling``: the encoder's 2x2 downsampling, ``"max"`` (the paper's), ``"average"`` or
+      ``"antialiased"`` (:mod:`eqhand.stages.pooling`; all exact at 90 degrees).
     - ``vector_pool``: the vector map's permutation-invariant pooling (``"mean"``, ``"max"``,
       ``"mean+max"``); ``vectors``: the vector map's outputs (``None`` = one per field and pooling).
     - ``projection_points``: k 3D points out of the projection; ``projection_hidden`` (V copies per
@@ -63,6 +65,7 @@ class EqHandConfig:
     latent_fields: int = 8
     num_blocks: int = 5
     kernel_size: int = 5
+    encoder_pooling: str = "max"
     vector_pool: str = "mean"
     vectors: int | None = 256
     projection_points: int = 318

@@ -77,3 +77,16 @@ def test_the_cli_and_the_parameter_table_offer_the_registry_names():
     compare = {a.dest: a for a in sub["compare"]._actions}
     assert tuple(compare["models"].choices) == MODEL_NAMES and tuple(compare["preset"].choices) == SCHEDULE_NAMES
     assert not set(SIZE_NAMES) & {"cpu"}  # a schedule's name is not also a size
+
+
+@pytest.mark.parametrize("pooling", ["max", "average", "antialiased"])
+def test_encoder_pooling_is_a_model_config_field(pooling):
+    """``encoder_pooling`` reaches the encoder (train's ``model_overrides`` and checkpoints carry it);
+    the default is the paper's max pool, and a wrong name is refused with the choices."""
+    tiny = dict(image_size=32, encoder_fields=1, latent_fields=1, num_blocks=1, projection_points=4,
+                projection_hidden=4, decoder_hidden_vectors=4, decoder_hidden_tensors=1)
+    model = build_model("emlp", "small", encoder_pooling=pooling, **tiny)
+    assert model.encoder.pooling == pooling == model.config.encoder_pooling
+    assert build_model("emlp", "small", **tiny).encoder.pooling == "max"
+    with pytest.raises(ValueError, match="must be one of"):
+        build_model("emlp", "small", encoder_pooling="median", **tiny)

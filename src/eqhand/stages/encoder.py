@@ -194,7 +194,7 @@ class Encoder(enn.EquivariantModule):
     def from_config(cls, config: EqHandConfig) -> "Encoder":
         """The encoder of :class:`eqhand.sizes.EqHandConfig` ``config`` (its sizes alone)."""
         return cls(config.encoder_fields, config.latent_fields, num_blocks=config.num_blocks,
-                   kernel_size=config.kernel_size, order=config.order)
+                   kernel_size=config.kernel_size, order=config.order, pooling=config.encoder_pooling)
 
     def _apply(self, fn, recurse: bool = True):
         # .to(dtype / device), .double(), .cuda(): then put the exact bases back and, in eval mode,
