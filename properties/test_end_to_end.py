@@ -302,3 +302,66 @@ def test_negative_control_c4_only_stage_fails_on_the_real_data_path(shallow_emlp
     quarter = [e for e in r.elements if abs(math.degrees(e.radians) % 90) < 1e-6 or abs(math.degrees(e.radians) % 90 - 90) < 1e-6]
     assert len(quarter) == 4 and all(e.status == "passed" for e in quarter), eqcheck.format_result(r)
     assert sum(e.status == "failed" for e in r.elements) == 4, eqcheck.format_result(r)
+
+
+#: A trained EMLP (the ``cpu`` schedule's model, 64 px; provenance in properties/data/README.md):
+#: trained, its vectors carry the hand's orientation, so the end-to-end 45-degree error says
+#: something (untrained, it is O(1) for the correct model and its mutants alike; E2E_SIZE's note).
+#: Measured on hands 0-5 (float32 and float64 alike): 0.092 0.211 0.402 0.264 0.073 0.142, mean
+#: 0.197; the demo's trained MLP 1.29-1.82 (mean 1.56) and GNN 1.38-1.92 (mean 1.61) on the same
+#: hands; the same schedule with the paper's max pools 0.11-0.44 (mean 0.26).
+TRAINED = "properties/data/emlp-cpu-trained.pt"
+TRAINED_SIZE = 64
+HANDS = range(6)
+
+
+@pytest.fixture(scope="module")
+def trained_emlp():
+    from pathlib import Path
+
+    from eqhand.inference import model_from_checkpoint
+
+    path = Path(__file__).resolve().parent / "data" / Path(TRAINED).name
+    return model_from_checkpoint(path)[0].eval()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64], ids=["float32", "float64"])
+def test_trained_model_every_c8_element_on_rendered_hands(trained_emlp, hand_scene, dtype):
+    """The trained model end to end at all eight C8 elements on six rendered hands (no
+    interpolation anywhere): the quarter turns at rounding, the odd multiples of 45 degrees within
+    the labelled FALLBACK bound for gross breakage (one size: the model was trained at 64 px, so
+    no refinement ladder; eqcheck.refinement.FALLBACK_BOUND)."""
+    from eqcheck.inputs import check_rendered
+    from eqcheck.refinement import FALLBACK_BOUND
+
+    model = copy.deepcopy(trained_emlp).to(dtype)
+    odd = []
+    for index in HANDS:
+        render = hand_scene(TRAINED_SIZE, index)
+        r = check_rendered(model, lambda g: render(g).to(dtype), LAW.points, list(range(8)), group=C8,
+                           rtol=FALLBACK_BOUND, dtype=dtype, record=index == 0, model="EMLP (trained)",
+                           stage="end to end",
+                           name=f"trained EMLP: rendered hand -> mesh, all C8 ({dtype}; 45 degrees: FALLBACK bound {FALLBACK_BOUND})")
+        assert r.status == "passed", eqcheck.format_result(r)
+        odd.append(_odd_error(r))
+    print(f"trained EMLP end to end at 45 degrees ({dtype}, {TRAINED_SIZE} px, hands {list(HANDS)}): "
+          + " ".join(f"{e:.3f}" for e in odd) + f"; mean {sum(odd) / len(odd):.3f}")
+
+
+@pytest.mark.parametrize("mutant", ["x5", "reversed"])
+def test_negative_control_trained_fibre_mutants_fail_end_to_end(trained_emlp, hand_scene, mutant):
+    """The same check on the trained model with its encoder's fibres permuted (x5: exact at the
+    quarter turns, wrong at 45 degrees; reversed: a reflection) fails on every hand. The pair-swap
+    mutant is killed at the encoder (properties/test_encoder.py), not here: trained, its end-to-end
+    45-degree error (0.25-0.55 on these hands, mean 0.38) overlaps the correct model's (0.07-0.40,
+    mean 0.20). Measured: x5 1.05-2.16, reversed 1.34-1.57."""
+    from eqcheck.inputs import check_rendered
+    from eqcheck.refinement import FALLBACK_BOUND
+
+    perm = {"x5": [(5 * j) % 8 for j in range(8)], "reversed": [0, 7, 6, 5, 4, 3, 2, 1]}[mutant]
+    broken = _fibre_mutant(trained_emlp, perm)
+    for index in HANDS:
+        render = hand_scene(TRAINED_SIZE, index)
+        r = check_rendered(broken, lambda g: render(g).float(), LAW.points, [1, 3, 5, 7], group=C8,
+                           rtol=FALLBACK_BOUND, record=False)
+        assert r.status == "failed", (index, eqcheck.format_result(r))

@@ -78,6 +78,7 @@ _EXPORTS: dict[str, str] = {
     "AngularMoment": "eqcheck.inputs",
     "check_rendered": "eqcheck.inputs",
     "refinement_verdict": "eqcheck.refinement",
+    "check_refined": "eqcheck.refinement",
     "ImageReflection": "eqcheck.actions",
     "VoxelRotation": "eqcheck.actions",
     "Positions": "eqcheck.actions",

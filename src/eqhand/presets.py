@@ -127,8 +127,12 @@ SCHEDULES: dict[str, dict[str, Any]] = {
                      lr_gamma=0.5, image_size=64, laplacian_from_epoch=0, val_every=5),
         # Learning rates chosen from short sweeps on the synthetic data (64 px): the EMLP sits on
         # a plateau (output near 0) for several epochs at 1e-3 and leaves it quickly at 1e-2; the
-        # baselines did not improve on 1e-3 with 3e-3 or 3e-4.
-        "per_model": {"emlp": {"lr": 1e-2}},
+        # baselines did not improve on 1e-3 with 3e-3 or 3e-4. The EMLP's encoder downsamples by
+        # 2x2 averages here, not the paper's max pools (issue 9, docs/TRAINING.md): trained the
+        # same way, seeds 0 and 1, fixed MPVPE 29.49 / 28.74 mm against 34.98 / 36.21 with max
+        # pooling, all-45-degree 29.23 / 30.32 against 35.76 / 35.85, and a 45-degree
+        # equivariance error that keeps falling with refinement (slope 2.4-2.6 against 1.2-1.3).
+        "per_model": {"emlp": {"lr": 1e-2, "model_overrides": {"encoder_pooling": "average"}}},
     },
 }
 
@@ -153,6 +157,12 @@ def get_preset(name: str, model: str = "emlp", **overrides: Any) -> TrainConfig:
 
 
 def apply_overrides(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
-    """A copy of ``cfg`` with ``overrides`` (field name -> value; ``None`` values are skipped)."""
-    new = replace_fields(cfg, {k: v for k, v in overrides.items() if v is not None}, what="training")
+    """A copy of ``cfg`` with ``overrides`` (field name -> value; ``None`` values are skipped).
+
+    ``model_overrides`` merges into the schedule's (a user's ``{"vectors": 16}`` keeps the
+    schedule's ``encoder_pooling``); give a key explicitly to change it."""
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    if isinstance(overrides.get("model_overrides"), dict):
+        overrides["model_overrides"] = {**cfg.model_overrides, **overrides["model_overrides"]}
+    new = replace_fields(cfg, overrides, what="training")
     return new.validate()

@@ -132,6 +132,14 @@ def test_presets():
         get_preset("cpu", "emlp", learning_rate=1)
     with pytest.raises(ValueError, match="batch_size must be > 0"):
         get_preset("cpu", "emlp", batch_size=0)
+    # the paper's max pools in the paper preset; the cpu schedule's EMLP averages (issue 9), and a
+    # user's model_overrides merge into the schedule's instead of dropping them
+    assert paper.model_overrides == {} and get_preset("cpu", "mlp").model_overrides == {}
+    assert get_preset("cpu", "emlp").model_overrides == {"encoder_pooling": "average"}
+    assert get_preset("cpu", "emlp", model_overrides={"vectors": 16}).model_overrides == {
+        "encoder_pooling": "average", "vectors": 16}
+    assert get_preset("cpu", "emlp", model_overrides={"encoder_pooling": "max"}).model_overrides == {
+        "encoder_pooling": "max"}
 
 
 def test_laplacian_warmup(tmp_path):
