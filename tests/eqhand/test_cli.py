@@ -5,6 +5,7 @@ training_standins (fast); the code paths from argv to files are the real ones.
 """
 
 import json
+import os
 
 import pytest
 import torch
@@ -264,3 +265,17 @@ def test_the_py3nj_warning_is_silenced_and_only_it():
     if "py3nj" not in err["plain"]:
         pytest.skip("py3nj is installed here: escnn does not warn")
     assert "py3nj" not in err["quiet"] and "another warning stays" in err["quiet"]
+
+
+def test_applications_let_idle_openmp_threads_sleep_unless_told_otherwise():
+    """``eqhand.apps`` sets OMP_WAIT_POLICY=PASSIVE before torch loads OpenMP; a user's value wins."""
+    import subprocess
+    import sys
+
+    code = "import os, eqhand.apps, sys; assert 'torch' not in sys.modules; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "PASSIVE"
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "OMP_WAIT_POLICY": "ACTIVE"},
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "ACTIVE"
