@@ -44,9 +44,12 @@ def block_factor(stored: int, size: int, what: str = "the stored image size") ->
 
 
 def block_sums(array: np.ndarray, size: int) -> np.ndarray:
-    """The int64 sums over the ``k x k`` blocks of ``array (H, W, ...)``, ``k = H / size``."""
+    """The int64 sums over the ``k x k`` blocks of ``array (H, W, ...)``, ``k = H / size``.
+
+    Summed with an int64 accumulator, never an int64 copy of the whole array (8x the bytes of a
+    uint8 image: 1.5 GB for an 8000 px photo)."""
     k = block_factor(array.shape[0], size)
-    return array.reshape(size, k, size, k, *array.shape[2:]).astype(np.int64).sum(axis=(1, 3))
+    return array.reshape(size, k, size, k, *array.shape[2:]).sum(axis=(1, 3), dtype=np.int64)
 
 
 def block_average_uint8(pixels: np.ndarray, size: int) -> np.ndarray:

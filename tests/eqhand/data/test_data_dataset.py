@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 import torch
 
@@ -99,3 +100,22 @@ def test_block_average_commutes_with_quarter_turns_exactly():
     x = torch.from_numpy(pixels.transpose(2, 0, 1).astype(np.float32) / 255)[None]
     turned = resize_images(torch.rot90(x, 1, dims=(-2, -1)), 4)
     assert torch.allclose(turned, torch.rot90(resize_images(x, 4), 1, dims=(-2, -1)), rtol=0, atol=1e-6)
+
+
+def test_block_sums_need_no_int64_copy_of_the_image():
+    """Exact integer block sums of a large 8-bit image, bit for bit, in O(output) extra memory (an
+    int64 copy of the input would be 8x its bytes: most of the 8000 px predict peak before)."""
+    import tracemalloc
+
+    from eqhand.data.resize import block_sums
+
+    a = np.random.default_rng(0).integers(0, 256, (1024, 1024, 3), dtype=np.uint8)
+    ref = a.reshape(64, 16, 64, 16, 3).astype(np.int64).sum(axis=(1, 3))
+    tracemalloc.start()
+    try:
+        out = block_sums(a, 64)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert out.dtype == np.int64 and np.array_equal(out, ref)
+    assert peak < a.nbytes, f"block_sums allocated {peak} bytes for a {a.nbytes}-byte image"
