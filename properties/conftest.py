@@ -65,30 +65,12 @@ def shallow_emlp():
 
 def render_hand(size: int, *, seed: int = 0, index: int = 0, supersample: int = 2):
     """``render(g) -> (1, 3, size, size)`` float64: eqhand's procedural hand drawn at the rotated
-    pose (mesh, lights and background turned by ``Rz(-theta)`` about the optical axis, then
-    rasterised), so ``render(g)`` is ``g . render(e)`` exactly at every angle: nothing is
-    interpolated. ``g = None`` is the identity."""
-    import math
+    pose (:func:`eqhand.data.rendered_turns.turning_hand`: mesh, lights and background turned by
+    ``Rz(-theta)`` about the optical axis, then rasterised), so ``render(g)`` is ``g . render(e)``
+    exactly at every angle: nothing is interpolated. ``g = None`` is the identity."""
+    from eqhand.data.rendered_turns import turning_hand
 
-    import numpy as np
-
-    from eqhand.data.synthetic import SynthConfig, sample_rng, upright_scene
-    from eqhand.render import render
-
-    cfg = SynthConfig(size=size, supersample=supersample)
-    scene = upright_scene(sample_rng(seed, "val", index), cfg).scene
-    cam = cfg.camera()
-    cache: dict = {}
-
-    def draw(g):
-        deg = 0.0 if g is None else round(math.degrees(g.radians), 9)  # 90.0, not 89.99999999999999
-        key = deg % 360.0
-        if key not in cache:
-            img = render(scene.rotated(deg), cam, supersample=supersample).image
-            cache[key] = torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1)))[None]
-        return cache[key].clone()
-
-    return draw
+    return turning_hand(size, index=index, seed=seed, supersample=supersample)
 
 
 @pytest.fixture(scope="session")

@@ -113,6 +113,59 @@ def _equivariance_checks(runs: dict[str, Any], data_dir: Path) -> list[dict[str,
     return checks
 
 
+#: Hands and angles of the demo's exact-input checks and curves (validation hands 0-2, 64 px).
+RENDERED_HANDS = (0, 1, 2)
+CURVE_ANGLES = tuple(range(0, 361, 15))
+
+
+def _rendered_hand_checks(runs: dict[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Each trained model on validation hands drawn at every angle (exact inputs: nothing interpolated).
+
+    Returns ``(checks, curves)``: per model one C8 check on hand 0 (quarter turns at rounding, the
+    odd multiples of 45 degrees under eqcheck's labelled fallback bound: the EMLP is expected to
+    pass, the baselines to fail), and the error-versus-angle curve (0-360 degrees in 15-degree
+    steps, mean over :data:`RENDERED_HANDS`) that shows a C8 model apart from the others.
+    """
+    import torch
+
+    from eqcheck.actions import ImageToMesh
+    from eqcheck.groups import C
+    from eqcheck.inputs import check_rendered
+    from eqcheck.refinement import FALLBACK_BOUND
+
+    from eqhand.data.rendered_turns import rz_camera, turning_hand
+    from eqhand.inference import model_from_checkpoint
+
+    checks, curves = [], []
+    law = ImageToMesh(C(8))
+    for r in runs.values():
+        model, ck = model_from_checkpoint(Path(r["run_dir"]) / "latest.pt", device="cpu")
+        size = int(ck["train_config"]["image_size"])
+        hands = [turning_hand(size, index=i) for i in RENDERED_HANDS]
+        res = check_rendered(model, lambda g: hands[0](g).float(), law.points, list(range(8)), group=C(8),
+                             rtol=FALLBACK_BOUND, record=False, model=r["label"], stage="end to end",
+                             name=f"{r['label']} trained: hand rendered at each C8 angle -> mesh "
+                                  f"(exact inputs; 45 degrees: fallback bound {FALLBACK_BOUND})")
+        d = res.to_json()
+        d["test"] = "eqhand.apps.demo"
+        d["expected"] = "passed" if r["model"] == "emlp" else "failed"
+        checks.append(d)
+        errs = []
+        with torch.no_grad():
+            base = [model(h(0).float()) for h in hands]
+            for a in CURVE_ANGLES:
+                e = [float((model(h(a).float()) - b @ rz_camera(a, torch.float32).T).norm() / b.norm())
+                     for h, b in zip(hands, base)]
+                errs.append(sum(e) / len(e))
+        curves.append({"name": "trained model error vs angle", "model": r["label"], "stage": "end to end",
+                       "dtype": "float32", "angles_deg": list(CURVE_ANGLES), "rel_error": errs, "test": "eqhand.apps.demo",
+                       "inputs": f"validation hands {list(RENDERED_HANDS)} rendered at each angle (exact by "
+                                 f"construction, {size} px), mean over hands; trained models"})
+        _log(f"{r['label']}: rendered hands, C8: {d.get('status')}; error at 45 degrees "
+             f"{errs[CURVE_ANGLES.index(45)]:.3f}, at 90 degrees {errs[CURVE_ANGLES.index(90)]:.2g}")
+    return checks, curves
+
+
 def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]:
     """For each model: its mesh over a validation image rotated by 90 degrees, next to the truth."""
     import torch
@@ -147,7 +200,8 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
     return out
 
 
-def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[dict]) -> dict:
+def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[dict],
+                   curves: list[dict] | None = None) -> dict:
     results: dict[str, Any] = {}
     if path.is_file():
         try:
@@ -159,6 +213,7 @@ def _merge_results(path: Path, training: dict, checks: list[dict], meshes: list[
     results["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     results["checks"] = [c for c in results.get("checks", []) if c.get("test") != "eqhand.apps.demo"] + checks
     results["meshes"] = meshes
+    results["curves"] = [c for c in results.get("curves", []) if c.get("test") != "eqhand.apps.demo"] + list(curves or [])
     results["training"] = training
     return results
 
@@ -292,6 +347,8 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     _log("3/4 equivariance checks and mesh pictures")
     t2 = time.perf_counter()
     checks = _equivariance_checks(result["runs"], data_dir)
+    rendered, curves = _rendered_hand_checks(result["runs"])
+    checks += rendered
     try:
         meshes = _mesh_pictures(result["runs"], data_dir)
     except Exception as exc:  # noqa: BLE001 - a picture must not sink the demo's tables
@@ -308,7 +365,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
     tables = {k: {m: {c: row[c] for c in shown[k] if c in row} for m, row in t.items()}
               for k, t in result["tables"].items()}
     training = {"preset": "cpu", "dataset": f"synthetic ({data_dir})", "tables": tables, "curves": result["curves"]}
-    results = _merge_results(out / "results.json", training, checks, meshes)
+    results = _merge_results(out / "results.json", training, checks, meshes, curves)
     write_json(results, out / "results.json")
     from eqcheck.report import render  # jinja2 and matplotlib: only when the report is drawn
 
