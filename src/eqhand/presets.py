@@ -129,8 +129,8 @@ SCHEDULES: dict[str, dict[str, Any]] = {
         # a plateau (output near 0) for several epochs at 1e-3 and leaves it quickly at 1e-2; the
         # baselines did not improve on 1e-3 with 3e-3 or 3e-4. The EMLP's encoder downsamples by
         # 2x2 averages here, not the paper's max pools (issue 9, docs/TRAINING.md): trained the
-        # same way, seeds 0 and 1, fixed MPVPE 29.49 / 28.74 mm against 34.98 / 36.21 with max
-        # pooling, all-45-degree 29.23 / 30.32 against 35.76 / 35.85, and a 45-degree
+        # same way, seeds 0 and 1, final fixed MPVPE 31.11 / 29.62 mm against 34.98 / 36.64 with
+        # max pooling, all-45-degree 30.40 / 31.22 against 35.76 / 36.25, and a 45-degree
         # equivariance error that keeps falling with refinement (slope 2.4-2.6 against 1.2-1.3).
         "per_model": {"emlp": {"lr": 1e-2, "model_overrides": {"encoder_pooling": "average"}}},
     },
