@@ -264,8 +264,11 @@ def test_synth_streams_a_billion_tasks_and_ctrl_c_says_how_to_resume(tmp_path):
     import signal
 
     out = tmp_path / "huge"
+    # PYTHONFAULTHANDLER: if the child ever hangs after Ctrl-C, SIGABRT makes it print every
+    # thread's stack, and the failure below shows where (seen once in a full run, never alone)
     proc = subprocess.Popen([EQHAND, "data", "synth", "--out", str(out), "--n-train", "1000000000", "--n-val", "1",
-                             "--size", "16", "--workers", "1", "--no-progress"], stderr=subprocess.PIPE, text=True)
+                             "--size", "16", "--workers", "1", "--no-progress"], stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONFAULTHANDLER="1"))
     try:
         deadline = time.time() + 120
         while time.time() < deadline and not (out / "train" / "00002.npz").exists():
@@ -275,6 +278,11 @@ def test_synth_streams_a_billion_tasks_and_ctrl_c_says_how_to_resume(tmp_path):
         assert rss_kb < 600_000, f"synth of 10^9 hands holds {rss_kb / 1024:.0f} MB"
     finally:
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)
+            _, err = proc.communicate(timeout=60)
+            pytest.fail(f"eqhand data synth did not exit within 60 s of Ctrl-C; its stacks:\n{err[-6000:]}")
     assert proc.returncode == 130
     assert "rerun the same command to resume" in err and "--resume" not in err
