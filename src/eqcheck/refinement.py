@@ -213,7 +213,13 @@ def check_refined(
     notes = []
     for j, e_fine in enumerate(finest.elements):
         per_level = [runs[i].elements[j] for i in order]
-        if e_fine.exact:
+        broken = next((x for x in per_level if x.status == "error" or x.rel_norm is None
+                       or not math.isfinite(x.rel_norm)), None)
+        if broken is not None:  # the module raised or gave NaN at some level: no ladder to judge
+            e = dataclasses.replace(broken)
+            e.status = "error"
+            e.reason = f"at one level of the ladder: {broken.reason or 'no error figure could be measured'}"
+        elif e_fine.exact:
             worst = max(per_level, key=lambda e: e.ratio if e.ratio is not None else float("inf"))
             e = dataclasses.replace(worst)
             e.status = "failed" if any(x.status != "passed" for x in per_level) else "passed"
@@ -236,7 +242,8 @@ def check_refined(
             notes.append(f"{e.label}: slope {v.slope:.2f}" + (f", floor {v.floor:.3g}" if v.floor is not None else ""))
         res.elements.append(e)
         res.group_elements.append(finest.group_elements[j])
-    res.status = "failed" if any(e.status == "failed" for e in res.elements) else "passed"
+    statuses = {e.status for e in res.elements}
+    res.status = "error" if "error" in statuses else "failed" if "failed" in statuses else "passed"
     ladder_txt = ", ".join(f"{s} ({h:.3g})" for s, h in zip(steps, levels))
     res.reason = f"refinement ladder {ladder_txt}" + (f"; off the grid {'; '.join(notes)}" if notes else "")
     if record:

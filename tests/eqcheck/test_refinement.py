@@ -137,3 +137,18 @@ def test_check_refined_bad_arguments(kwargs, match):
     args.update(kwargs)
     with pytest.raises(InvalidArgument, match=match):
         check_refined(_moment, args["scene"], PointsRotation(G), [1], args["ladder"], group=G, record=False)
+
+
+def test_check_refined_reports_a_module_that_fails_at_one_level_as_an_error():
+    from eqcheck import C, PointsRotation
+
+    G = C(8)
+
+    def fails_when_large(x):
+        if x.shape[-1] > 32:
+            raise RuntimeError("out of memory at 64 px")
+        return _moment(x)
+
+    r = check_refined(fails_when_large, BandLimitedField(1, 2.0), PointsRotation(G), [1, 2], [32, 64], group=G,
+                      record=False)
+    assert r.status == "error" and all(e.status == "error" and "out of memory" in e.reason for e in r.elements)

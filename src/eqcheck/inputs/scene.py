@@ -37,6 +37,8 @@ from eqcheck.check import measure_error
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
 from eqcheck.result import CheckResult, ElementError
+from eqcheck.runtime import exception_text
+from eqcheck.trees import named_parts, nonfinite
 from eqcheck.summaries import angular_moment, expected_moment
 from eqcheck.tolerance import Tolerance, dtype_name, tolerance_for
 
@@ -129,9 +131,18 @@ def check_rendered(
     def call(x: Any) -> Any:
         return _tensor(fn(x))
 
-    with torch.no_grad():
-        x0 = render(None)
-        y0 = view(call(x0))
+    def failure(x: Any) -> tuple[Any, str]:
+        """``(view(f(x)), "")``, or ``(None, why)`` when ``f`` raises or returns NaN / Inf."""
+        try:
+            with torch.no_grad():
+                y = call(x)
+        except Exception as exc:  # noqa: BLE001 - the module's failure is the check's result
+            return None, f"the module raised {exception_text(exc)}"
+        bad = nonfinite(named_parts(y))
+        return (None, f"the output is not finite: {bad}") if bad else (view(y), "")
+
+    x0 = render(None)
+    y0, why0 = failure(x0)
     dname = dtype_name(dtype if dtype is not None else _tensor(x0).dtype)
     out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
     res = CheckResult(
@@ -149,8 +160,13 @@ def check_rendered(
             tol = Tolerance(atol=0.0, rtol=1.0 if measure_only else float(rtol), metric="norm", why=how + (
                 "measured only, no bound (rtol='measure')" if measure_only else
                 f"bound rtol={rtol:g} on the model's own discretisation error (caller's figure)"))
+        a, why = (None, why0) if why0 else failure(render(g))
+        if why:  # status "error", the run goes on (as check_equivariance)
+            res.elements.append(ElementError(label=g.label, radians=g.radians, exact=exact, status="error",
+                                             tolerance=tol, reason=why))
+            res.group_elements.append(g)
+            continue
         with torch.no_grad():
-            a = view(call(render(g)))
             b = act(g, y0)
         figs = measure_error(a, b, dname, tol)
         passed = figs.pop("passed")
@@ -160,7 +176,8 @@ def check_rendered(
             e.reason = "off the grid, measured only (rtol='measure'): the figures are recorded, not judged"
         res.elements.append(e)
         res.group_elements.append(g)
-    res.status = "failed" if any(e.status == "failed" for e in res.elements) else "passed"
+    statuses = {e.status for e in res.elements}
+    res.status = "error" if "error" in statuses else "failed" if "failed" in statuses else "passed"
     if measure_only and off:
         res.reason = f"{len(off)} off-grid element(s) measured only, not judged (rtol='measure')"
     if record:

@@ -92,3 +92,22 @@ def test_output_round_trip_reports_the_harness_share():
     assert output_round_trip(fa, G.element(index=2), y) < 1e-12
     assert output_round_trip(fa, G.element(index=1), y) > 0.05  # white noise: interpolation loses much
     assert math.isfinite(output_round_trip(fa, G.element(index=3), y))
+
+
+def test_a_raising_or_nan_module_is_an_error_with_the_reason_not_a_traceback():
+    field = BandLimitedField(1, 2.0, seed=0)
+
+    def boom(x):
+        raise RuntimeError("boom")
+
+    def nan(x):
+        return torch.full((x.shape[0], 1, 3), float("nan"), dtype=x.dtype)
+
+    r = check_rendered(boom, lambda g: field.render(g, 16), PointsRotation(G), [1, 2], rtol=0.5, record=False)
+    assert r.status == "error" and all(e.status == "error" and "RuntimeError: boom" in e.reason for e in r.elements)
+    n = check_rendered(nan, lambda g: field.render(g, 16), PointsRotation(G), [1, 2], rtol=0.5, record=False)
+    assert n.status == "error" and all("not finite" in e.reason and "3 NaN" in e.reason for e in n.elements)
+    # negative control: the same call on a finite, rotating output is judged, not an error
+    ok = check_rendered(lambda x: torch.zeros(x.shape[0], 1, 3, dtype=x.dtype), lambda g: field.render(g, 16),
+                        PointsRotation(G), [1, 2], rtol=0.5, record=False)
+    assert ok.status == "passed", ok
