@@ -264,11 +264,14 @@ def test_synth_streams_a_billion_tasks_and_ctrl_c_says_how_to_resume(tmp_path):
     import signal
 
     out = tmp_path / "huge"
-    # PYTHONFAULTHANDLER: if the child ever hangs after Ctrl-C, SIGABRT makes it print every
-    # thread's stack, and the failure below shows where (seen once in a full run, never alone)
+    # The child gets SIGINT's default disposition: a test session started in the background (``cmd &``
+    # in a non-interactive shell, as CI may) inherits SIGINT *ignored*, Python then installs no
+    # KeyboardInterrupt handler, and Ctrl-C would be a no-op (the child kept generating: seen, with
+    # the stacks that PYTHONFAULTHANDLER + SIGABRT print below).
     proc = subprocess.Popen([EQHAND, "data", "synth", "--out", str(out), "--n-train", "1000000000", "--n-val", "1",
                              "--size", "16", "--workers", "1", "--no-progress"], stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONFAULTHANDLER="1"))
+                            env=dict(os.environ, PYTHONFAULTHANDLER="1"),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 120
         while time.time() < deadline and not (out / "train" / "00002.npz").exists():
