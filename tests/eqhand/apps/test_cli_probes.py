@@ -264,14 +264,19 @@ def test_synth_streams_a_billion_tasks_and_ctrl_c_says_how_to_resume(tmp_path):
     import signal
 
     out = tmp_path / "huge"
-    # The child gets SIGINT's default disposition: a test session started in the background (``cmd &``
-    # in a non-interactive shell, as CI may) inherits SIGINT *ignored*, Python then installs no
-    # KeyboardInterrupt handler, and Ctrl-C would be a no-op (the child kept generating: seen, with
-    # the stacks that PYTHONFAULTHANDLER + SIGABRT print below).
-    proc = subprocess.Popen([EQHAND, "data", "synth", "--out", str(out), "--n-train", "1000000000", "--n-val", "1",
-                             "--size", "16", "--workers", "1", "--no-progress"], stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONFAULTHANDLER="1"),
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # The child must get SIGINT's default disposition: a test session started in the background
+    # (``cmd &`` in a non-interactive shell, as CI may) inherits SIGINT *ignored*, the child would
+    # inherit that, Python then installs no KeyboardInterrupt handler, and Ctrl-C is a no-op (the
+    # child kept generating: seen, with the stacks PYTHONFAULTHANDLER + SIGABRT print below). A
+    # handled signal is reset to the default by exec, an ignored one is not: so install a handler
+    # in this process while the child starts (no preexec_fn: it forks, which JAX warns about).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([EQHAND, "data", "synth", "--out", str(out), "--n-train", "1000000000", "--n-val",
+                                 "1", "--size", "16", "--workers", "1", "--no-progress"], stderr=subprocess.PIPE,
+                                text=True, env=dict(os.environ, PYTHONFAULTHANDLER="1"))
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         deadline = time.time() + 120
         while time.time() < deadline and not (out / "train" / "00002.npz").exists():
