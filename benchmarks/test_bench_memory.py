@@ -30,6 +30,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _peak_rss_mb() -> float:
+    """This process's peak resident set (MB): ``VmHWM`` of /proc/self/status, the high-water mark of
+    its own address space. Not ``ru_maxrss``: Linux carries that across ``exec`` from the process
+    that spawned it, so a child of a large pytest process (a whole ``make bench``: 1.4 GB) reports
+    its parent's peak (measured: 1379.4 MB for both the 4000 px and the 256 px child)."""
+    try:
+        status = Path("/proc/self/status").read_text()
+        return int(next(line.split()[1] for line in status.splitlines() if line.startswith("VmHWM:"))) / 1024
+    except (OSError, StopIteration, ValueError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def _predict_child(side: int) -> dict:
     sys.path.insert(0, str(ROOT / "tests" / "eqhand"))
     import numpy as np
@@ -49,15 +61,15 @@ def _predict_child(side: int) -> dict:
     tile = rng.integers(0, 256, (500, 500, 3), dtype=np.uint8)
     Image.fromarray(np.tile(tile, (side // 500 + 1, side // 500 + 1, 1))[:side, :side]).save(tmp / "photo.png",
                                                                                            compress_level=1)
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    base = _peak_rss_mb()
     t0 = time.perf_counter()
     rec = predict_files(ckpt, [tmp / "photo.png"], tmp / "out", formats=["ply"], model_fn=model_fn,
                         topology_hash=TOPOLOGY_HASH, faces=faces(), log=lambda s: None)
     seconds = time.perf_counter() - t0
     with Image.open(rec[0]["overlay"]) as ov:
         overlay_px = max(ov.size)
-    return {"side": side, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "rss_before_mb": base / 1024, "seconds": seconds, "overlay_px": overlay_px,
+    return {"side": side, "peak_rss_mb": _peak_rss_mb(),
+            "rss_before_mb": base, "seconds": seconds, "overlay_px": overlay_px,
             "overlay_bytes": os.path.getsize(rec[0]["overlay"])}
 
 
