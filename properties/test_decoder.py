@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import pytest
 import torch
-from hypothesis import example, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import SO3, PointsRotation
-from eqcheck.strategies import generic_elements, special_examples
+from eqcheck.strategies import generic_elements, with_special_examples
 
 pytestmark = pytest.mark.equivariance
 
@@ -25,14 +25,8 @@ def decoder(emlp_model):
     return emlp_model.decoder
 
 
-def _with_special_examples(test):
-    """The identity and the axis quarter turns as explicit examples; hypothesis draws generic ones."""
-    for g in special_examples(G):
-        test = example(g=g, seed=0)(test)
-    return test
 
-
-@_with_special_examples
+@with_special_examples(G, seed=0)
 @given(g=generic_elements(G), seed=st.integers(0, 2**16))
 def test_decoder_commutes_with_so3(decoder, g, seed):
     """Every example draws a Haar-random rotation (away from the axis quarter turns, which a

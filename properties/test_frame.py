@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import pytest
 import torch
-from hypothesis import example, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import SO3, RepAction
-from eqcheck.strategies import generic_elements, special_examples
+from eqcheck.strategies import generic_elements, with_special_examples
 
 pytestmark = pytest.mark.equivariance
 
@@ -32,13 +32,8 @@ def actions(frame):
     return RepAction(frame.in_rep, shape=(n, 3)), RepAction(frame.out_rep, shape=(n, 3))
 
 
-def _with_special_examples(test):
-    for g in special_examples(G):
-        test = example(g=g, seed=0)(test)
-    return test
 
-
-@_with_special_examples
+@with_special_examples(G, seed=0)
 @given(g=generic_elements(G), seed=st.integers(0, 2**16))
 def test_frame_commutes_with_so3(frame, g, seed):
     x = torch.randn(2, frame.num_points, 3, generator=torch.Generator().manual_seed(seed))

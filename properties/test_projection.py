@@ -11,12 +11,12 @@ import copy
 
 import pytest
 import torch
-from hypothesis import example, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import SO2, PointsRotation, RepAction
-from eqcheck.strategies import generic_elements, special_examples
+from eqcheck.strategies import generic_elements, with_special_examples
 
 pytestmark = pytest.mark.equivariance
 
@@ -32,13 +32,8 @@ def actions(p):
     return RepAction(p.in_rep, shape=(p.in_vectors, 2)), PointsRotation(G)
 
 
-def _with_special_examples(test):
-    for g in special_examples(G):
-        test = example(g=g, seed=0, batch=1)(test)
-    return test
 
-
-@_with_special_examples
+@with_special_examples(G, seed=0, batch=1)
 @given(g=generic_elements(G), seed=st.integers(0, 2**16), batch=st.integers(1, 3))
 def test_projection_commutes_with_so2(projection, g, seed, batch):
     """Generic angles in every example (a component-wise defect commutes with the quarter turns);

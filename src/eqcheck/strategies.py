@@ -29,7 +29,7 @@ from eqcheck.errors import InvalidArgument, check_positive_int, check_type
 from eqcheck.group_strategies import group_elements
 from eqcheck.groups import CyclicGroup, Element, Group, SO2Group, SO3Group
 
-__all__ = ["elements", "generic_elements", "special_examples", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
+__all__ = ["elements", "generic_elements", "special_examples", "with_special_examples", "exact_elements", "images", "point_clouds", "field_tensors", "DEFAULT_SIZES"]
 
 # Image sizes: odd ones keep the rotation centre on a pixel, even ones on a pixel corner.
 DEFAULT_SIZES = (5, 8, 9, 16, 17)
@@ -121,6 +121,26 @@ def special_examples(group: Group) -> list[Element]:
     """The special elements of ``group`` (identity first), for ``@example`` decorators."""
     check_type(group, Group, "group")
     return list(group.special_elements()) if hasattr(group, "special_elements") else [group.identity()]
+
+
+def with_special_examples(group: Group, name: str = "g", **fixed: Any):
+    """A decorator: one ``@example(**{name: g}, **fixed)`` per special element of ``group``
+    (:func:`special_examples`), stacked on a ``@given`` test that draws generic elements::
+
+        @with_special_examples(SO3(), seed=0)
+        @given(g=generic_elements(SO3()), seed=st.integers(0, 2**16))
+        def test_commutes(g, seed): ...
+    """
+    from hypothesis import example
+
+    specials = special_examples(group)
+
+    def decorate(test: Any) -> Any:
+        for g in specials:
+            test = example(**{name: g}, **fixed)(test)
+        return test
+
+    return decorate
 
 
 def exact_elements(action: Action) -> SearchStrategy[Element]:

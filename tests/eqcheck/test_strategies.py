@@ -137,3 +137,25 @@ def test_generic_elements_are_generic_in_every_example_even_derandomised(G):
     assert S.special_examples(G)[0].is_identity
     with pytest.raises(Exception, match="finite group"):
         S.generic_elements(C(8))
+
+
+def test_with_special_examples_runs_every_special_element_then_the_drawn_ones():
+    from hypothesis import given, settings
+
+    from eqcheck.groups import SO3
+    import eqcheck.strategies as S
+
+    G = SO3()
+    seen = []
+
+    @settings(max_examples=5, database=None)
+    @S.with_special_examples(G, seed=7)
+    @given(g=S.generic_elements(G), seed=st.integers(0, 3))
+    def probe(g, seed):
+        seen.append((g, seed))
+
+    probe()
+    specials = S.special_examples(G)
+    assert sorted(g.label for g, _ in seen[:len(specials)]) == sorted(g.label for g in specials)  # explicit examples first
+    assert all(s == 7 for _, s in seen[:len(specials)])
+    assert len(seen) > len(specials) and all(S._generic(G, g) for g, _ in seen[len(specials):])
