@@ -20,6 +20,7 @@ import eqcheck
 from eqcheck import C, SO2, ImageToMesh
 from eqcheck.collect import record_entry
 from eqcheck.strategies import exact_elements
+from eqhand.data.rotated import rz_camera
 
 pytestmark = pytest.mark.equivariance
 
@@ -42,12 +43,6 @@ LAW = ImageToMesh(C8)
 #: exactly at all eight C8 elements, which together give the end-to-end law at 45 degrees to the
 #: encoder's accuracy.
 E2E_SIZE = 128
-
-
-def rz_camera(theta: float, dtype=torch.float32) -> torch.Tensor:
-    """The camera-frame matrix of the image rotation by theta: Rz(-theta)."""
-    c, s = math.cos(-theta), math.sin(-theta)
-    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype)
 
 
 @given(g=exact_elements(LAW.image), seed=st.integers(0, 2**16))
@@ -109,7 +104,7 @@ def test_error_versus_angle_emlp_against_baselines(emlp_model, baselines, hand_s
             errs = []
             for a in angles:
                 lhs = model(render(so2.element(degrees=a)).float())
-                rhs = base @ rz_camera(math.radians(a)).T
+                rhs = base @ rz_camera(a).T
                 errs.append(float((lhs - rhs).norm() / rhs.norm()))
             curves[name] = errs
             record_entry("curves", {"name": "whole model error vs angle", "model": name, "stage": "end to end",
@@ -178,7 +173,7 @@ def test_lie_derivative_of_each_model_is_a_converged_derivative(emlp_model, base
     x = smooth_images(1, 32, seed=15).double()
 
     def rho_out(t):
-        return rz_camera(t, dtype=torch.float64)
+        return rz_camera(math.degrees(t), dtype=torch.float64)
 
     for name, model in {"EMLP": emlp_model, **baselines}.items():
         with torch.no_grad():

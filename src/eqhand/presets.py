@@ -20,6 +20,7 @@ training took about 260 s (EMLP), 104 s (MLP) and 127 s (GNN).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
@@ -150,7 +151,7 @@ def get_preset(name: str, model: str = "emlp", **overrides: Any) -> TrainConfig:
     if name not in SCHEDULES:
         raise unknown_name("training preset", name, preset_names(),
                            "a training preset is a schedule; model sizes (eqhand.sizes) are set with model_preset")
-    p = SCHEDULES[name]
+    p = copy.deepcopy(SCHEDULES[name])  # a config never shares a dict (model_overrides) with the table
     d: dict[str, Any] = {**p["base"], **p["per_model"].get(model, {}), "model": model, "preset": name}
     cfg = TrainConfig.from_dict(d)
     return apply_overrides(cfg, overrides)

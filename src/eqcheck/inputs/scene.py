@@ -38,9 +38,9 @@ from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
 from eqcheck.result import CheckResult, ElementError
 from eqcheck.runtime import exception_text
-from eqcheck.trees import named_parts, nonfinite
 from eqcheck.summaries import angular_moment, expected_moment
 from eqcheck.tolerance import Tolerance, dtype_name, tolerance_for
+from eqcheck.trees import named_parts, nonfinite
 
 __all__ = ["AngularMoment", "check_rendered", "output_round_trip"]
 
@@ -131,7 +131,7 @@ def check_rendered(
     def call(x: Any) -> Any:
         return _tensor(fn(x))
 
-    def failure(x: Any) -> tuple[Any, str]:
+    def outcome(x: Any) -> tuple[Any, str]:
         """``(view(f(x)), "")``, or ``(None, why)`` when ``f`` raises or returns NaN / Inf."""
         try:
             with torch.no_grad():
@@ -142,7 +142,7 @@ def check_rendered(
         return (None, f"the output is not finite: {bad}") if bad else (view(y), "")
 
     x0 = render(None)
-    y0, why0 = failure(x0)
+    y0, why0 = outcome(x0)
     dname = dtype_name(dtype if dtype is not None else _tensor(x0).dtype)
     out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
     res = CheckResult(
@@ -160,7 +160,7 @@ def check_rendered(
             tol = Tolerance(atol=0.0, rtol=1.0 if measure_only else float(rtol), metric="norm", why=how + (
                 "measured only, no bound (rtol='measure')" if measure_only else
                 f"bound rtol={rtol:g} on the model's own discretisation error (caller's figure)"))
-        a, why = (None, why0) if why0 else failure(render(g))
+        a, why = (None, why0) if why0 else outcome(render(g))
         if why:  # status "error", the run goes on (as check_equivariance)
             res.elements.append(ElementError(label=g.label, radians=g.radians, exact=exact, status="error",
                                              tolerance=tol, reason=why))

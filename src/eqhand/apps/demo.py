@@ -133,7 +133,8 @@ def _rendered_hand_checks(runs: dict[str, Any]) -> tuple[list[dict[str, Any]], l
     from eqcheck.inputs import check_rendered
     from eqcheck.refinement import FALLBACK_BOUND
 
-    from eqhand.data.rendered_turns import rz_camera, turning_hand
+    from eqhand.data.rendered_turns import turning_hand
+    from eqhand.data.rotated import rz_camera
     from eqhand.inference import model_from_checkpoint
 
     checks, curves = [], []

@@ -10,7 +10,7 @@ rasterised. Nothing is interpolated, so
 
 exactly at the multiples of 90 degrees (pixel permutations) and as the continuous scene's own
 rotation at every other angle. For an equivariant hand-mesh model ``M`` the identity to check is
-``M(render(theta)) = M(render(0)) Rz(-theta)^T``; the residual at 45 degrees is the model's own
+``M(render(theta)) = M(render(0)) Rz(-theta)^T`` (:func:`eqhand.data.rotated.rz_camera`); the residual at 45 degrees is the model's own
 discretisation error, with no harness error on either side. ``theta`` is in degrees, or an
 eqcheck group element (``.radians``); ``None`` is 0. Renders are cached per angle.
 """
@@ -26,14 +26,7 @@ import torch
 from eqhand.data.synthetic import SynthConfig, sample_rng, upright_scene
 from eqhand.render import render
 
-__all__ = ["turning_hand", "rz_camera"]
-
-
-def rz_camera(theta_deg: float, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """The camera-frame matrix of the image turned counter-clockwise by ``theta_deg``: ``Rz(-theta)``."""
-    t = -math.radians(theta_deg)
-    c, s = math.cos(t), math.sin(t)
-    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype)
+__all__ = ["turning_hand"]
 
 
 def turning_hand(size: int, *, index: int = 0, seed: int = 0, split: str = "val",
