@@ -15,32 +15,35 @@ The names below are re-exported from their modules and imported on first use, so
 """
 
 import importlib as _importlib
+import importlib.abc
+import importlib.machinery
+import sys as _sys
 
 __version__ = "0.1.0"
 
 # name -> the module that defines it
 _EXPORTS: dict[str, str] = {
     # measuring, asserting, formatting
-    "check_equivariance": "eqcheck.check",
-    "assert_equivariant": "eqcheck.check",
-    "format_result": "eqcheck.check",
-    "CheckSettings": "eqcheck.settings",
-    "trace_equivariance": "eqcheck.blame",
-    "lie_derivative": "eqcheck.lie",
-    "lie_derivative_layers": "eqcheck.lie",
-    "compare_precision": "eqcheck.precision",
+    "check_equivariance": "eqcheck.check.api",
+    "assert_equivariant": "eqcheck.check.api",
+    "format_result": "eqcheck.check.api",
+    "CheckSettings": "eqcheck.check.settings",
+    "trace_equivariance": "eqcheck.diagnose.blame",
+    "lie_derivative": "eqcheck.diagnose.lie",
+    "lie_derivative_layers": "eqcheck.diagnose.lie",
+    "compare_precision": "eqcheck.check.precision",
     # results and tolerances
-    "CheckResult": "eqcheck.result",
-    "ElementError": "eqcheck.result",
-    "Precision": "eqcheck.result",
-    "TraceResult": "eqcheck.result",
-    "LayerError": "eqcheck.result",
-    "LieResult": "eqcheck.result",
-    "Tolerance": "eqcheck.tolerance",
-    "tolerance_for": "eqcheck.tolerance",
-    "machine_epsilon": "eqcheck.tolerance",
-    "recording": "eqcheck.collect",
-    "record": "eqcheck.collect",
+    "CheckResult": "eqcheck.results.checks",
+    "ElementError": "eqcheck.results.checks",
+    "Precision": "eqcheck.results.checks",
+    "TraceResult": "eqcheck.results.checks",
+    "LayerError": "eqcheck.results.checks",
+    "LieResult": "eqcheck.results.checks",
+    "Tolerance": "eqcheck.check.tolerance",
+    "tolerance_for": "eqcheck.check.tolerance",
+    "machine_epsilon": "eqcheck.check.tolerance",
+    "recording": "eqcheck.results.recorder",
+    "record": "eqcheck.results.recorder",
     # groups, representations, actions
     "C": "eqcheck.groups",
     "SO2": "eqcheck.groups",
@@ -77,8 +80,8 @@ _EXPORTS: dict[str, str] = {
     "BandLimitedField": "eqcheck.inputs",
     "AngularMoment": "eqcheck.inputs",
     "check_rendered": "eqcheck.inputs",
-    "refinement_verdict": "eqcheck.refinement",
-    "check_refined": "eqcheck.refinement",
+    "refinement_verdict": "eqcheck.inputs.refinement",
+    "check_refined": "eqcheck.inputs.refinement",
     "ImageReflection": "eqcheck.actions",
     "VoxelRotation": "eqcheck.actions",
     "Positions": "eqcheck.actions",
@@ -97,6 +100,50 @@ _EXPORTS: dict[str, str] = {
 }
 
 __all__ = list(_EXPORTS)
+
+#: Round two's flat module paths, kept as aliases of their new rooms (docs/ARCHITECTURE.md):
+#: ``import eqcheck.refinement`` gives the module ``eqcheck.inputs.refinement`` itself.
+_MOVED: dict[str, str] = {
+    "eqcheck.loop": "eqcheck.check.run",
+    "eqcheck.formatting": "eqcheck.check.message",
+    "eqcheck.settings": "eqcheck.check.settings",
+    "eqcheck.declarations": "eqcheck.check.declarations",
+    "eqcheck.elements": "eqcheck.check.elements",
+    "eqcheck.measure": "eqcheck.check.measure",
+    "eqcheck.precision": "eqcheck.check.precision",
+    "eqcheck.tolerance": "eqcheck.check.tolerance",
+    "eqcheck.result": "eqcheck.results.checks",
+    "eqcheck.layer_result": "eqcheck.results.layers",
+    "eqcheck.collect": "eqcheck.results.recorder",
+    "eqcheck.jsonnum": "eqcheck.results.jsonnum",
+    "eqcheck.blame": "eqcheck.diagnose.blame",
+    "eqcheck.lie": "eqcheck.diagnose.lie",
+    "eqcheck.summaries": "eqcheck.inputs.summaries",
+    "eqcheck.refinement": "eqcheck.inputs.refinement",
+    "eqcheck.group_strategies": "eqcheck.strategies.groups",
+    "eqcheck.runtime": "eqcheck.util.runtime",
+    "eqcheck.trees": "eqcheck.util.trees",
+    "eqcheck.atomic": "eqcheck.util.atomic",
+}
+
+
+class _MovedModules(_importlib.abc.MetaPathFinder, _importlib.abc.Loader):
+    """Resolves an old path of :data:`_MOVED` to the very module object of its new room."""
+
+    def find_spec(self, name, path=None, target=None):  # noqa: D102
+        if name not in _MOVED:
+            return None
+        return _importlib.machinery.ModuleSpec(name, self)
+
+    def create_module(self, spec):  # noqa: D102
+        return _importlib.import_module(_MOVED[spec.name])
+
+    def exec_module(self, module):  # noqa: D102  (the new room already ran)
+        return None
+
+
+if not any(isinstance(f, _MovedModules) for f in _sys.meta_path):
+    _sys.meta_path.append(_MovedModules())
 
 
 def __getattr__(name: str) -> object:

@@ -5,7 +5,7 @@ Registers the ``equivariance`` marker and the hypothesis profiles:
 * ``EQCHECK_PROFILE=fast`` (default): few examples, for ``make verify``;
 * ``EQCHECK_PROFILE=thorough``: many examples, for nightly runs.
 
-Records every check: each test runs inside :func:`eqcheck.collect.recording` labelled with its node
+Records every check: each test runs inside :func:`eqcheck.results.recorder.recording` labelled with its node
 id (tests marked ``eqcheck_no_record`` excepted), so every :class:`~eqcheck.CheckResult`, :class:`~eqcheck.TraceResult` and
 :class:`~eqcheck.LieResult` made during the test (setup and teardown included) is kept. At the end
 of the session, when anything was recorded, ``<report dir>/results.json`` is written atomically
@@ -44,7 +44,7 @@ from typing import Any
 
 import pytest
 
-from eqcheck import collect
+from eqcheck.results import recorder as collect
 
 _STATE = pytest.StashKey["_EqcheckState"]()
 _MUTATION = pytest.StashKey[Any]()

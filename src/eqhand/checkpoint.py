@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eqcheck.atomic import atomic_open, atomic_write_text, temp_file
+from eqcheck.util.atomic import atomic_open, atomic_write_text, temp_file
 from eqhand.errors import EqhandError
 
 __all__ = [
@@ -81,7 +81,7 @@ def _jsonable(value: Any, what: str) -> Any:
 
 
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save(obj, path)`` atomically and fsynced (:mod:`eqcheck.atomic`): never a half-written file."""
+    """``torch.save(obj, path)`` atomically and fsynced (:mod:`eqcheck.util.atomic`): never a half-written file."""
     with atomic_open(path, "wb", fsync=True) as fh:
         torch.save(obj, fh)
     return Path(path)

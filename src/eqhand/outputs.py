@@ -15,7 +15,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from eqcheck.atomic import atomic_write_text, temp_file
+from eqcheck.util.atomic import atomic_write_text, temp_file
 from eqhand.errors import OutputError, OutputExistsError
 
 __all__ = ["OutputFolder", "recorded"]

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from eqcheck.atomic import atomic_open, atomic_write_text
+from eqcheck.util.atomic import atomic_open, atomic_write_text
 
 __all__ = ["LOG_NAME", "PLOT_NAME", "read_log", "write_log", "plot_curves"]
 

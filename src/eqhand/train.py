@@ -37,7 +37,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
-from eqcheck.atomic import atomic_write_bytes
+from eqcheck.util.atomic import atomic_write_bytes
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
 from eqhand.errors import EqhandError, OutputExistsError, UsageError
 from eqhand.outputs import OutputFolder

@@ -13,9 +13,10 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "eqcheck"
 
 #: The rooms, lowest first (as in .importlinter).
 LAYERS = [
-    ["trees"], ["runtime"], ["jsonnum", "tolerance"], ["layer_result"], ["result"],
-    ["declarations", "elements", "measure"], ["settings"], ["loop"], ["formatting", "precision"],
-    ["check"], ["blame", "lie"],
+    ["util/trees"], ["util/runtime"], ["results/jsonnum", "results/tolerance"], ["results/layers"],
+    ["results/checks"], ["check/tolerance"], ["check/declarations", "check/elements", "check/measure"],
+    ["check/settings"], ["check/run"], ["check/message", "check/precision"], ["check/api"],
+    ["diagnose/blame", "diagnose/lie"],
 ]
 ROOMS = [m for layer in LAYERS for m in layer]
 
@@ -33,7 +34,7 @@ def _imports(name: str) -> list[tuple[str, list[str]]]:
     return out
 
 
-@pytest.mark.parametrize("name", ROOMS + ["actions/structured", "collect"])
+@pytest.mark.parametrize("name", ROOMS + ["actions/structured", "results/recorder"])
 def test_each_room_is_small_and_says_what_it_exports(name):
     text = (SRC / f"{name}.py").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 450
@@ -44,4 +45,21 @@ def test_each_room_is_small_and_says_what_it_exports(name):
 def test_rooms_import_no_private_names(name):
     for module, names in _imports(name):
         private = [n for n in names if n.startswith("_")]
-        assert not private, f"eqcheck.{name} imports private names {private} from {module}"
+        assert not private, f"eqcheck.{name.replace('/', '.')} imports private names {private} from {module}"
+
+
+def test_the_root_holds_only_the_front_doors():
+    """A newcomer finds "the check" and "the result" by folder name (docs/ARCHITECTURE.md)."""
+    modules = sorted(p.stem for p in SRC.glob("*.py"))
+    assert modules == ["__init__", "cli", "errors", "plugin"]
+    rooms = sorted(p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").exists())
+    assert {"check", "results", "diagnose", "inputs", "strategies", "util"} <= set(rooms)
+
+
+@pytest.mark.parametrize("old", sorted(__import__("eqcheck")._MOVED))
+def test_round_two_paths_are_the_new_rooms_themselves(old):
+    import importlib
+
+    import eqcheck
+
+    assert importlib.import_module(old) is importlib.import_module(eqcheck._MOVED[old])

@@ -80,7 +80,7 @@ def test_conflicting_flags_are_a_usage_error(pytester):
 
 
 def test_inner_sessions_do_not_leak_their_defaults(pytester):
-    from eqcheck import collect
+    from eqcheck.results import recorder as collect
 
     before = (collect.get_default("seed"), collect.get_default("dtype"))
     pytester.makepyfile(test_plain="def test_nothing():\n    assert True\n")

@@ -34,7 +34,7 @@ import torch
 from eqcheck.actions.base import Action
 from eqcheck.errors import InvalidArgument, ShapeMismatch, check_type
 from eqcheck.groups import Element
-from eqcheck.trees import fields_of, rebuild
+from eqcheck.util.trees import fields_of, rebuild
 
 __all__ = ["Structured"]
 

@@ -19,9 +19,9 @@ carries no harness error on the input side. ``S`` is the comparison on the outpu
   would add (``||g^-1 . (g . y) - y|| / ||y||``).
 
 Tolerances: at elements that act exactly on the pixel grid (multiples of 90 degrees) the rounding
-tolerance of :mod:`eqcheck.tolerance`; at the others the model's own discretisation error remains
+tolerance of :mod:`eqcheck.check.tolerance`; at the others the model's own discretisation error remains
 and the bound is the caller's ``rtol`` (required; pick it from a refinement ladder,
-:mod:`eqcheck.refinement`, or the measured figures of a correct model), never a silent default.
+:mod:`eqcheck.inputs.refinement`, or the measured figures of a correct model), never a silent default.
 """
 
 from __future__ import annotations
@@ -31,22 +31,22 @@ from typing import Any
 
 import torch
 
-from eqcheck import collect
+from eqcheck.results import recorder as collect
 from eqcheck.actions.image import quarter_turns
-from eqcheck.check import measure_error
+from eqcheck.check.measure import measure_error
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
-from eqcheck.result import CheckResult, ElementError
-from eqcheck.runtime import exception_text
-from eqcheck.summaries import angular_moment, expected_moment
-from eqcheck.tolerance import Tolerance, dtype_name, tolerance_for
-from eqcheck.trees import named_parts, nonfinite
+from eqcheck.results.checks import CheckResult, ElementError
+from eqcheck.util.runtime import exception_text
+from eqcheck.inputs.summaries import angular_moment, expected_moment
+from eqcheck.check.tolerance import Tolerance, dtype_name, tolerance_for
+from eqcheck.util.trees import named_parts, nonfinite
 
 __all__ = ["AngularMoment", "check_rendered", "output_round_trip"]
 
 
 class AngularMoment:
-    """The output summary ``M_m`` of :mod:`eqcheck.summaries` for a field with fibre action ``fibre``.
+    """The output summary ``M_m`` of :mod:`eqcheck.inputs.summaries` for a field with fibre action ``fibre``.
 
     ``fibre``: a :class:`~eqcheck.actions.FieldTypeAction` (its :meth:`fibre_matrix` gives
     ``rho(g)``). Calling it on ``(B, C, n, n)`` gives the moments as a real ``(B, C, 2)`` tensor;
@@ -117,7 +117,7 @@ def check_rendered(
         raise InvalidArgument(
             f"{', '.join(g.label for g in off)} are not pixel permutations: the model's own discretisation "
             f"error remains even on a rendered input, so pass rtol= (from a refinement ladder, "
-            f"eqcheck.refinement, or a correct model's measured figure)"
+            f"eqcheck.inputs.refinement, or a correct model's measured figure)"
         )
     if summary is None:
         bad = [g.label for g in els if not out_action.is_exact(g)]

@@ -26,7 +26,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from eqcheck.atomic import atomic_write_text
+from eqcheck.util.atomic import atomic_write_text
 
 __all__ = ["SCHEMA", "STATUSES", "load_record", "save_record", "write_json_atomic", "score_table", "format_score"]
 

@@ -155,7 +155,7 @@ def run_mutation(
     t_start = time.perf_counter()
     record = {"schema": "eqcheck.mutants/1", "baselines": {}, "runs": []} if fresh else load_record(out)
     try:
-        from eqcheck.collect import environment
+        from eqcheck.results.recorder import environment
 
         record["environment"] = environment(cwd=cwd)
     except Exception as e:  # noqa: BLE001 - the score does not depend on the environment block

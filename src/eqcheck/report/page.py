@@ -20,7 +20,7 @@ from typing import Any
 
 import jinja2
 
-from eqcheck.atomic import atomic_write_bytes as _atomic_write_bytes
+from eqcheck.util.atomic import atomic_write_bytes as _atomic_write_bytes
 from eqcheck.report import figures as F
 from eqcheck.report import sections as S
 from eqcheck.report.paper import METRIC_LABELS, PAPER_TABLES

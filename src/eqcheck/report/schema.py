@@ -38,7 +38,7 @@ SCHEMA_ID = "eqcheck.results/1"
 #: Check statuses, from best to worst (the summary colours a cell by its worst status).
 STATUSES = ("passed", "untested", "failed", "error")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-#: Strict JSON cannot hold NaN or infinities: writers spell them as these strings (eqcheck.result).
+#: Strict JSON cannot hold NaN or infinities: writers spell them as these strings (eqcheck.results.checks).
 NONFINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 
 _HOW_TO_FIX = (

@@ -131,7 +131,7 @@ def _rendered_hand_checks(runs: dict[str, Any]) -> tuple[list[dict[str, Any]], l
     from eqcheck.actions import ImageToMesh
     from eqcheck.groups import C
     from eqcheck.inputs import check_rendered
-    from eqcheck.refinement import FALLBACK_BOUND
+    from eqcheck.inputs.refinement import FALLBACK_BOUND
 
     from eqhand.data.rendered_turns import turning_hand
     from eqhand.data.rotated import rz_camera

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eqcheck.atomic import atomic_open, atomic_write_bytes, atomic_write_text
+from eqcheck.util.atomic import atomic_open, atomic_write_bytes, atomic_write_text
 from eqhand.hand.handedness import HAND_NAMES, predict_hand
 from eqhand.hand.skeleton import BONES, JOINT_NAMES
 from eqhand.joints import regressor_for_checkpoint

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eqcheck import atomic
+from eqcheck.util import atomic
 
 __all__ = ["atomic_write_bytes", "atomic_write_json", "png_bytes", "npz_bytes", "sha256", "file_sha256",
            "ManifestWriter"]
@@ -26,7 +26,7 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, durable: bool = False) -> None:
-    """Write ``data`` to ``path`` atomically (:func:`eqcheck.atomic.atomic_write_bytes`).
+    """Write ``data`` to ``path`` atomically (:func:`eqcheck.util.atomic.atomic_write_bytes`).
 
     ``durable`` also fsyncs the file before the rename (used for the manifests). Samples skip it:
     an interrupted process cannot leave a partial file under the final name either way, and after

@@ -40,7 +40,7 @@ import numpy as np
 import scipy.linalg
 from emlp.reps import Scalar, V
 
-from eqcheck.atomic import atomic_open
+from eqcheck.util.atomic import atomic_open
 
 __all__ = [
     "BASIS_FORMAT",

@@ -28,7 +28,7 @@ from typing import Any
 
 import torch
 
-from eqcheck.declarations import first_declared
+from eqcheck.check.declarations import first_declared
 from eqcheck.groups import Element
 from eqcheck.representations import Representation
 from eqhand.errors import UsageError
@@ -79,7 +79,7 @@ def same_on(a: Representation, b: Representation, g: Element, atol: float = 1e-1
 
 def declared(stage: Any, side: str) -> Any:
     """A stage's declaration on ``side`` (``"in"`` or ``"out"``): its ``{side}_rep`` or escnn
-    ``{side}_type``, read as eqcheck reads it (:func:`eqcheck.declarations.first_declared`)."""
+    ``{side}_type``, read as eqcheck reads it (:func:`eqcheck.check.declarations.first_declared`)."""
     return first_declared(stage, (f"{side}_rep", f"{side}_type"))
 
 

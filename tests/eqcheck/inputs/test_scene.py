@@ -11,7 +11,7 @@ import torch
 from eqcheck import C, FieldTypeAction, ImageRotation, PointsRotation
 from eqcheck.errors import InvalidArgument
 from eqcheck.inputs import AngularMoment, BandLimitedField, check_rendered, output_round_trip
-from eqcheck.summaries import angular_moment, expected_moment, moment_weights
+from eqcheck.inputs.summaries import angular_moment, expected_moment, moment_weights
 
 G = C(8)
 

@@ -1,0 +1,126 @@
+"""Measuring one comparison: ``a = f(rho_in(g) x)`` against ``b = rho_out(g) f(x)``.
+
+Per tensor leaf (field) of the output, with the difference taken in float64:
+
+* ``abs_max = max_i |a_i - b_i|``, ``abs_mean = mean_i |a_i - b_i|``;
+* ``rel_max = max_i |a_i - b_i| / max_i |b_i|`` (the worst entry against the field's scale:
+  dividing entry by entry would blow up near zero), ``rel_mean = mean|a-b| / mean|b|``,
+  ``rel_norm = ||a - b||_2 / ||b||_2``;
+* ``ratio``: the judged error (``abs_max`` for the tolerance metric ``"max"``, ``||a-b||`` for
+  ``"norm"``) over :meth:`Tolerance.bound <eqcheck.check.tolerance.Tolerance.bound>` of the field's
+  scale. The element passes when every field's ratio is at most 1.
+
+Every figure is relative to the field's own scale, so scaling an output (or one field of a
+structured output) by ``c`` leaves the figures, and the verdict, unchanged. **Zero rule:** a field
+whose reference ``b`` is exactly zero has no scale: it agrees (ratio 0) only if ``a`` is exactly
+zero too, else its relative error is infinite. When *every* field is exactly zero on both sides
+(:func:`all_zero`) a comparison measured nothing, and a check made only of such must not pass.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+
+from eqcheck.errors import EqcheckError
+from eqcheck.results.layers import FieldError
+from eqcheck.check.tolerance import Tolerance, machine_epsilon
+from eqcheck.util.trees import named_parts, parts
+
+__all__ = ["measure_error", "all_zero", "round_trip", "ratio_of"]
+
+
+def ratio_of(num: float, den: float) -> float:
+    """``num / den`` with ``0 / 0 = 0`` (exact agreement) and ``x / 0 = inf`` for ``x > 0``."""
+    return 0.0 if num == 0 else (num / den if den > 0 else math.inf)
+
+
+def _field(ta: torch.Tensor, tb: torch.Tensor, tolerance: Tolerance) -> tuple[dict[str, float], FieldError, torch.Tensor]:
+    da, db = ta.detach().to(torch.float64), tb.detach().to(torch.float64)
+    d = (da - db).abs()
+    n = d.numel()
+    abs_max, abs_mean = float(d.max()), float(d.mean())
+    bb = db.abs()
+    scale_max, scale_mean = float(bb.max()), float(bb.mean())
+    norm_d, norm_b = float(torch.linalg.vector_norm(d)), float(torch.linalg.vector_norm(db))
+    err, scale = (abs_max, scale_max) if tolerance.metric == "max" else (norm_d, norm_b)
+    figs = dict(abs_max=abs_max, abs_mean=abs_mean, rel_max=ratio_of(abs_max, scale_max),
+                rel_mean=ratio_of(abs_mean, scale_mean), rel_norm=ratio_of(norm_d, norm_b),
+                ratio=ratio_of(err, tolerance.bound(scale, n)))
+    zero = scale_max == 0 and abs_max == 0
+    field = FieldError(abs_max=abs_max, rel_max=figs["rel_max"], rel_norm=figs["rel_norm"], ratio=figs["ratio"],
+                       status="passed" if figs["ratio"] <= 1.0 else "failed",
+                       reason="exactly zero on both sides: nothing measured" if zero else "")
+    return figs, field, d
+
+
+def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> dict[str, Any]:
+    """Compare ``a = f(g.x)`` with ``b = g.f(x)`` (tensors, or trees of tensors of equal shapes:
+    tuples, dicts, named tuples, dataclasses).
+
+    Returns ``abs_max, abs_mean, rel_max, rel_mean, rel_norm, eps_units, ratio, worst_index,
+    passed`` (definitions in :class:`~eqcheck.results.checks.ElementError`; for a tree, the maxima over
+    its fields, each measured against its own scale), and ``fields`` (``{path: FieldError}``, None
+    for a single tensor) and ``worst_field`` (the path of ``worst_index``'s field): every key is a
+    field of :class:`~eqcheck.results.checks.ElementError`, except ``passed``. Fields with no entries are skipped (the check
+    refuses empty outputs before measuring). Raises :class:`~eqcheck.errors.EqcheckError` when the
+    trees or shapes differ.
+    """
+    pa, pb = named_parts(a), named_parts(b)
+    if [p for p, _ in pa] != [p for p, _ in pb]:
+        raise EqcheckError(
+            f"the output has fields {[p for p, _ in pa] or 'none'} on the transformed input but "
+            f"{[p for p, _ in pb] or 'none'} on x: f changed the structure of its output"
+        )
+    figs: dict[str, Any] = dict(abs_max=0.0, abs_mean=0.0, rel_max=0.0, rel_mean=0.0, rel_norm=0.0, ratio=0.0)
+    structured = len(pa) > 1 or (len(pa) == 1 and pa[0][0] != "")
+    fields: dict[str, FieldError] = {}
+    worst_index: list[int] | None = None
+    worst_field: str | None = None
+    worst_ratio = -1.0
+    for i, ((path, ta), (_, tb)) in enumerate(zip(pa, pb)):
+        if ta.shape != tb.shape:
+            where = f"[{path!r}]" if structured else ""
+            raise EqcheckError(
+                f"f changed shape: f(g.x){where} has shape {tuple(ta.shape)} but g.f(x){where} has shape "
+                f"{tuple(tb.shape)}"
+            )
+        if ta.numel() == 0:
+            continue
+        one, field, d = _field(ta, tb, tolerance)
+        idx = [int(j) for j in torch.unravel_index(torch.argmax(d), d.shape)]
+        field.worst_index = idx
+        fields[path] = field
+        for k, v in one.items():
+            figs[k] = max(figs[k], v)
+        if one["ratio"] > worst_ratio:
+            worst_ratio = one["ratio"]
+            worst_index = ([i] if len(pa) > 1 else []) + idx
+            worst_field = path if structured else None
+    figs["eps_units"] = figs["rel_max"] / machine_epsilon(dtype)
+    figs["worst_index"] = worst_index
+    figs["passed"] = figs["ratio"] <= 1.0
+    figs["fields"] = fields if structured else None
+    figs["worst_field"] = worst_field
+    return figs
+
+
+def all_zero(a: Any, b: Any) -> bool:
+    """True when every entry of ``a`` and ``b`` (trees with at least one entry) is exactly zero."""
+    leaves = [t for _, t in named_parts(a) + named_parts(b) if t.numel()]
+    return bool(leaves) and all(not bool(t.detach().ne(0).any()) for t in leaves)
+
+
+def round_trip(action: Any, g: Any, z: Any, gz: Any) -> float:
+    """``||g^-1.(g.z) - z|| / ||z||`` (max over tensor leaves): the action's own interpolation
+    loss on the data ``z`` (``gz = action(g, z)``), a floor no correct network can beat."""
+    back = parts(action(g.inverse(), gz))
+    worst = 0.0
+    for t, ref in zip(back, parts(action.mask(z))):
+        dd, r = t.detach().to(torch.float64), ref.detach().to(torch.float64)
+        den = float(torch.linalg.vector_norm(r))
+        if den > 0:
+            worst = max(worst, float(torch.linalg.vector_norm(dd - r)) / den)
+    return worst

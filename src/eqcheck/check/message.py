@@ -1,0 +1,119 @@
+"""Formatting a check for people: :func:`format_result` and :func:`hint`.
+
+The message says which identity was checked, the worst element, its output index (and field,
+for structured outputs), its error against the tolerance and the reason for that tolerance, exact
+and approximate elements separately, each field of a structured output, the float64 verdict when
+computed, and a hint on what to do next.
+"""
+
+from __future__ import annotations
+
+import math
+
+from eqcheck.results.checks import CheckResult, ElementError
+
+__all__ = ["format_result", "hint"]
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return "n/a"
+    if v == 0:
+        return "0"
+    return f"{v:.3g}"
+
+
+def _element_line(e: ElementError) -> str:
+    if e.status == "error":
+        return f"    {e.label:<24} ERROR  {e.reason}"
+    return (
+        f"    {e.label:<24} {e.status:<6} rel_max {_fmt(e.rel_max)} ({_fmt(e.eps_units)} eps), "
+        f"rel_norm {_fmt(e.rel_norm)}, abs_max {_fmt(e.abs_max)}, {_fmt(e.ratio)}x allowed"
+    )
+
+
+def format_result(result: CheckResult, max_elements: int = 12) -> str:
+    """A readable, actionable account of ``result``: the worst element, its output index, its error
+    against the tolerance and the reason for that tolerance, exact and approximate elements
+    separately, the float64 verdict when computed, and a hint on what to do."""
+    lines = [
+        f"equivariance check {result.name!r}: {result.status.upper()}",
+        f"  identity checked: f(rho_in(g) x) == rho_out(g) f(x); group {result.group}, "
+        f"in {result.in_action}, out {result.out_action}, {result.dtype}, mode {result.mode}",
+    ]
+    if result.reason:
+        lines.append(f"  reason: {result.reason}")
+    w = result.worst
+    if w is not None and w.status != "error" and w.tolerance is not None:
+        judged = "rel_max" if w.tolerance.metric == "max" else "rel_norm"
+        lines.append(
+            f"  worst: {w.label} ({'exact' if w.exact else 'approximate'} element) at output index "
+            f"{w.worst_index}: {judged} {_fmt(w.measure)} = {_fmt(w.ratio)}x what the tolerance allows "
+            f"(abs_max {_fmt(w.abs_max)}, {_fmt(w.eps_units)} eps)"
+        )
+        if w.worst_field is not None:
+            lines[-1] += f", field {w.worst_field!r}"
+        lines.append(f"  tolerance: {w.tolerance.why}")
+    for exact in (True, False):
+        els = [e for e in result.elements if e.exact == exact]
+        if not els:
+            continue
+        bad = sum(1 for e in els if e.status != "passed")
+        lines.append(f"  {'exact' if exact else 'approximate'} elements: {len(els)}, {bad} not passed")
+        shown = sorted(els, key=lambda e: -(e.ratio or 0) if e.status != "error" else -math.inf)
+        for e in shown[:max_elements]:
+            lines.append(_element_line(e))
+        if len(els) > max_elements:
+            lines.append(f"    ... {len(els) - max_elements} more")
+    lines.extend(_field_lines(result))
+    p = result.precision
+    if p is not None:
+        lines.append(
+            f"  float32 vs float64: {_fmt(p.float32_rel)} vs {_fmt(p.float64_rel)} (ratio {_fmt(p.ratio)}): "
+            f"verdict {p.verdict}" + (f" [{p.basis}]" if p.basis else "") + (f"; {p.reason}" if p.reason else "")
+        )
+    text = hint(result)
+    if text:
+        lines.append(f"  hint: {text}")
+    return "\n".join(lines)
+
+
+def hint(result: CheckResult) -> str:
+    """What to do next about a result that did not pass ("" for a pass)."""
+    if result.status == "passed":
+        return ""
+    if result.group_elements:
+        ident = [e for g, e in zip(result.group_elements, result.elements) if g.is_identity]
+    else:  # read back from JSON
+        ident = [e for e in result.elements if e.radians == 0.0 and e.exact]
+    if any(e.status == "failed" for e in ident):
+        return ("it fails even at the identity: f is not deterministic (dropout? batch statistics?) "
+                "or an action is not the identity at the identity element")
+    ex = result.exact_elements
+    ap = result.approximate_elements
+    if ex and all(e.passed for e in ex) and any(not e.passed for e in ap):
+        return ("only approximate (interpolated) elements fail: this may be the interpolation of the "
+                "action, not the model; check the float64 verdict, or set approx_rtol to your "
+                "network's known interpolation floor")
+    p = result.precision
+    if p is not None and p.verdict == "rounding":
+        return "the error shrinks in float64: it is rounding; loosen rtol for this dtype"
+    if p is not None and p.verdict == "structural":
+        return "the error does not shrink in float64: a layer breaks equivariance; run trace_equivariance to find it"
+    if result.status == "failed":
+        return "run trace_equivariance(model, x, g) to find the first layer that breaks"
+    return ""
+
+
+def _field_lines(result: CheckResult) -> list[str]:
+    summary = result.field_summary()
+    if not summary:
+        return []
+    lines = [f"  fields (each against its own scale, worst over {len(result.elements)} elements):"]
+    for name, s in summary.items():
+        status = "passed" if s["failed"] == 0 else f"{s['failed']} of {s['count']} elements not passed"
+        lines.append(
+            f"    {name:<22} {status}: rel_max {_fmt(s['rel_max'])}, rel_norm {_fmt(s['rel_norm'])}, "
+            f"abs_max {_fmt(s['abs_max'])}, {_fmt(s['ratio'])}x allowed (worst at {s['worst']})"
+        )
+    return lines
