@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import C, FieldTypeAction, ImageRotation
-from eqcheck.collect import record_entry
+from eqcheck.results.recorder import record_entry
 from eqcheck.strategies import exact_elements
 
 pytestmark = pytest.mark.equivariance
@@ -127,7 +127,7 @@ def test_encoder_45_degree_error_falls_with_refinement(shallow_encoder):
     (0.2, 0.1, 0.05 cycles/px). The correct encoder's 45-degree error falls (a discretisation
     error, measured slope 1.2-1.3); a mutant's plateaus at a floor (slope ~0, floor 1.4-2)."""
     from eqcheck.inputs import BandLimitedField
-    from eqcheck.refinement import refine
+    from eqcheck.inputs.refinement import refine
 
     live = copy.deepcopy(shallow_encoder).double()
     seen: dict = {}
@@ -158,7 +158,7 @@ def test_output_interpolation_share_by_round_trip(shallow_encoder):
     for the correct encoder, and the output action's own round trip g^-1.(g.y) measured 0.14: the
     harness's interpolation, not the encoder, is nearly all of it (the moment gives 0.024)."""
     from eqcheck.inputs import output_round_trip
-    from eqcheck.summaries import relative_error
+    from eqcheck.inputs.summaries import relative_error
 
     enc = copy.deepcopy(shallow_encoder).double()
     render, g = field_render(), C8.element(index=1)
@@ -179,7 +179,7 @@ def test_encoder_error_versus_angle(shallow_encoder):
     latent ``max_g f(x)[g]``, which turns by ``e^{-i theta}``. Rounding at multiples of 90 degrees,
     the encoder's own discretisation error between."""
     from eqcheck import SO2
-    from eqcheck.summaries import angular_moment, relative_error
+    from eqcheck.inputs.summaries import angular_moment, relative_error
 
     so2 = SO2()
     enc = copy.deepcopy(shallow_encoder).double()

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 import eqcheck
 from eqcheck import C, SO2, ImageToMesh
-from eqcheck.collect import record_entry
+from eqcheck.results.recorder import record_entry
 from eqcheck.strategies import exact_elements
 from eqhand.data.rotated import rz_camera
 
@@ -325,9 +325,9 @@ def test_trained_model_every_c8_element_on_rendered_hands(trained_emlp, hand_sce
     """The trained model end to end at all eight C8 elements on six rendered hands (no
     interpolation anywhere): the quarter turns at rounding, the odd multiples of 45 degrees within
     the labelled FALLBACK bound for gross breakage (one size: the model was trained at 64 px, so
-    no refinement ladder; eqcheck.refinement.FALLBACK_BOUND)."""
+    no refinement ladder; eqcheck.inputs.refinement.FALLBACK_BOUND)."""
     from eqcheck.inputs import check_rendered
-    from eqcheck.refinement import FALLBACK_BOUND
+    from eqcheck.inputs.refinement import FALLBACK_BOUND
 
     model = copy.deepcopy(trained_emlp).to(dtype)
     odd = []
@@ -351,7 +351,7 @@ def test_negative_control_trained_fibre_mutants_fail_end_to_end(trained_emlp, ha
     45-degree error (0.25-0.55 on these hands, mean 0.38) overlaps the correct model's (0.07-0.40,
     mean 0.20). Measured: x5 1.05-2.16, reversed 1.34-1.57."""
     from eqcheck.inputs import check_rendered
-    from eqcheck.refinement import FALLBACK_BOUND
+    from eqcheck.inputs.refinement import FALLBACK_BOUND
 
     perm = {"x5": [(5 * j) % 8 for j in range(8)], "reversed": [0, 7, 6, 5, 4, 3, 2, 1]}[mutant]
     broken = _fibre_mutant(trained_emlp, perm)
