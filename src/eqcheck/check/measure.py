@@ -29,7 +29,18 @@ from eqcheck.results.layers import FieldError
 from eqcheck.check.tolerance import Tolerance, machine_epsilon
 from eqcheck.util.trees import named_parts, parts
 
-__all__ = ["measure_error", "all_zero", "round_trip", "ratio_of"]
+__all__ = ["measure_error", "all_zero", "round_trip", "ratio_of", "unravel"]
+
+
+def unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
+    """The multi-index of entry ``flat`` of a C-ordered tensor of ``shape``:
+    ``flat = sum_k idx[k] * prod(shape[k+1:])``. Integer arithmetic, not ``torch.unravel_index``,
+    which imports sympy (about 480 modules, a second on the first check)."""
+    idx: list[int] = []
+    for n in reversed(shape):
+        flat, r = divmod(flat, n)
+        idx.append(r)
+    return idx[::-1]
 
 
 def ratio_of(num: float, den: float) -> float:
@@ -90,7 +101,7 @@ def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> dict[str,
         if ta.numel() == 0:
             continue
         one, field, d = _field(ta, tb, tolerance)
-        idx = [int(j) for j in torch.unravel_index(torch.argmax(d), d.shape)]
+        idx = unravel(int(torch.argmax(d)), tuple(d.shape))
         field.worst_index = idx
         fields[path] = field
         for k, v in one.items():
