@@ -10,12 +10,19 @@ Contents (``FORMAT_VERSION`` 1)::
     model_config (JSON-able: name, preset, overrides, ...), topology_hash (the mesh's),
     train_config (JSON-able), metrics (the last epoch's), best (the best metric so far),
     model (state_dict), optimizer (state_dict), scheduler (state_dict),
-    rng (torch CPU / CUDA, numpy, python random states), extra (JSON-able)
+    rng (torch CPU / CUDA, numpy, python random states), extra (JSON-able),
+    digest (a SHA-256 of every tensor and value, :mod:`eqhand.checksum`)
 
 Writing goes to a temporary file in the same directory, is flushed and fsynced, then
 ``os.replace``d over the target: a reader sees the old file or the new one, never half of one.
 ``restore`` refuses a checkpoint whose model config or mesh topology differs from the model it is
 loaded into, and says which field differs.
+
+**Damage.** ``load_checkpoint`` verifies the checksum: a flipped byte anywhere in a tensor or a
+value is refused (:class:`CheckpointDamaged`, one line naming the file and the first damaged key),
+never loaded. A checkpoint written before the checksum existed (no ``digest`` key) still loads,
+with one notice that it cannot be checked. ``resume_checkpoint`` falls back from a damaged
+``latest.pt`` to ``best.pt`` only when that one verifies, and says so.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import json
 import os
 import pickle
 import random
+import sys
 import warnings
 import zipfile
 from collections.abc import Mapping
@@ -34,12 +42,14 @@ import numpy as np
 import torch
 
 from eqcheck.util.atomic import atomic_open, atomic_write_text, temp_file
+from eqhand.checksum import DIGEST_KEY, damaged_keys, digest_of, digest_problem
 from eqhand.errors import EqhandError
 
 __all__ = [
     "FORMAT_VERSION",
     "CheckpointError",
     "CheckpointMismatch",
+    "CheckpointDamaged",
     "temp_file",
     "atomic_torch_save",
     "rng_state",
@@ -52,6 +62,7 @@ __all__ = [
     "describe_checkpoint",
     "clean_temporaries",
     "restore",
+    "resume_checkpoint",
     "LATEST",
     "BEST",
 ]
@@ -69,6 +80,10 @@ class CheckpointMismatch(CheckpointError, ValueError):
     """A checkpoint does not fit the model (config, mesh topology or parameter shapes differ)."""
 
 
+class CheckpointDamaged(CheckpointError):
+    """A checkpoint's bytes changed after it was saved: its checksum or its zip's CRC does not match."""
+
+
 def _jsonable(value: Any, what: str) -> Any:
     """Round-trip through JSON to prove the value is JSON-able (and drop tuples for lists)."""
     try:
@@ -80,9 +95,20 @@ def _jsonable(value: Any, what: str) -> Any:
         ) from None
 
 
+def _tensor_bytes(obj: Any) -> int:
+    if isinstance(obj, torch.Tensor):
+        return obj.numel() * obj.element_size()
+    if isinstance(obj, Mapping):
+        return sum(_tensor_bytes(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return sum(_tensor_bytes(v) for v in obj)
+    return 0
+
+
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save(obj, path)`` atomically and fsynced (:mod:`eqcheck.util.atomic`): never a half-written file."""
-    with atomic_open(path, "wb", fsync=True) as fh:
+    """``torch.save(obj, path)`` atomically and fsynced (:mod:`eqcheck.util.atomic`): never a half-written
+    file; a full disk is one line naming the device, the file and about the bytes it needed."""
+    with atomic_open(path, "wb", fsync=True, size_hint=_tensor_bytes(obj) + 64 * 1024) as fh:
         torch.save(obj, fh)
     return Path(path)
 
@@ -154,7 +180,7 @@ def make_checkpoint(*, model: torch.nn.Module, model_config: Mapping[str, Any], 
             return type(sd)(cpu(v) for v in sd)
         return sd
 
-    return {
+    ckpt = {
         "format": FORMAT_VERSION,
         "eqhand_version": __version__,
         "epoch": int(epoch),
@@ -170,6 +196,8 @@ def make_checkpoint(*, model: torch.nn.Module, model_config: Mapping[str, Any], 
         "scheduler": scheduler.state_dict() if scheduler is not None else None,
         "rng": rng_state() if include_rng else None,
     }
+    ckpt[DIGEST_KEY] = digest_of(ckpt)
+    return ckpt
 
 
 def save_checkpoint(path: str | os.PathLike, **kwargs: Any) -> Path:
@@ -177,8 +205,14 @@ def save_checkpoint(path: str | os.PathLike, **kwargs: Any) -> Path:
     return atomic_torch_save(make_checkpoint(**kwargs), path)
 
 
-def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load and validate a checkpoint with ``torch.load(..., weights_only=True)``."""
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu", *,
+                    notice: Any = None) -> dict[str, Any]:
+    """Load, validate and verify a checkpoint with ``torch.load(..., weights_only=True)``.
+
+    Raises :class:`CheckpointDamaged` when its checksum (or its zip's CRC) does not match, naming
+    the first damaged key; ``notice(text)`` (default: a line on stderr, once per file) is told
+    when a checkpoint has no checksum to verify (one written before eqhand stored one).
+    """
     path = Path(path)
     if path.is_dir():
         for name in (BEST, LATEST):
@@ -191,39 +225,84 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}; pass the .pt file written by `eqhand train` "
                               f"(OUT/{LATEST} or OUT/{BEST})")
+    ckpt = _torch_load(path, map_location)
+    problem = checkpoint_problem(ckpt)
+    if problem:
+        _raise_if_crc_fails(path)
+        raise CheckpointError(f"{path} is not a usable eqhand checkpoint: {problem}; use a checkpoint written by "
+                              f"`eqhand train` (format {FORMAT_VERSION})")
+    _verify(ckpt, path, notice)
+    ckpt["path"] = str(path)
+    return ckpt
+
+
+def _torch_load(path: Path, map_location: str | torch.device) -> Any:
     try:
         with warnings.catch_warnings():  # torch's note on a file's pickle protocol is noise to a user
             warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
-            ckpt = torch.load(path, map_location=map_location, weights_only=True)
+            return torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError:
         # torch's own message advises re-running with weights_only=False, which would execute whatever
         # the file holds: never repeat that advice (nor any of torch's text here).
         if not zipfile.is_zipfile(path):
             raise CheckpointError(f"cannot load {path} as a checkpoint: it is not a torch file (or is damaged); "
                                   f"use a checkpoint written by `eqhand train` (OUT/{LATEST} or OUT/{BEST})") from None
+        _raise_if_crc_fails(path)
         raise CheckpointError(
             f"refused {path}: it holds pickled Python objects (classes or code) besides tensors, which "
             f"eqhand never loads because loading them can run arbitrary code; use a checkpoint written by "
             f"`eqhand train`, or retrain") from None
     except Exception as exc:  # noqa: BLE001 - anything else torch.load raises means "not loadable"
+        _raise_if_crc_fails(path)
         first = str(exc).splitlines()[0][:160] if str(exc) else ""
         raise CheckpointError(
             f"cannot load {path} as a checkpoint ({type(exc).__name__}: {first}): it is truncated or not a "
             f"torch file; use a checkpoint written by `eqhand train` (OUT/{LATEST} or OUT/{BEST})"
         ) from None
-    problem = checkpoint_problem(ckpt)
-    if problem:
-        raise CheckpointError(f"{path} is not a usable eqhand checkpoint: {problem}; use a checkpoint written by "
-                              f"`eqhand train` (format {FORMAT_VERSION})")
-    ckpt["path"] = str(path)
-    return ckpt
+
+
+_DAMAGE_FIX = ("restore it from a copy, resume from the run's other checkpoint (best.pt / latest.pt) if that one is "
+               "intact, or retrain")
+
+
+def _raise_if_crc_fails(path: Path) -> None:
+    """A :class:`CheckpointDamaged` naming the zip member whose CRC fails, when one does (a file that
+    failed to load is told apart from one that was never a checkpoint)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+    except Exception:  # noqa: BLE001 - not a readable zip: the caller's message stands
+        return
+    if bad is not None:
+        raise CheckpointDamaged(f"{path} is damaged: its part {bad!r} fails the zip CRC check (bytes changed after it "
+                                f"was written); {_DAMAGE_FIX}")
+
+
+_NOTICED: set[str] = set()
+
+
+def _verify(ckpt: dict[str, Any], path: Path, notice: Any) -> None:
+    if DIGEST_KEY not in ckpt:
+        if str(path) not in _NOTICED:
+            _NOTICED.add(str(path))
+            text = (f"note: {path} has no checksum (written by eqhand {ckpt.get('eqhand_version', '?')}, before "
+                    f"checkpoints carried one), so damage to it cannot be detected; `eqhand train --resume` saves "
+                    f"the next epoch with one")
+            (notice or (lambda t: print(f"eqhand: {t}", file=sys.stderr)))(text)
+        return
+    problem = digest_problem(ckpt[DIGEST_KEY])
+    bad = [problem] if problem else damaged_keys(ckpt, ckpt[DIGEST_KEY])
+    if bad:
+        what = problem or (f"key {bad[0]!r} does not match the checksum stored when it was saved"
+                           + (f" ({len(bad)} keys differ)" if len(bad) > 1 else ""))
+        raise CheckpointDamaged(f"{path} is damaged: {what}; {_DAMAGE_FIX}")
 
 
 #: The keys every checkpoint holds and their types (``None`` allowed where listed).
 _REQUIRED = {"format": int, "epoch": int, "global_step": int, "model_config": dict, "topology_hash": str,
              "train_config": dict, "metrics": dict, "best": dict, "extra": dict, "model": dict}
 _OPTIONAL = {"optimizer": (dict, type(None)), "scheduler": (dict, type(None)), "rng": (dict, type(None)),
-             "eqhand_version": str}
+             "eqhand_version": str, DIGEST_KEY: dict}
 
 
 def checkpoint_problem(ckpt: Any) -> str | None:
@@ -330,3 +409,36 @@ def restore(ckpt: Mapping[str, Any], model: torch.nn.Module, optimizer: torch.op
     if restore_rng and ckpt.get("rng") is not None:
         set_rng_state(ckpt["rng"])
     return int(ckpt["epoch"])
+
+
+def resume_checkpoint(folder: str | os.PathLike, map_location: str | torch.device = "cpu", *,
+                      notice: Any = None) -> dict[str, Any] | None:
+    """The checkpoint ``eqhand train --resume`` continues from: ``folder/latest.pt``, or ``None`` when
+    there is none.
+
+    When ``latest.pt`` is damaged or unreadable (a :class:`CheckpointError` other than a mismatch),
+    ``best.pt`` is taken instead only if it verifies (it carries a checksum and that matches), and
+    ``notice`` (default: stderr) says so; otherwise the error names both files.
+    """
+    folder = Path(folder)
+    latest, best = folder / LATEST, folder / BEST
+    if not latest.exists():
+        return None
+    say = notice or (lambda t: print(f"eqhand train: {t}", file=sys.stderr))
+    try:
+        return load_checkpoint(latest, map_location, notice=notice)
+    except CheckpointMismatch:
+        raise
+    except CheckpointError as exc:
+        reason = str(exc)
+        if not best.is_file():
+            raise CheckpointError(f"cannot resume from {latest}: {reason} (and there is no {BEST} to fall back to)") from None
+    try:
+        ck = load_checkpoint(best, map_location, notice=lambda _: None)
+        if DIGEST_KEY not in ck:
+            raise CheckpointError(f"{best} has no checksum, so it cannot be verified")
+    except CheckpointError as exc2:
+        raise CheckpointError(f"cannot resume from {latest}: {reason}; nor from {best}: {exc2}") from None
+    say(f"{latest} is damaged or unreadable ({reason.split(';')[0]}); resuming from {best} (epoch {ck['epoch']}), "
+        f"which verifies: the epochs after it are trained again and {LATEST} is rewritten")
+    return ck

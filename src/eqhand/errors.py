@@ -6,7 +6,10 @@ fix. The command line (:mod:`eqhand.apps.cli`) prints that line and exits with s
 exception is a bug in eqhand and exits with status 1 and a pointer to report it.
 
 The identity the CLI keeps: ``exit status 2  <=>  isinstance(exc, EqhandError) or
-is_environment_error(exc)``, never "any ``ValueError``".
+is_environment_error(exc) or storage_error(exc)``, never "any ``ValueError``". A write the storage
+refused (a full disk, a quota, a read-only file system, torch's writer failures among them;
+:mod:`eqcheck.util.full_disk`) is the user's: "no space left on DEVICE writing FILE (needs about N
+MB; M MB free)".
 
 Subclasses also derive from the builtin type older callers caught (``ValueError``,
 ``FileExistsError``, ...), so ``except ValueError`` around a data loader keeps working.
@@ -108,8 +111,14 @@ def report_error(prog: str, exc: BaseException, debug: bool) -> int:
 
     Re-raises under ``debug`` (the traceback is shown) for a bug.
     """
+    from eqcheck.util.full_disk import storage_error
+
     if isinstance(exc, EqhandError):
         print(f"{prog}: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    full = storage_error(exc)  # before the generic OSError text: the device, the file, the space
+    if full is not None:
+        print(f"{prog}: error: {one_line(str(full))}", file=sys.stderr)
         return 2
     if is_environment_error(exc):
         msg = describe_environment_error(exc) if exc.filename is not None else str(exc)  # type: ignore[attr-defined]

@@ -150,3 +150,88 @@ def test_written_files_get_the_usual_mode(tmp_path):
         assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0o600
     finally:
         os.umask(mask)
+
+
+# ---------------------------------------------------------------------------------------------
+# damage (issue 21): the checksum, the zip's CRC, old checkpoints without a checksum, resume's fallback
+
+def _flip_bytes_of(path, tensor, n=16):
+    """Flip ``n`` bytes inside ``tensor``'s stored bytes in the file at ``path`` (found by content)."""
+    raw = bytearray(path.read_bytes())
+    data = tensor.contiguous().view(torch.uint8).numpy().tobytes()
+    at = raw.find(data)
+    assert at >= 0 and raw.find(data, at + 1) < 0, "the tensor's bytes must occur once"
+    for i in range(at + 8, at + 8 + n):
+        raw[i] ^= 0xFF
+    path.write_bytes(bytes(raw))
+
+
+def _saved(tmp_path, name="latest.pt", epoch=1):
+    torch.manual_seed(0)
+    model = PlainNet(width=4)
+    opt, sched = make_state(model)
+    return ck.save_checkpoint(tmp_path / name, model=model, model_config=CONFIG, topology_hash="h", epoch=epoch,
+                              optimizer=opt, scheduler=sched), model, opt
+
+
+def test_flipped_bytes_in_a_weight_or_the_adam_state_are_refused_naming_the_key(tmp_path):
+    path, model, opt = _saved(tmp_path)
+    assert ck.load_checkpoint(path)["digest"]["format"] == "sha256-per-leaf/1"
+    good = path.read_bytes()
+    _flip_bytes_of(path, model.basis.detach())
+    with pytest.raises(ck.CheckpointDamaged, match=r"c?latest.pt is damaged: key 'model.basis' does not match the "
+                                                   r"checksum stored when it was saved; restore it"):
+        ck.load_checkpoint(path)
+    path.write_bytes(good)
+    state = opt.state_dict()["state"]
+    k = max(state, key=lambda i: state[i]["exp_avg"].unique().numel())  # a state tensor of varied values
+    _flip_bytes_of(path, state[k]["exp_avg"])
+    with pytest.raises(ck.CheckpointDamaged, match=rf"key 'optimizer.state.{k}.exp_avg' does not match"):
+        ck.load_checkpoint(path)
+
+
+def test_a_changed_value_or_a_checkpoint_that_no_longer_loads_is_refused_as_damaged(tmp_path):
+    path, _, _ = _saved(tmp_path)
+    raw = path.read_bytes()
+    obj = torch.load(path, weights_only=True)
+    obj["train_config"] = {"lr": 5.0}  # a value changed behind the checksum's back
+    torch.save(obj, tmp_path / "edited.pt")
+    with pytest.raises(ck.CheckpointDamaged, match=r"key 'train_config' does not match"):
+        ck.load_checkpoint(tmp_path / "edited.pt")
+    at = raw.find(b"data.pkl") + 200  # inside the pickle: torch may fail to load it; the CRC tells why
+    (tmp_path / "pkl.pt").write_bytes(raw[:at] + bytes([raw[at] ^ 0x55]) + raw[at + 1:])
+    with pytest.raises(ck.CheckpointError, match=r"damaged|not a torch file|not a usable"):
+        ck.load_checkpoint(tmp_path / "pkl.pt")
+
+
+def test_a_checkpoint_without_a_checksum_loads_with_one_notice(tmp_path):
+    path, _, _ = _saved(tmp_path)
+    obj = torch.load(path, weights_only=True)
+    del obj["digest"]
+    torch.save(obj, tmp_path / "old.pt")
+    notes = []
+    assert ck.load_checkpoint(tmp_path / "old.pt", notice=notes.append)["epoch"] == 1
+    ck.load_checkpoint(tmp_path / "old.pt", notice=notes.append)
+    assert len(notes) == 1 and "has no checksum" in notes[0] and "old.pt" in notes[0]
+
+
+def test_resume_falls_back_to_a_best_that_verifies_and_says_so(tmp_path):
+    latest, model, _ = _saved(tmp_path, ck.LATEST, epoch=5)
+    _saved(tmp_path, ck.BEST, epoch=3)
+    notes = []
+    assert ck.resume_checkpoint(tmp_path, notice=notes.append)["epoch"] == 5 and notes == []
+    _flip_bytes_of(latest, model.basis.detach())
+    ckpt = ck.resume_checkpoint(tmp_path, notice=notes.append)
+    assert ckpt["epoch"] == 3 and ckpt["path"].endswith(ck.BEST)
+    assert len(notes) == 1 and "resuming from" in notes[0] and "best.pt (epoch 3), which verifies" in notes[0]
+    # a best.pt without a checksum cannot be verified: no fallback, both files named
+    obj = torch.load(tmp_path / ck.BEST, weights_only=True)
+    del obj["digest"]
+    torch.save(obj, tmp_path / ck.BEST)
+    with pytest.raises(ck.CheckpointError, match=r"cannot resume from .*latest.pt: .*damaged.*; nor from .*best.pt: "
+                                                 r".*has no checksum"):
+        ck.resume_checkpoint(tmp_path, notice=notes.append)
+    (tmp_path / ck.BEST).unlink()
+    with pytest.raises(ck.CheckpointError, match=r"no best.pt to fall back to"):
+        ck.resume_checkpoint(tmp_path)
+    assert ck.resume_checkpoint(tmp_path / "nothing-here") is None

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from eqcheck.util import atomic
+from eqcheck.util.full_disk import storage_error
 
 __all__ = ["atomic_write_bytes", "atomic_write_json", "png_bytes", "npz_bytes", "sha256", "file_sha256",
            "ManifestWriter"]
@@ -84,10 +85,21 @@ class ManifestWriter:
         self.fh.write(self.head)
 
     def add(self, entry: dict) -> None:
-        if self.n:
-            self.fh.write(",\n    ")
-        self.fh.write(json.dumps(entry, indent=2, sort_keys=True).replace("\n", "\n    "))
+        text = (",\n    " if self.n else "") + json.dumps(entry, indent=2, sort_keys=True).replace("\n", "\n    ")
+        try:
+            self.fh.write(text)
+        except OSError as exc:  # a full disk while streaming: the one-line StorageError naming the manifest
+            full = storage_error(exc, self.path, written=self._written())
+            if full is None:
+                raise
+            raise full from exc
         self.n += 1
+
+    def _written(self) -> int | None:
+        try:
+            return os.fstat(self.fh.fileno()).st_size
+        except (OSError, ValueError):
+            return None
 
     def close(self, keep: bool) -> None:
         """Move the manifest into place (``keep``), or drop it: an incomplete split has no manifest."""
