@@ -50,7 +50,7 @@ def _predict_child(side: int) -> dict:
 
     import eqhand.checkpoint as ck
     from eqhand.apps.predict import predict_files
-    from training_standins import TOPOLOGY_HASH, PlainNet, faces, model_fn
+    from training_standins import TOPOLOGY_HASH, PlainNet, blueprint
 
     torch.manual_seed(0)
     tmp = Path(tempfile.mkdtemp(prefix="eqhand-bench-mem-"))
@@ -63,8 +63,8 @@ def _predict_child(side: int) -> dict:
                                                                                            compress_level=1)
     base = _peak_rss_mb()
     t0 = time.perf_counter()
-    rec = predict_files(ckpt, [tmp / "photo.png"], tmp / "out", formats=["ply"], model_fn=model_fn,
-                        topology_hash=TOPOLOGY_HASH, faces=faces(), log=lambda s: None)
+    rec = predict_files(ckpt, [tmp / "photo.png"], tmp / "out", formats=["ply"], blueprint=blueprint(),
+                        log=lambda s: None)
     seconds = time.perf_counter() - t0
     with Image.open(rec[0]["overlay"]) as ov:
         overlay_px = max(ov.size)

@@ -124,9 +124,9 @@ def _stage_profile(name: str, model, x: torch.Tensor) -> dict[str, dict[str, flo
 @pytest.fixture(scope="module")
 def mesh_loss():
     from eqhand.losses import MeshLoss
-    from eqhand.train import template_info
+    from eqhand.hand.mesh import template_mesh
 
-    return MeshLoss(template_info()["neighbours"], lambda_v=1.0, lambda_l=10.0)
+    return MeshLoss(template_mesh().neighbours, lambda_v=1.0, lambda_l=10.0)
 
 
 @pytest.mark.parametrize("name", ["emlp", "mlp", "gnn"])

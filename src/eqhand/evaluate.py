@@ -27,7 +27,7 @@ from eqhand.data.rotated import Rotated90, rz_camera
 from eqhand.data.splits import FIXED_SPLIT, ROTATED_SPLITS, SPLITS, available_splits, open_split
 from eqhand.losses import laplacian_loss, laplacian_matrix, vertex_loss
 from eqhand.hand.handedness import chirality, predict_hand
-from eqhand.joints import JointRegressor, default_regressor
+from eqhand.hand.joints import JointRegressor, default_regressor
 from eqhand.metrics import JointMetricAccumulator, MetricAccumulator
 
 __all__ = [
@@ -113,7 +113,7 @@ def evaluate_model(model: torch.nn.Module, dataset: Dataset, *, image_size: int 
     joint metrics mpjpe, pa_mpjpe, auc_20_50, orientation_deg (+ median, share over 45 degrees).
 
     Joints are regressed from the predicted mesh (``joint_regressor``, default
-    :func:`eqhand.joints.default_regressor`) and compared with the samples' ``joints3d``. Samples
+    :func:`eqhand.hand.joints.default_regressor`) and compared with the samples' ``joints3d``. Samples
     without a mesh (``has_mesh`` False: joints-only data) get only the joint metrics. With
     ``neighbours`` also the losses ``vertex`` (Eq. 1) and ``laplacian`` (Eq. 2) in mm^2. With
     ``per_angle`` the metrics are also broken down by the rotation the split applied to each sample

@@ -25,7 +25,7 @@ by ``unit_mm`` first (``unit_mm=1`` gives mm^2, ``unit_mm=1000`` gives m^2).
 
 **Data with joints and no meshes** (:class:`HandLoss`). For a sample with true joints ``j (21, 3)``
 and no mesh, the vertex loss is replaced by the joint loss through the regressor ``W (21, N)``
-(:mod:`eqhand.joints`) and the Laplacian term is taken against the template:
+(:mod:`eqhand.hand.joints`) and the Laplacian term is taken against the template:
 
 .. math::
 
@@ -207,7 +207,7 @@ def joint_loss(pred: torch.Tensor, joints: torch.Tensor, weights: torch.Tensor) 
     _check_meshes(pred, pred, "joint_loss")
     if weights.shape != (joints.shape[-2], pred.shape[1]):
         raise ValueError(f"joint_loss: the regressor is {tuple(weights.shape)} but the meshes have {pred.shape[1]} "
-                         f"vertices and the joints {joints.shape[-2]} rows; use eqhand.joints.default_regressor()")
+                         f"vertices and the joints {joints.shape[-2]} rows; use eqhand.hand.joints.default_regressor()")
     regressed = torch.matmul(weights.to(dtype=pred.dtype, device=pred.device), pred)
     return (regressed - joints.to(pred.dtype)).pow(2).sum(-1).mean()
 

@@ -180,7 +180,7 @@ def _check_joints(pred: torch.Tensor, target: torch.Tensor, what: str) -> tuple[
     p, t = _check(pred, target, what)
     if p.shape[1] != 21:
         raise ValueError(f"{what}: expected 21 joints (B, 21, 3), got {tuple(pred.shape)}; regress them from the "
-                         f"mesh with eqhand.joints.default_regressor()")
+                         f"mesh with eqhand.hand.joints.default_regressor()")
     return p - p[:, :1], t - t[:, :1]
 
 

@@ -27,7 +27,7 @@ import os
 import random
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -44,13 +44,16 @@ from eqhand.outputs import OutputFolder
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.data.verification import check_dataset_root
-from eqhand.evaluate import collate, evaluate_model, open_split, resize_images
+from eqhand.blueprint import Blueprint, resolve
+from eqhand.data.batches import collate
+from eqhand.data.resize import resize_images
+from eqhand.data.splits import open_split
+from eqhand.evaluate import evaluate_model
 from eqhand.hand.handedness import batch_to_right_hand
+from eqhand.hand.joints import JointRegressor, default_regressor
 from eqhand.hand.template import template
-from eqhand.joints import JointRegressor, default_regressor
 from eqhand.losses import HandLoss
 from eqhand.presets import TrainConfig
-from eqhand.inference import build_model_from_config, model_from_checkpoint, template_info
 from eqhand.registry import MODELS
 
 __all__ = [
@@ -60,9 +63,6 @@ __all__ = [
     "seed_everything",
     "deterministic",
     "model_config_of",
-    "build_model_from_config",
-    "model_from_checkpoint",
-    "template_info",
     "read_log",
     "plot_curves",
     "LOG_NAME",
@@ -72,9 +72,6 @@ __all__ = [
 #: The curves are redrawn after an epoch when this many seconds passed since the last drawing, and
 #: always after the last epoch (drawing takes a fraction of a second; tiny runs would be dominated by it).
 PLOT_EVERY_S = 20.0
-
-ModelFn = Callable[[Mapping[str, Any]], nn.Module]
-
 
 class TrainingDiverged(EqhandError, FloatingPointError):
     """The training loss became NaN or infinite: the settings (learning rate, clipping) are the user's to change."""
@@ -174,7 +171,8 @@ def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Data
                val_set: Dataset | None, train_split: str = "train") -> tuple[Dataset, Dataset | None]:
     if train_set is None:
         if data is None:
-            raise ValueError("train: give a data directory (data=...) or a train_set")
+            raise UsageError("train: no training data given", expected="a data directory (data=..., --data) or a "
+                             "train_set", fix="generate one with eqhand data synth")
         check_dataset_root(data, command="train")
         train_set = open_split(data, train_split, size=cfg.image_size)
         if val_set is None and cfg.val_split:
@@ -206,11 +204,42 @@ def _is_better(value: float, best: Mapping[str, Any]) -> bool:
     return "value" not in best or value < best["value"]
 
 
+@dataclasses.dataclass
+class _Run:
+    """One run's state between the steps: what set-up built and what the epochs update."""
+
+    cfg: TrainConfig
+    ctx: DistContext
+    out: Path
+    mesh_hash: str
+    model_config: dict[str, Any]
+    model: nn.Module
+    loss_fn: HandLoss
+    optimizer: torch.optim.Optimizer
+    scheduler: Any
+    train_set: Dataset
+    val_set: Dataset | None
+    extra: dict[str, Any]
+    progress: bool
+    start_epoch: int = 0
+    global_step: int = 0
+    history: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    best: dict[str, Any] = dataclasses.field(default_factory=dict)
+    last_plot: float = -math.inf
+
+    @property
+    def latest(self) -> Path:
+        return self.out / ckpt_io.LATEST
+
+    @property
+    def best_path(self) -> Path:
+        return self.out / ckpt_io.BEST
+
+
 def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLike | None = None,
           train_set: Dataset | None = None, val_set: Dataset | None = None, resume: bool = False,
-          overwrite: bool = False, model_fn: ModelFn | None = None, neighbours: object | None = None,
-          topology_hash: str | None = None, ctx: DistContext | None = None, progress: bool = True,
-          stop_after_epochs: int | None = None, train_split: str = "train",
+          overwrite: bool = False, blueprint: Blueprint | None = None, ctx: DistContext | None = None,
+          progress: bool = True, stop_after_epochs: int | None = None, train_split: str = "train",
           init_checkpoint: str | os.PathLike | None = None) -> TrainResult:
     """Train one model; see the module docstring.
 
@@ -222,8 +251,8 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
       ``train_set`` (and optionally ``val_set``) as datasets of sample dicts.
     - ``resume``: continue from ``out_dir/latest.pt`` (a fresh start when there is none).
     - ``overwrite``: start afresh even though ``out_dir`` holds a checkpoint (else that is refused).
-    - ``model_fn``: builds the model from the model config (default ``eqhand.registry.build_model``).
-    - ``neighbours``, ``topology_hash``: the mesh's neighbour sets and hash (default: the template's).
+    - ``blueprint``: how the model is built from its config and the mesh it predicts
+      (:class:`eqhand.blueprint.Blueprint`; default: the registry's models on the hand template).
     - ``ctx``: the distributed context (default: from torchrun's environment, or one process).
     - ``stop_after_epochs``: stop (as if interrupted) once this many epochs are complete.
     - ``train_split``: the split of ``data`` to train on (``train``; for Ge et al.'s real set its
@@ -235,19 +264,49 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
     Samples without a mesh (``has_mesh`` False) are trained with the joint loss through the joint
     regressor plus the Laplacian term against the template (:class:`eqhand.losses.HandLoss`); the
     regressor is saved in the checkpoint (``extra["joint_regressor"]``, with the topology hash).
+
+    The steps: :func:`_prepare_folder`, :func:`_set_up` (model, loss, optimiser, resume), then per
+    epoch :func:`_train_epoch`, :func:`_validate` and :func:`_save` (log, checkpoints, plot, line).
     """
     cfg = dataclasses.replace(cfg).validate()
     out = Path(out_dir)
     ctx = ctx or init_from_env()
-    if neighbours is None or topology_hash is None:
-        info = template_info()
-        neighbours = info["neighbours"] if neighbours is None else neighbours
-        topology_hash = info["topology_hash"] if topology_hash is None else topology_hash
+    bp = resolve(blueprint)
+    train_set, val_set, created = _prepare_folder(cfg, out, ctx, data=data, train_set=train_set, val_set=val_set,
+                                                  train_split=train_split, resume=resume, overwrite=overwrite)
+    with deterministic(cfg.deterministic):
+        run = _set_up(cfg, out, ctx, bp, train_set, val_set, created=created, resume=resume, progress=progress,
+                      init_checkpoint=init_checkpoint)
+        ddp_model = wrap_model(run.model, ctx)
+        sampler = make_sampler(train_set, ctx, seed=cfg.seed)
+        last_epoch = cfg.epochs if stop_after_epochs is None else min(cfg.epochs, stop_after_epochs)
+        for epoch in range(run.start_epoch, last_epoch):
+            if _steps_done(run):
+                break
+            record = _train_epoch(run, ddp_model, sampler, epoch)
+            final = epoch + 1 == last_epoch or _steps_done(run)
+            if ctx.is_main:
+                _validate(run, record, final)
+                _save(run, record, final)
+            barrier(ctx)
+    return TrainResult(out_dir=out, history=run.history, best=run.best, latest_path=run.latest,
+                       best_path=run.best_path, model=run.model, config=cfg, global_step=run.global_step)
+
+
+def _steps_done(run: _Run) -> bool:
+    return run.cfg.max_steps is not None and run.global_step >= run.cfg.max_steps
+
+
+def _prepare_folder(cfg: TrainConfig, out: Path, ctx: DistContext, *, data: str | os.PathLike | None,
+                    train_set: Dataset | None, val_set: Dataset | None, train_split: str, resume: bool,
+                    overwrite: bool) -> tuple[Dataset, Dataset | None, bool]:
+    """Refuse a run folder that holds another run, open the data (before creating OUT: bad data leaves
+    nothing), claim the folder and clear killed writes' debris; returns the sets and whether OUT is new."""
     latest, best_path = out / ckpt_io.LATEST, out / ckpt_io.BEST
     if ctx.is_main and latest.exists() and not resume and not overwrite:
         raise OutputExistsError(f"{out} already holds a training run ({latest}); pass resume=True (--resume) to "
                                 f"continue it, overwrite=True (--overwrite) to start again, or another out_dir")
-    train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)  # before creating OUT: bad data leaves nothing
+    train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)
     created = not out.exists()
     if ctx.is_main:
         folder = OutputFolder(out, "train", force=overwrite, option="--out")  # a file or unwritable: refused
@@ -257,134 +316,162 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
         if overwrite and not resume:
             best_path.unlink(missing_ok=True)  # the old run's best must not outlive it
     barrier(ctx)
-    mcfg = model_config_of(cfg)
-    fn = model_fn or build_model_from_config
-    with deterministic(cfg.deterministic):
-        seed_everything(cfg.seed)
-        try:
-            model = fn(mcfg)
-        except (ValueError, TypeError) as exc:  # the constructor refused the settings: the user's to change
-            if created and ctx.is_main:  # leave no run folder behind: only what this call wrote is removed
-                (out / ".eqhand-train.json").unlink(missing_ok=True)
-                if not any(out.iterdir()):
-                    out.rmdir()
-            raise UsageError(f"cannot build model {cfg.model!r} with these settings: {exc}",
-                             fix="change the option it names (eqhand train --help)") from None
-        model = model.to(ctx.device)
-        regressor, rest = _joint_regressor_and_rest(len(neighbours))
-        loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
-                           rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l,
-                           unit_mm=cfg.loss_unit_mm).to(ctx.device)
-        optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-        scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
-        start_epoch, global_step, history, best = 0, 0, [], {}
-        extra = {"camera": _camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
-        if regressor is not None and regressor.topology_hash == topology_hash:
-            extra["joint_regressor"] = regressor.to_dict()
-        if init_checkpoint is not None and not (resume and latest.exists()):
-            init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
-            ckpt_io.restore(init, model, model_config=mcfg, topology_hash=topology_hash, restore_rng=False)
-            extra["init_checkpoint"] = str(init_checkpoint)
-        if resume and latest.exists():
-            ck = ckpt_io.load_checkpoint(latest, map_location=ctx.device)
-            start_epoch = ckpt_io.restore(ck, model, optimizer, scheduler, model_config=mcfg,
-                                          topology_hash=topology_hash)
-            global_step, best = int(ck["global_step"]), dict(ck["best"])
-            history = [r for r in read_log(out) if r["epoch"] <= start_epoch]
-            _note_config_changes(ck["train_config"], cfg, ctx)
-            if ctx.is_main:
-                _repair_best(ck, latest, best_path)
-        elif resume and ctx.is_main and progress:
-            print(f"eqhand train: no checkpoint in {out}, starting from epoch 0", file=sys.stderr)
-        ddp_model = wrap_model(model, ctx)
-        sampler = make_sampler(train_set, ctx, seed=cfg.seed)
-        per_rank = local_batch_size(cfg.batch_size, ctx)
-        last_epoch = cfg.epochs if stop_after_epochs is None else min(cfg.epochs, stop_after_epochs)
-        last_plot = -math.inf
+    return train_set, val_set, created
 
-        for epoch in range(start_epoch, last_epoch):
-            if cfg.max_steps is not None and global_step >= cfg.max_steps:
-                break
-            sampler.set_epoch(epoch)
-            gen = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
-            loader = DataLoader(train_set, batch_size=per_rank, sampler=sampler, collate_fn=collate,
-                                num_workers=cfg.num_workers, generator=gen, drop_last=False,
-                                worker_init_fn=functools.partial(_seed_worker, base=cfg.seed * 7919 + epoch),
-                                pin_memory=ctx.device.type == "cuda")
-            w_l = 0.0 if epoch < cfg.laplacian_from_epoch else cfg.lambda_l
-            lr = optimizer.param_groups[0]["lr"]
-            ddp_model.train()
-            sums = torch.zeros(4, dtype=torch.float64, device=ctx.device)  # n, total, vertex, laplacian
-            t0 = time.perf_counter()
-            steps = 0
-            bar = _progress(loader, f"{cfg.model} {epoch + 1}/{cfg.epochs}", progress and ctx.is_main)
-            for batch in bar:
-                batch = batch_to_right_hand(batch)  # left hands as mirrored right hands (same tensors if none)
-                images = resize_images(batch["image"].to(ctx.device, non_blocking=True), cfg.image_size)
-                target = batch["vertices"].to(ctx.device, non_blocking=True)
-                pred = ddp_model(images)
-                losses = loss_fn(pred, target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
-                                 laplacian_weight=w_l)
-                if not torch.isfinite(losses["total"]):
-                    raise TrainingDiverged(
-                        f"training loss became {float(losses['total'])} at epoch {epoch + 1}, step {global_step + 1}; "
-                        f"lower the learning rate (lr={lr:g}) or set grad_clip")
-                optimizer.zero_grad(set_to_none=True)
-                losses["total"].backward()
-                if cfg.grad_clip is not None:
-                    nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                optimizer.step()
-                n = images.shape[0]
-                sums += torch.stack([torch.tensor(float(n), dtype=torch.float64, device=ctx.device)] +
-                                    [losses[k].detach().double() * n for k in ("total", "vertex", "laplacian")])
-                steps += 1
-                global_step += 1
-                if hasattr(bar, "set_postfix"):
-                    bar.set_postfix(loss=f"{float(sums[1] / sums[0]):.4g}", Lv=f"{float(sums[2] / sums[0]):.4g}",
-                                    Ll=f"{float(sums[3] / sums[0]):.4g}")
-                if cfg.max_steps is not None and global_step >= cfg.max_steps:
-                    break
-            scheduler.step()
-            tot = all_reduce_sum(sums, ctx)
-            record: dict[str, Any] = {
-                "epoch": epoch + 1, "lr": lr, "laplacian_weight": w_l,
-                "loss": float(tot[1] / tot[0]), "vertex": float(tot[2] / tot[0]), "laplacian": float(tot[3] / tot[0]),
-                "steps": steps, "global_step": global_step, "samples": int(tot[0]),
-                "time_s": round(time.perf_counter() - t0, 3),
-            }
-            final = epoch + 1 == last_epoch or (cfg.max_steps is not None and global_step >= cfg.max_steps)
-            if ctx.is_main:
-                if val_set is not None and ((epoch + 1) % cfg.val_every == 0 or final):
-                    record["val"] = evaluate_model(model, val_set, image_size=cfg.image_size,
-                                                   batch_size=cfg.val_batch_size)
-                history.append(record)
-                vkey = "mpvpe" if "mpvpe" in record.get("val", {}) else "mpjpe"  # joints-only data: MPJPE
-                score = record["val"][vkey] if "val" in record else record["loss"]
-                improved = ("val" in record or val_set is None) and _is_better(score, best)
-                if improved:
-                    best = {"epoch": epoch + 1, "metric": f"val_{vkey}" if "val" in record else "train_loss",
-                            "value": score}
-                state = dict(model=model, model_config=mcfg, topology_hash=topology_hash, epoch=epoch + 1,
-                             global_step=global_step, optimizer=optimizer, scheduler=scheduler,
-                             train_config=cfg.to_dict(), metrics=record, best=best, extra=extra)
-                # the log first: after a crash between the two, resume drops log lines past the checkpoint
-                write_log(out, history)
-                payload = ckpt_io.make_checkpoint(**state)
-                # best first: after a crash between the two writes, best.pt is never older than the best
-                # latest.pt records (resume repeats the epoch and rewrites both)
-                if improved:
-                    ckpt_io.atomic_torch_save(payload, best_path)
-                ckpt_io.atomic_torch_save(payload, latest)
-                if final or time.perf_counter() - last_plot >= PLOT_EVERY_S:
-                    plot_curves(history, out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
-                    last_plot = time.perf_counter()
-                if progress:
-                    v = f", val {vkey.upper()} {record['val'][vkey]:.2f} mm" if "val" in record else ""
-                    print(f"[{cfg.model}] epoch {epoch + 1}/{cfg.epochs}: loss {record['loss']:.4g} "
-                          f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {lr:.2g}{v}", flush=True)
-            barrier(ctx)
-    return TrainResult(out_dir=out, history=history, best=best, latest_path=latest, best_path=best_path,
-                       model=model, config=cfg, global_step=global_step)
+
+def _build_model(cfg: TrainConfig, mcfg: dict[str, Any], bp: Blueprint, out: Path, ctx: DistContext,
+                 created: bool) -> nn.Module:
+    """``bp.build(mcfg)``; a constructor refusing the settings is the user's to change (a UsageError),
+    and a run folder this call created is removed again."""
+    try:
+        return bp.build(mcfg)
+    except (ValueError, TypeError) as exc:
+        if created and ctx.is_main:  # leave no run folder behind: only what this call wrote is removed
+            (out / ".eqhand-train.json").unlink(missing_ok=True)
+            if not any(out.iterdir()):
+                out.rmdir()
+        raise UsageError(f"cannot build model {cfg.model!r} with these settings: {exc}",
+                         fix="change the option it names (eqhand train --help)") from None
+
+
+def _set_up(cfg: TrainConfig, out: Path, ctx: DistContext, bp: Blueprint, train_set: Dataset,
+            val_set: Dataset | None, *, created: bool, resume: bool, progress: bool,
+            init_checkpoint: str | os.PathLike | None) -> _Run:
+    """Seed, build the model, the loss (with the joint regressor), Adam and the schedule; start from
+    ``init_checkpoint`` or resume from ``OUT/latest.pt``."""
+    mcfg = model_config_of(cfg)
+    seed_everything(cfg.seed)
+    model = _build_model(cfg, mcfg, bp, out, ctx, created).to(ctx.device)
+    neighbours, topology_hash = bp.mesh.neighbours, bp.mesh.topology_hash
+    regressor, rest = _joint_regressor_and_rest(len(neighbours))
+    loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
+                       rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l, unit_mm=cfg.loss_unit_mm).to(ctx.device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
+    extra = {"camera": _camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
+    if regressor is not None and regressor.topology_hash == topology_hash:
+        extra["joint_regressor"] = regressor.to_dict()
+    run = _Run(cfg=cfg, ctx=ctx, out=out, mesh_hash=topology_hash, model_config=mcfg, model=model, loss_fn=loss_fn,
+               optimizer=optimizer, scheduler=scheduler, train_set=train_set, val_set=val_set, extra=extra,
+               progress=progress)
+    resuming = resume and run.latest.exists()
+    if init_checkpoint is not None and not resuming:
+        init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
+        ckpt_io.restore(init, model, model_config=mcfg, topology_hash=topology_hash, restore_rng=False)
+        extra["init_checkpoint"] = str(init_checkpoint)
+    if resuming:
+        _resume(run)
+    elif resume and ctx.is_main and progress:
+        print(f"eqhand train: no checkpoint in {out}, starting from epoch 0", file=sys.stderr)
+    return run
+
+
+def _resume(run: _Run) -> None:
+    """Model, optimiser, schedule, RNG states, epoch, step, best record and history from ``OUT/latest.pt``."""
+    ck = ckpt_io.load_checkpoint(run.latest, map_location=run.ctx.device)
+    run.start_epoch = ckpt_io.restore(ck, run.model, run.optimizer, run.scheduler, model_config=run.model_config,
+                                      topology_hash=run.mesh_hash)
+    run.global_step, run.best = int(ck["global_step"]), dict(ck["best"])
+    run.history = [r for r in read_log(run.out) if r["epoch"] <= run.start_epoch]
+    _note_config_changes(ck["train_config"], run.cfg, run.ctx)
+    if run.ctx.is_main:
+        _repair_best(ck, run.latest, run.best_path)
+
+
+def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> dict[str, Any]:
+    """One pass over the sampler's permutation for ``epoch``; returns the epoch's log record (losses summed over ranks)."""
+    cfg, ctx = run.cfg, run.ctx
+    sampler.set_epoch(epoch)
+    gen = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
+    loader = DataLoader(run.train_set, batch_size=local_batch_size(cfg.batch_size, ctx), sampler=sampler,
+                        collate_fn=collate, num_workers=cfg.num_workers, generator=gen, drop_last=False,
+                        worker_init_fn=functools.partial(_seed_worker, base=cfg.seed * 7919 + epoch),
+                        pin_memory=ctx.device.type == "cuda")
+    w_l = 0.0 if epoch < cfg.laplacian_from_epoch else cfg.lambda_l
+    lr = run.optimizer.param_groups[0]["lr"]
+    ddp_model.train()
+    sums = torch.zeros(4, dtype=torch.float64, device=ctx.device)  # n, total, vertex, laplacian
+    t0 = time.perf_counter()
+    steps = 0
+    bar = _progress(loader, f"{cfg.model} {epoch + 1}/{cfg.epochs}", run.progress and ctx.is_main)
+    for batch in bar:
+        sums += _step(run, ddp_model, batch, w_l, epoch, lr)
+        steps += 1
+        run.global_step += 1
+        if hasattr(bar, "set_postfix"):
+            bar.set_postfix(loss=f"{float(sums[1] / sums[0]):.4g}", Lv=f"{float(sums[2] / sums[0]):.4g}",
+                            Ll=f"{float(sums[3] / sums[0]):.4g}")
+        if _steps_done(run):
+            break
+    run.scheduler.step()
+    tot = all_reduce_sum(sums, ctx)
+    return {"epoch": epoch + 1, "lr": lr, "laplacian_weight": w_l,
+            "loss": float(tot[1] / tot[0]), "vertex": float(tot[2] / tot[0]), "laplacian": float(tot[3] / tot[0]),
+            "steps": steps, "global_step": run.global_step, "samples": int(tot[0]),
+            "time_s": round(time.perf_counter() - t0, 3)}
+
+
+def _step(run: _Run, ddp_model: nn.Module, batch: Mapping[str, Any], w_l: float, epoch: int,
+          lr: float) -> torch.Tensor:
+    """One optimiser step on ``batch``; returns ``(n, n * total, n * vertex, n * laplacian)`` float64."""
+    cfg, dev = run.cfg, run.ctx.device
+    batch = batch_to_right_hand(batch)  # left hands as mirrored right hands (same tensors if none)
+    images = resize_images(batch["image"].to(dev, non_blocking=True), cfg.image_size)
+    target = batch["vertices"].to(dev, non_blocking=True)
+    pred = ddp_model(images)
+    losses = run.loss_fn(pred, target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
+                         laplacian_weight=w_l)
+    if not torch.isfinite(losses["total"]):
+        raise TrainingDiverged(
+            f"training loss became {float(losses['total'])} at epoch {epoch + 1}, step {run.global_step + 1}; "
+            f"lower the learning rate (lr={lr:g}) or set grad_clip")
+    run.optimizer.zero_grad(set_to_none=True)
+    losses["total"].backward()
+    if cfg.grad_clip is not None:
+        nn.utils.clip_grad_norm_(run.model.parameters(), cfg.grad_clip)
+    run.optimizer.step()
+    n = images.shape[0]
+    return torch.stack([torch.tensor(float(n), dtype=torch.float64, device=dev)] +
+                       [losses[k].detach().double() * n for k in ("total", "vertex", "laplacian")])
+
+
+def _validate(run: _Run, record: dict[str, Any], final: bool) -> None:
+    """Add ``record["val"]`` (the validation metrics) every ``val_every`` epochs and after the last."""
+    cfg = run.cfg
+    if run.val_set is not None and (record["epoch"] % cfg.val_every == 0 or final):
+        record["val"] = evaluate_model(run.model, run.val_set, image_size=cfg.image_size,
+                                       batch_size=cfg.val_batch_size)
+
+
+def _save(run: _Run, record: dict[str, Any], final: bool) -> None:
+    """Rank 0 after an epoch: the history and best record, the log, ``best.pt`` (when improved) and
+    ``latest.pt``, the curves (every :data:`PLOT_EVERY_S` seconds and after the last epoch) and a line."""
+    cfg = run.cfg
+    run.history.append(record)
+    vkey = "mpvpe" if "mpvpe" in record.get("val", {}) else "mpjpe"  # joints-only data: MPJPE
+    score = record["val"][vkey] if "val" in record else record["loss"]
+    improved = ("val" in record or run.val_set is None) and _is_better(score, run.best)
+    if improved:
+        run.best = {"epoch": record["epoch"], "metric": f"val_{vkey}" if "val" in record else "train_loss",
+                    "value": score}
+    # the log first: after a crash between the two, resume drops log lines past the checkpoint
+    write_log(run.out, run.history)
+    payload = ckpt_io.make_checkpoint(model=run.model, model_config=run.model_config, topology_hash=run.mesh_hash,
+                                      epoch=record["epoch"], global_step=run.global_step, optimizer=run.optimizer,
+                                      scheduler=run.scheduler, train_config=cfg.to_dict(), metrics=record,
+                                      best=run.best, extra=run.extra)
+    # best first: after a crash between the two writes, best.pt is never older than the best
+    # latest.pt records (resume repeats the epoch and rewrites both)
+    if improved:
+        ckpt_io.atomic_torch_save(payload, run.best_path)
+    ckpt_io.atomic_torch_save(payload, run.latest)
+    if final or time.perf_counter() - run.last_plot >= PLOT_EVERY_S:
+        plot_curves(run.history, run.out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
+        run.last_plot = time.perf_counter()
+    if run.progress:
+        v = f", val {vkey.upper()} {record['val'][vkey]:.2f} mm" if "val" in record else ""
+        print(f"[{cfg.model}] epoch {record['epoch']}/{cfg.epochs}: loss {record['loss']:.4g} "
+              f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {record['lr']:.2g}{v}", flush=True)
 
 
 def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path) -> None:

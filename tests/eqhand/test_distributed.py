@@ -15,7 +15,7 @@ import torch.multiprocessing as mp
 from eqhand.distributed import DistContext, init_process_group, local_batch_size, make_sampler, shutdown
 from eqhand.presets import TrainConfig
 from eqhand.train import train
-from training_standins import TOPOLOGY_HASH, BarData, model_fn, neighbours
+from training_standins import BarData, blueprint, model_fn
 
 pytestmark = pytest.mark.ddp
 
@@ -24,8 +24,8 @@ CFG = TrainConfig(model="standin_plain", model_preset="small", model_overrides={
 
 
 def _run(out, ctx):
-    return train(CFG, out_dir=out, train_set=BarData(8), model_fn=model_fn, neighbours=neighbours(),
-                 topology_hash=TOPOLOGY_HASH, ctx=ctx, progress=False)
+    return train(CFG, out_dir=out, train_set=BarData(8), blueprint=blueprint(), ctx=ctx,
+                 progress=False)
 
 
 def _worker(rank, world, tmp):
@@ -56,7 +56,7 @@ def test_two_processes_match_one(tmp_path):
     assert (tmp_path / "ddp" / "latest.pt").is_file()
     # negative control: local batches of 2 stepped on their own (no gradient averaging) give other weights
     alone = train(dataclasses.replace(CFG, batch_size=2), out_dir=tmp_path / "alone", train_set=BarData(8),
-                  model_fn=model_fn, neighbours=neighbours(), topology_hash=TOPOLOGY_HASH, ctx=DistContext(),
+                  blueprint=blueprint(), ctx=DistContext(),
                   progress=False)
     assert max((alone.model.state_dict()[k] - v).abs().max() for k, v in r0["state"].items()) > 1e-3
 

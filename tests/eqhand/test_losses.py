@@ -128,7 +128,7 @@ def test_shape_errors_are_clear():
 # ---------------------------------------------------------------------------- joints-only samples
 
 from eqhand.hand import template as _template  # noqa: E402
-from eqhand.joints import default_regressor  # noqa: E402
+from eqhand.hand.joints import default_regressor  # noqa: E402
 from eqhand.losses import HandLoss, joint_loss, template_laplacian_loss  # noqa: E402
 
 

@@ -14,8 +14,9 @@ from eqcheck.groups import C
 from eqhand.data.dataset import make_synthetic
 from eqhand.evaluate import Rotated90, evaluate_model, rz_camera
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
-from eqhand.train import PLOT_NAME, model_from_checkpoint, read_log, train
-from training_standins import TOPOLOGY_HASH, BarData, model_fn, neighbours
+from eqhand.inference import model_from_checkpoint
+from eqhand.train import PLOT_NAME, read_log, train
+from training_standins import BarData, blueprint
 
 #: The smoke test's claim: the last epoch's mean training loss is at most this fraction of the first's.
 LOSS_FRACTION = 0.75
@@ -145,7 +146,6 @@ def test_presets():
 def test_laplacian_warmup(tmp_path):
     cfg = TrainConfig(model="standin_sym", model_overrides={"width": 4}, epochs=2, batch_size=4, lr=1e-2,
                       image_size=16, val_split=None, laplacian_from_epoch=1, preset="test")
-    res = train(cfg, out_dir=tmp_path, train_set=BarData(8), model_fn=model_fn, neighbours=neighbours(),
-                topology_hash=TOPOLOGY_HASH, progress=False)
+    res = train(cfg, out_dir=tmp_path, train_set=BarData(8), blueprint=blueprint(), progress=False)
     assert [r["laplacian_weight"] for r in res.history] == [0.0, 10.0]
     assert res.history[0]["loss"] == pytest.approx(res.history[0]["vertex"])

@@ -13,7 +13,7 @@ import torch
 import eqhand.checkpoint as ckpt_io
 from eqhand.presets import TrainConfig
 from eqhand.train import train
-from training_standins import TOPOLOGY_HASH, BarData, model_fn, neighbours
+from training_standins import BarData, blueprint
 
 EPOCHS = 4
 
@@ -26,8 +26,8 @@ def cfg(**kw):
 
 
 def run(out, **kw):
-    return train(cfg(), out_dir=out, train_set=BarData(8), model_fn=model_fn, neighbours=neighbours(),
-                 topology_hash=TOPOLOGY_HASH, progress=False, **kw)
+    return train(cfg(), out_dir=out, train_set=BarData(8), blueprint=blueprint(),
+                 progress=False, **kw)
 
 
 def consistent(out):

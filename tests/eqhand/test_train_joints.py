@@ -9,11 +9,11 @@ import pytest
 import torch
 
 from eqhand.data.dataset import make_synthetic
-from eqhand.joints import JointRegressor
+from eqhand.hand.joints import JointRegressor
 from eqhand.presets import TrainConfig
 from eqhand.train import read_log, train
 from eqhand.checkpoint import load_checkpoint
-from training_standins import model_fn
+from training_standins import model_fn, standin_models_on_template
 
 sys.path.insert(0, str(Path(__file__).parent / "data"))
 from ge2019_fixture import write_ge2019_fixture  # noqa: E402
@@ -39,13 +39,13 @@ def joints_only(tmp_path_factory):
 def synthetic_checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("synth_run")
     train(cfg(epochs=1, val_split=None), out_dir=out, train_set=make_synthetic(4, size=SIZE, seed=0),
-          model_fn=model_fn, progress=False)
+          blueprint=standin_models_on_template(), progress=False)
     return out / "latest.pt"
 
 
 def test_fine_tune_on_joints_only_data_with_resume(joints_only, synthetic_checkpoint, tmp_path):
     full = train(cfg(), out_dir=tmp_path / "full", data=joints_only, train_split="train",
-                 init_checkpoint=synthetic_checkpoint, model_fn=model_fn, progress=False)
+                 init_checkpoint=synthetic_checkpoint, blueprint=standin_models_on_template(), progress=False)
     h = full.history
     assert [r["samples"] for r in h] == [7, 7]  # the training split of the 8-sample fixture
     assert h[-1]["val"]["count"] == 1 and "mpvpe" not in h[-1]["val"] and h[-1]["val"]["mpjpe"] > 0
@@ -57,16 +57,16 @@ def test_fine_tune_on_joints_only_data_with_resume(joints_only, synthetic_checkp
     assert ck["extra"]["init_checkpoint"] == str(synthetic_checkpoint)
     # the fine-tune started from the synthetic weights, not from scratch
     init = load_checkpoint(synthetic_checkpoint)["model"]
-    scratch = train(cfg(epochs=1), out_dir=tmp_path / "scratch", data=joints_only, model_fn=model_fn,
+    scratch = train(cfg(epochs=1), out_dir=tmp_path / "scratch", data=joints_only, blueprint=standin_models_on_template(),
                     progress=False)
     assert read_log(tmp_path / "scratch")[0]["loss"] != h[0]["loss"]
     assert not torch.equal(scratch.model.state_dict()["mean"], init["mean"])
     # interrupted after one epoch, resumed: the same losses and weights as the uninterrupted run
     part = tmp_path / "part"
-    train(cfg(), out_dir=part, data=joints_only, init_checkpoint=synthetic_checkpoint, model_fn=model_fn,
+    train(cfg(), out_dir=part, data=joints_only, init_checkpoint=synthetic_checkpoint, blueprint=standin_models_on_template(),
           progress=False, stop_after_epochs=1)
     resumed = train(cfg(), out_dir=part, data=joints_only, init_checkpoint=synthetic_checkpoint,
-                    model_fn=model_fn, progress=False, resume=True)
+                    blueprint=standin_models_on_template(), progress=False, resume=True)
     assert [r["loss"] for r in resumed.history] == [r["loss"] for r in h]
     for k, v in full.model.state_dict().items():
         assert torch.equal(v, resumed.model.state_dict()[k]), k

@@ -14,6 +14,9 @@ import torch
 from torch import nn
 from torch.utils.data import Dataset
 
+from eqhand.blueprint import Blueprint
+from eqhand.hand.mesh import Mesh, template_mesh
+
 N_VERTICES = 954
 TOPOLOGY_HASH = "standin-chain-954"
 
@@ -101,3 +104,18 @@ def model_fn(config: dict) -> nn.Module:
     """Build a stand-in from a model config ``{"name": "standin_sym" | "standin_plain", "overrides": {...}}``."""
     kinds = {"standin_sym": SymmetrisedNet, "standin_plain": PlainNet}
     return kinds[config["name"]](**config.get("overrides", {}))
+
+
+def mesh() -> Mesh:
+    """The stand-in chain as an :class:`eqhand.hand.mesh.Mesh`."""
+    return Mesh(faces=faces(), topology_hash=TOPOLOGY_HASH, neighbours=neighbours())
+
+
+def blueprint() -> Blueprint:
+    """The stand-in models (:func:`model_fn`) on the stand-in chain (:func:`mesh`)."""
+    return Blueprint(build=model_fn, mesh=mesh())
+
+
+def standin_models_on_template() -> Blueprint:
+    """The stand-in models on the real hand template (its topology hash, so the joint regressor fits)."""
+    return Blueprint(build=model_fn, mesh=template_mesh())

@@ -234,22 +234,17 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from eqhand.checkpoint import describe_checkpoint, load_checkpoint
     from eqhand.evaluate import SPLITS, evaluate_splits, format_results, summarise, write_json
-    from eqhand.inference import model_from_checkpoint, template_info
-    from eqhand.joints import regressor_for_checkpoint
+    from eqhand.inference import load_predictor
 
     _at_least(args.limit, 1, "--limit")
     _at_least(args.batch_size, 1, "--batch-size")
     ck = load_checkpoint(args.checkpoint)
     print(describe_checkpoint(ck), flush=True)  # which file and epoch, before the (slow) model build
-    info = template_info()
-    model, ck = model_from_checkpoint(ck, topology_hash=info["topology_hash"])
-    try:
-        reg = regressor_for_checkpoint(ck)  # the one saved with the model (versioned by the topology hash)
-    except ValueError:
-        reg = None
-    res = evaluate_splits(model, args.data, splits=args.splits or SPLITS, image_size=ck["train_config"]["image_size"],
-                          batch_size=args.batch_size, neighbours=info["neighbours"], limit=args.limit,
-                          joint_regressor=reg)
+    p = load_predictor(ck)  # the model, the mesh and the regressor saved with the model (versioned by the topology hash)
+    ck = p.checkpoint
+    res = evaluate_splits(p.model, args.data, splits=args.splits or SPLITS, image_size=p.image_size,
+                          batch_size=args.batch_size, neighbours=p.mesh.neighbours, limit=args.limit,
+                          joint_regressor=p.regressor)
     print(format_results(res))
     s = summarise(res, "mpvpe" if all("mpvpe" in r for r in res.values()) else "mpjpe")
     if args.json:

@@ -27,7 +27,7 @@ import json
 import os
 import platform
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,10 @@ import torch
 
 from eqhand import checkpoint as ckpt_io
 from eqhand import inference
-from eqhand.checkpoint import atomic_write_text
+from eqcheck.util.atomic import atomic_write_text
+from eqhand.blueprint import Blueprint, resolve
+from eqhand.errors import UsageError
+from eqhand.run_log import read_log
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
 from eqhand.registry import MODEL_NAMES
@@ -122,9 +125,8 @@ def _changed_settings(saved: Mapping[str, Any], cfg: TrainConfig) -> list[str]:
             if k not in _MAY_DIFFER and k in saved and saved[k] != v]
 
 def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits: Iterable[str], train_missing: bool,
-               progress: bool, model_fn: Callable | None, neighbours: Any, topology_hash: str | None,
-               eval_limit: int | None) -> dict[str, Any]:
-    from eqhand.train import read_log, train
+               progress: bool, blueprint: Blueprint, eval_limit: int | None) -> dict[str, Any]:
+    from eqhand.train import train
 
     latest = run_dir / ckpt_io.LATEST
     done = False
@@ -142,12 +144,11 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
         if not train_missing:
             raise FileNotFoundError(f"{run_dir} holds no finished {cfg.preset} run of {name}; run without --no-train "
                                     f"(or `eqhand train --model {name} --preset {cfg.preset} --out {run_dir}`)")
-        train(cfg, out_dir=run_dir, data=data, resume=True, model_fn=model_fn, neighbours=neighbours,
-              topology_hash=topology_hash, progress=progress)
+        train(cfg, out_dir=run_dir, data=data, resume=True, blueprint=blueprint, progress=progress)
         trained_now = True
     train_time = time.perf_counter() - t0
     ck = ckpt_io.load_checkpoint(latest)
-    model, ck = inference.model_from_checkpoint(ck, model_fn=model_fn, topology_hash=topology_hash)
+    model, ck = inference.model_from_checkpoint(ck, blueprint=blueprint)
     history = read_log(run_dir)
     key = {"epoch": ck["epoch"], "global_step": ck["global_step"], "splits": list(splits), "limit": eval_limit,
            "data": str(Path(data).resolve())}
@@ -162,7 +163,7 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
             print(f"[{name}] evaluating on {', '.join(splits)}", flush=True)
         t1 = time.perf_counter()
         evals = evaluate_splits(model, data, splits=splits, image_size=ck["train_config"]["image_size"],
-                                neighbours=neighbours, limit=eval_limit)
+                                neighbours=blueprint.mesh.neighbours, limit=eval_limit)
         write_json({"key": key, "results": evals, "seconds": time.perf_counter() - t1}, cache)
     last = history[-1] if history else ck["metrics"]
     return {
@@ -199,7 +200,7 @@ def build_tables(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, d
                 row[f"{key}_f15"] = ev[split]["f@15mm"]
                 for m, col in (("mpjpe", "mpjpe_mm"), ("pa_mpjpe", "pa_mpjpe_mm"), ("auc_20_50", "auc"),
                                ("orientation_deg", "orient_deg")):
-                    if m in ev[split]:  # joints regressed from the mesh (eqhand.joints)
+                    if m in ev[split]:  # joints regressed from the mesh (eqhand.hand.joints)
                         row[f"{key}_{col}"] = ev[split][m]
         rot = [(ev[sp]["mpjpe"], ev[sp]["count"]) for sp in ("val_rot90", "val_rot180", "val_rot270")
                if sp in ev and "mpjpe" in ev[sp]]
@@ -343,8 +344,7 @@ def _machine() -> str:
 def compare(preset: str = "cpu", *, data: str | os.PathLike = "data/synth", out: str | os.PathLike = "reports",
             runs_dir: str | os.PathLike = "runs", models: Iterable[str] = MODELS, splits: Iterable[str] = SPLITS,
             train_missing: bool = True, overrides: Mapping[str, Any] | None = None, progress: bool = True,
-            model_fn: Callable | None = None, neighbours: Any = None, topology_hash: str | None = None,
-            eval_limit: int | None = None, notes: Iterable[str] = ()) -> dict[str, Any]:
+            blueprint: Blueprint | None = None, eval_limit: int | None = None, notes: Iterable[str] = ()) -> dict[str, Any]:
     """Train (or load) each model with ``preset``, evaluate, and write Tables 1-3 (see the module docstring).
 
     Returns ``{"tables", "runs", "paths", "meta", "curves"}``.
@@ -353,20 +353,17 @@ def compare(preset: str = "cpu", *, data: str | os.PathLike = "data/synth", out:
     if not data.is_dir():
         raise FileNotFoundError(f"data directory {data} not found; generate it with `eqhand data synth --out {data}`")
     models = list(models)
-    unknown = [m for m in models if m not in MODELS and model_fn is None]
+    unknown = [m for m in models if m not in MODELS and blueprint is None]
     if unknown:
-        raise ValueError(f"unknown models {unknown}; choose from {list(MODELS)}")
-    if neighbours is None or topology_hash is None:
-        info = inference.template_info()
-        neighbours = info["neighbours"] if neighbours is None else neighbours
-        topology_hash = info["topology_hash"] if topology_hash is None else topology_hash
+        raise UsageError(f"unknown models {unknown}", expected=f"some of {list(MODELS)}", fix="e.g. --models emlp mlp")
+    blueprint = resolve(blueprint)
     splits = list(splits)
     results: dict[str, Any] = {}
     for name in models:
         cfg = get_preset(preset, name, **dict(overrides or {}))
         results[name] = _run_model(name, cfg, data=data, run_dir=Path(runs_dir) / preset / name, splits=splits,
-                                   train_missing=train_missing, progress=progress, model_fn=model_fn,
-                                   neighbours=neighbours, topology_hash=topology_hash, eval_limit=eval_limit)
+                                   train_missing=train_missing, progress=progress, blueprint=blueprint,
+                                   eval_limit=eval_limit)
     tables = build_tables(results)
     meta = {"preset": preset, "data": str(data), "machine": _machine(), "models": models,
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "splits": splits,

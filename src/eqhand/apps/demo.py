@@ -175,9 +175,10 @@ def _mesh_pictures(runs: dict[str, Any], data_dir: Path) -> list[dict[str, Any]]
     from eqhand.data.resize import resize_images
     from eqhand.data.splits import open_split
     from eqhand.apps.predict import overlay
-    from eqhand.inference import model_from_checkpoint, template_info
+    from eqhand.hand.mesh import template_mesh
+    from eqhand.inference import model_from_checkpoint
 
-    faces = template_info()["faces"]
+    faces = template_mesh().faces
     ds = open_split(data_dir, "val_rot90")
     sample = ds[0]
     img_t = torch.as_tensor(sample["image"]).float()

@@ -16,15 +16,16 @@ by 90 degrees rotates the overlay with it (the overlay camera is centred).
 
 **Joints and handedness.** ``STEM_joints.json`` holds the 21 joints (mm, the mesh's frame, order
 of :mod:`eqhand.hand.skeleton`) regressed from the mesh by the regressor saved with the model
-(:func:`eqhand.joints.regressor_for_checkpoint`), their pixel positions on the overlay, and the
+(:func:`eqhand.hand.joints.regressor_for_checkpoint`), their pixel positions on the overlay, and the
 hand. The model is a right-hand model: for ``hand="left"`` (``--hand left``) the image is flipped,
-predicted, and the mesh mirrored back (:func:`eqhand.hand.handedness.predict_hand`), so a
+predicted, and the mesh mirrored back (:func:`eqhand.inference.predict_hand`), so a
 mirrored photo with the other hand flag gives the mirrored mesh exactly. The overlay draws the
 skeleton over the mesh.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -37,12 +38,11 @@ import numpy as np
 import torch
 
 from eqcheck.util.atomic import atomic_open, atomic_write_bytes, atomic_write_text
-from eqhand.hand.handedness import HAND_NAMES, predict_hand
-from eqhand.hand.skeleton import BONES, JOINT_NAMES
-from eqhand.joints import regressor_for_checkpoint
+from eqhand.blueprint import Blueprint
 from eqhand.data.resize import block_average_uint8
-from eqhand.inference import load_predictor
-from eqhand.errors import EqhandError, ResourceLimitError
+from eqhand.errors import EqhandError, ResourceLimitError, UsageError
+from eqhand.hand.skeleton import BONES, JOINT_NAMES
+from eqhand.inference import FixedHand, Handedness, load_predictor
 from eqhand.outputs import OutputFolder
 from eqhand.render.overlay import DEFAULT_CAMERA, MAX_OVERLAY_PX, overlay_image, overlay_size
 
@@ -228,7 +228,8 @@ def export_mesh(vertices: torch.Tensor | np.ndarray, faces: torch.Tensor | np.nd
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
     if fmt not in MESH_FORMATS:
-        raise ValueError(f"unknown mesh format {path.suffix!r}; choose one of {['.' + m for m in MESH_FORMATS]}")
+        raise UsageError(f"unknown mesh format {path.suffix!r}", expected=f"one of {['.' + m for m in MESH_FORMATS]}",
+                         fix="name the file with one of those suffixes")
     mesh = trimesh.Trimesh(vertices=np.asarray(vertices, dtype=np.float64), faces=np.asarray(faces, dtype=np.int64),
                            process=False)
     data = mesh.export(file_type=fmt)
@@ -250,27 +251,20 @@ def _unique_stem(path: Path, used: set[str]) -> str:
 
 def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathLike], out_dir: str | os.PathLike, *,
                   formats: Iterable[str] = MESH_FORMATS, with_overlay: bool = True, device: str | None = None,
-                  model_fn: Callable | None = None, topology_hash: str | None = None,
-                  faces: torch.Tensor | None = None, log: Callable[[str], None] = print,
+                  blueprint: Blueprint | None = None, log: Callable[[str], None] = print,
                   max_pixels: int | None = None, batch_size: int = 8, force: bool = False,
-                  hand: str = "right") -> list[dict[str, Any]]:
+                  hand: str | Handedness = "right") -> list[dict[str, Any]]:
     """Predict a mesh for each image; returns one record per image (paths written, notices).
 
-    All images are checked first (decoded, then kept only at the model's size), so a non-image, an
-    image over ``max_pixels`` or an output that would replace a file eqhand did not write
+    All images are checked first (decoded once, then kept at the model's size and, for the overlay,
+    at most :data:`eqhand.render.overlay.MAX_OVERLAY_PX` a side), so a non-image, an image over
+    ``max_pixels`` or an output that would replace a file eqhand did not write
     (:class:`eqhand.outputs.OutputFolder`; ``force`` allows it) fails before anything is written.
-    The model runs on ``batch_size`` images at a time; overlays are drawn at most 1024 px a side.
+    Then the :class:`eqhand.inference.Predictor` runs on ``batch_size`` images at a time and each
+    answer is written. ``hand``: ``"right"``, ``"left"`` or a :data:`eqhand.inference.Handedness`.
     """
-    formats = [f.lower().lstrip(".") for f in formats]
-    bad = [f for f in formats if f not in MESH_FORMATS]
-    if bad:
-        raise ValueError(f"unknown mesh formats {bad}; choose from {list(MESH_FORMATS)}")
-    if not images:
-        raise ValueError("eqhand predict: give at least one image file")
-    if batch_size < 1:
-        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    if hand not in HAND_NAMES:
-        raise ValueError(f"hand must be one of {HAND_NAMES} (which hand the images show), got {hand!r}")
+    formats = _check_arguments(images, formats, batch_size)
+    handedness = FixedHand(hand) if isinstance(hand, str) else hand  # an unknown hand name: refused here
     folder = OutputFolder(out_dir, "predict", force=force)  # a bad -o fails before the model is loaded
     for p in images:  # so do a missing file, a non-image and one over the pixel limit (header only)
         check_image_header(p, max_pixels)
@@ -279,67 +273,88 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
     folder.claim([f"{st}.{fmt}" for st in stems for fmt in formats]  # and a file eqhand did not write
                  + [f"{st}_joints.json" for st in stems]
                  + ([f"{st}_overlay.png" for st in stems] if with_overlay else []))
-    predictor = load_predictor(checkpoint, device=device, model_fn=model_fn, topology_hash=topology_hash, faces=faces)
-    model, faces, size, camera = predictor.model, predictor.faces, predictor.image_size, predictor.camera
-    loaded = [(Path(p), *_checked_image(p, size, max_pixels)) for p in images]
-    out = folder.path
-    dev = next(model.parameters()).device
+    predictor = load_predictor(checkpoint, device=device, blueprint=blueprint, hand=handedness)
+    loaded = [(Path(p), *_checked_image(p, predictor.image_size, max_pixels, with_overlay)) for p in images]
+    if predictor.regressor is None:
+        log(f"note: no joints written ({predictor.regressor_note})")
+    writer = _Writer(folder.path, formats, predictor.mesh.faces, predictor.camera, with_overlay, log)
     records = []
     for start in range(0, len(loaded), batch_size):
         batch = loaded[start:start + batch_size]
-        with torch.no_grad():
-            predicted = predict_hand(model, torch.stack([t for _, t, _ in batch]).to(dev), hand == "left").float().cpu()
-        try:
-            reg = regressor_for_checkpoint(predictor.checkpoint, int(predicted.shape[1]))
-        except ValueError as exc:  # a mesh of another topology: no joint regressor for it
-            reg = None
-            if start == 0:
-                log(f"note: no joints written ({exc})")
-        for (path, _, notices), stem, verts in zip(batch, stems[start:start + batch_size], predicted):
-            joints = None if reg is None else {"hand": hand, "joints": reg(verts.double()).numpy(),
-                                               "regressor": reg.source}
-            records.append(_write_outputs(path, notices, stem, verts, out, formats, faces, camera, with_overlay, log,
-                                          joints))
-    if camera is None and with_overlay:
+        answer = predictor.predict(torch.stack([t for _, t, _, _ in batch]))
+        for i, ((path, _, square, notices), stem) in enumerate(zip(batch, stems[start:start + batch_size])):
+            joints = None if answer.joints is None else {"hand": answer.hands[i], "joints": answer.joints[i].numpy(),
+                                                         "regressor": predictor.regressor.source}
+            records.append(writer.write(path, notices, stem, answer.vertices[i], square, joints))
+    if predictor.camera is None and with_overlay:
         log("note: the checkpoint records no camera statistics; the overlay used a default camera")
     return records
 
 
-def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None) -> tuple[torch.Tensor, list[str]]:
-    tensor, _, notices = load_image(path, size, max_pixels=max_pixels)
-    return tensor, notices
+def _check_arguments(images: Sequence[Any], formats: Iterable[str], batch_size: int) -> list[str]:
+    """The formats, normalised; a :class:`eqhand.errors.UsageError` for a bad argument."""
+    formats = [f.lower().lstrip(".") for f in formats]
+    bad = [f for f in formats if f not in MESH_FORMATS]
+    if bad:
+        raise UsageError(f"unknown mesh formats {bad}", expected=f"some of {list(MESH_FORMATS)}",
+                         fix="e.g. --format ply")
+    if not images:
+        raise UsageError("eqhand predict: no image given", expected="at least one image file",
+                         fix="e.g. eqhand predict CHECKPOINT photo.png -o out")
+    if batch_size < 1:
+        raise UsageError(f"batch size {batch_size}: out of range", expected="an integer >= 1", fix="e.g. --batch-size 8")
+    return formats
 
 
-def _write_outputs(path: Path, notices: list[str], stem: str, verts: torch.Tensor, out: Path, formats: list[str],
-                   faces: Any, camera: dict | None, with_overlay: bool, log: Callable[[str], None],
-                   joints: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The meshes and the overlay of one image (its square re-read, at most 1024 px a side)."""
-    for n in notices:
-        log(f"{path}: {n}")
-    rec: dict[str, Any] = {"image": str(path), "notices": notices, "meshes": []}
-    for fmt in formats:
-        rec["meshes"].append(str(export_mesh(verts, faces, out / f"{stem}.{fmt}")))
-    if with_overlay:
-        img = overlay(read_square(path, max_pixels=2**62)[0], verts, faces, camera)  # checked in the first pass
+def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None,
+                   with_overlay: bool) -> tuple[torch.Tensor, Any, list[str]]:
+    tensor, square, notices = load_image(path, size, max_pixels=max_pixels)
+    return tensor, (square if with_overlay else None), notices
+
+
+@dataclasses.dataclass
+class _Writer:
+    """Writes one image's answer into ``out``: its meshes, overlay and joints."""
+
+    out: Path
+    formats: list[str]
+    faces: Any
+    camera: dict | None
+    with_overlay: bool
+    log: Callable[[str], None]
+
+    def write(self, path: Path, notices: list[str], stem: str, verts: torch.Tensor, square: Any,
+              joints: dict[str, Any] | None) -> dict[str, Any]:
+        """The meshes, the overlay (drawn over ``square``, the image at most 1024 px a side) and the joints."""
+        for n in notices:
+            self.log(f"{path}: {n}")
+        rec: dict[str, Any] = {"image": str(path), "notices": notices, "meshes": []}
+        for fmt in self.formats:
+            rec["meshes"].append(str(export_mesh(verts, self.faces, self.out / f"{stem}.{fmt}")))
+        if self.with_overlay:
+            img = overlay(square, verts, self.faces, self.camera)
+            if joints is not None:
+                joints["overlay_uv"] = overlay_pixels(joints["joints"], verts.numpy(), img.size[0], self.camera)
+                img = draw_joints(img, joints["overlay_uv"])
+            p = self.out / f"{stem}_overlay.png"
+            with atomic_open(p, "wb") as fh:
+                img.save(fh, format="PNG")
+            rec["overlay"] = str(p)
+        rec["vertices_shape"] = list(verts.shape)
         if joints is not None:
-            joints["overlay_uv"] = overlay_pixels(joints["joints"], verts.numpy(), img.size[0], camera)
-            img = draw_joints(img, joints["overlay_uv"])
-        p = out / f"{stem}_overlay.png"
-        with atomic_open(p, "wb") as fh:
-            img.save(fh, format="PNG")
-        rec["overlay"] = str(p)
-    rec["vertices_shape"] = list(verts.shape)
-    if joints is not None:
+            rec["joints"] = str(self._write_joints(path, stem, joints))
+            rec["hand"] = joints["hand"]
+        self.log(f"{path}: wrote {', '.join(Path(m).name for m in rec['meshes'])}"
+                 + (f" and {Path(rec['overlay']).name}" if self.with_overlay else ""))
+        return rec
+
+    def _write_joints(self, path: Path, stem: str, joints: dict[str, Any]) -> Path:
         doc = {"image": str(path), "hand": joints["hand"], "units": "mm",
                "frame": "camera axes (x right, y down, z forward), root-relative like the mesh",
                "joint_names": list(JOINT_NAMES), "joints3d": np.round(joints["joints"], 4).tolist(),
                "regressor": joints["regressor"]}
         if "overlay_uv" in joints:
             doc["overlay_uv_px"] = np.round(joints["overlay_uv"], 3).tolist()
-        p = out / f"{stem}_joints.json"
+        p = self.out / f"{stem}_joints.json"
         atomic_write_text(p, json.dumps(doc, indent=1) + "\n")
-        rec["joints"] = str(p)
-        rec["hand"] = joints["hand"]
-    log(f"{path}: wrote {', '.join(Path(m).name for m in rec['meshes'])}"
-        + (f" and {Path(rec['overlay']).name}" if with_overlay else ""))
-    return rec
+        return p

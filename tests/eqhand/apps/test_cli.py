@@ -12,11 +12,12 @@ import torch
 from PIL import Image
 
 import eqhand.evaluate as evaluate_mod
-import eqhand.inference as inference_mod
+import eqhand.blueprint as blueprint_mod
 import eqhand.train as train_mod
 from eqhand.apps.cli import build_parser, main
 from eqhand.apps.compare import compare, count_parameters
-from training_standins import TOPOLOGY_HASH, BarData, PlainNet, SymmetrisedNet, faces, neighbours
+from eqhand.blueprint import Blueprint
+from training_standins import BarData, PlainNet, SymmetrisedNet, mesh
 from eqhand.evaluate import Rotated90
 
 SUBCOMMANDS = ("train", "eval", "compare", "predict")
@@ -38,11 +39,8 @@ def standins(monkeypatch, tmp_path):
             return Rotated90(base["val"], {"val_rot90": 1, "val_rot180": 2, "val_rot270": 3}[split])
         raise FileNotFoundError(f"split {split!r} not found under {data_dir}")
 
-    info = {"neighbours": neighbours(), "faces": faces(), "topology_hash": TOPOLOGY_HASH}
-    monkeypatch.setattr(train_mod, "build_model_from_config", build)
-    monkeypatch.setattr(train_mod, "template_info", lambda: info)
-    monkeypatch.setattr(inference_mod, "build_model_from_config", build)  # eval and predict load through it
-    monkeypatch.setattr(inference_mod, "template_info", lambda: info)
+    standin = Blueprint(build=build, mesh=mesh())
+    monkeypatch.setattr(blueprint_mod, "default_blueprint", lambda: standin)  # train, eval, compare and predict
     monkeypatch.setattr(train_mod, "open_split", open_split)
     monkeypatch.setattr(evaluate_mod, "open_split", open_split)
     data = tmp_path / "data"

@@ -7,10 +7,11 @@ import trimesh
 from PIL import Image
 
 from eqhand.apps.predict import NotAnImage, export_mesh, load_image, overlay, predict_files
+from eqhand.errors import UsageError
 from eqhand.presets import TrainConfig
 from eqhand.hand.template import template
 from eqhand.train import train
-from training_standins import TOPOLOGY_HASH, BarData, faces, model_fn, neighbours
+from training_standins import BarData, blueprint, faces
 
 
 @pytest.fixture(scope="module")
@@ -18,14 +19,13 @@ def checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     cfg = TrainConfig(model="standin_sym", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
                       image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), model_fn=model_fn, neighbours=neighbours(),
-          topology_hash=TOPOLOGY_HASH, progress=False)
+    train(cfg, out_dir=out, train_set=BarData(4), blueprint=blueprint(), progress=False)
     return out / "latest.pt"
 
 
 def predict(ckpt, images, out, **kw):
     logs = []
-    recs = predict_files(ckpt, images, out, model_fn=model_fn, topology_hash=TOPOLOGY_HASH, faces=faces(),
+    recs = predict_files(ckpt, images, out, blueprint=blueprint(),
                          log=logs.append, **kw)
     return recs, logs
 
@@ -92,7 +92,7 @@ def test_non_images_are_refused_before_anything_is_written(checkpoint, tmp_path)
         load_image(tmp_path / "missing.png", 16)
     with pytest.raises(NotAnImage, match="is a directory"):
         load_image(tmp_path, 16)
-    with pytest.raises(ValueError, match="unknown mesh formats"):
+    with pytest.raises(UsageError, match="unknown mesh formats"):
         predict(checkpoint, [good], out, formats=["stl"])
 
 
@@ -120,7 +120,7 @@ def test_overlay_rotates_with_the_mesh():
 
 
 def test_export_rejects_unknown_suffix(tmp_path):
-    with pytest.raises(ValueError, match="unknown mesh format"):
+    with pytest.raises(UsageError, match="unknown mesh format"):
         export_mesh(np.zeros((3, 3)), np.array([[0, 1, 2]]), tmp_path / "m.stl")
 
 

@@ -12,9 +12,10 @@ from PIL import Image
 
 from eqhand.hand.skeleton import JOINT_NAMES
 from eqhand.apps.predict import predict_files
+from eqhand.errors import UsageError
 from eqhand.presets import TrainConfig
 from eqhand.train import train
-from training_standins import BarData, faces, model_fn
+from training_standins import BarData, standin_models_on_template
 
 
 @pytest.fixture(scope="module")
@@ -22,12 +23,12 @@ def checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     cfg = TrainConfig(model="standin_plain", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
                       image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), model_fn=model_fn, progress=False)
+    train(cfg, out_dir=out, train_set=BarData(4), blueprint=standin_models_on_template(), progress=False)
     return out / "latest.pt"
 
 
 def _predict(ckpt, img, out, **kw):
-    return predict_files(ckpt, [img], out, model_fn=model_fn, faces=faces(), log=lambda _: None,
+    return predict_files(ckpt, [img], out, blueprint=standin_models_on_template(), log=lambda _: None,
                          formats=["ply"], **kw)[0]
 
 
@@ -57,5 +58,5 @@ def test_joints_json_overlay_and_the_mirror_identity(checkpoint, tmp_path):
     # the skeleton's colours are drawn (the mesh overlay alone is skin-tinted grey over the image)
     drawn = [(255, 200, 0), (60, 220, 60), (0, 180, 255), (200, 90, 255)]
     assert sum(int((px == c).all(axis=1).sum()) for c in drawn) > 10
-    with pytest.raises(ValueError, match="hand must be one of"):
+    with pytest.raises(UsageError, match="is not a hand; expected one of"):
         _predict(checkpoint, tmp_path / "a.png", tmp_path / "rd", hand="both")

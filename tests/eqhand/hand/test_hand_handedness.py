@@ -1,68 +1,18 @@
-"""Left and right hands (eqhand.hand.handedness): the mirror identity, property-tested.
-
-    f_hand(flip(x), not h) == M f_hand(x, h)        (exact, bit for bit)
-
-for a right-hand model wrapped by ``predict_hand``; negative control: the bare model (a CNN is
-not mirror-equivariant) breaks it. On the data side: a generated left hand is the mirrored right
-hand of the same stream (mesh exactly, image to rounding), its flag agrees with ``chirality`` and
-``to_right_hand`` maps it back.
+"""Left and right hands (eqhand.hand.handedness), the data side: a generated left hand is the
+mirrored right hand of the same stream (mesh exactly, image to rounding), its flag agrees with
+``chirality`` and ``to_right_hand`` maps it back. The model side (``predict_hand``'s mirror
+identity) is tested with eqhand.inference (tests/eqhand/test_inference.py).
 """
 
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from eqhand.data.synthetic import SynthConfig, generate_sample, hand_is_left, rotate_record
 from eqhand.hand import articulate, sample_orientation, sample_pose, sample_shape, template
 from eqhand.hand.handedness import (
-    chirality, is_left_of, mirror_faces, mirror_image, mirror_points, predict_hand, to_right_hand,
+    chirality, is_left_of, mirror_faces, mirror_points, to_right_hand,
 )
-
-
-class TinyCNN(torch.nn.Module):
-    """Not mirror-equivariant: conv + flatten + linear to (B, 954, 3)."""
-
-    def __init__(self, size=16):
-        super().__init__()
-        torch.manual_seed(0)
-        self.conv = torch.nn.Conv2d(3, 4, 3, padding=1)
-        self.lin = torch.nn.Linear(4 * size * size, 954 * 3)
-
-    def forward(self, x):
-        return self.lin(torch.relu(self.conv(x)).flatten(1)).reshape(-1, 954, 3) * 50.0
-
-
-MODEL = TinyCNN()
-
-
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), flags=st.lists(st.booleans(), min_size=1, max_size=4))
-def test_mirrored_image_gives_mirrored_mesh_exactly(seed, flags):
-    g = torch.Generator().manual_seed(seed)
-    x = torch.rand(len(flags), 3, 16, 16, generator=g)
-    h = torch.tensor(flags)
-    with torch.no_grad():
-        a = predict_hand(MODEL, mirror_image(x), ~h)
-        b = mirror_points(predict_hand(MODEL, x, h))
-    assert torch.equal(a, b)
-
-
-def test_negative_control_bare_model_breaks_the_identity():
-    x = torch.rand(2, 3, 16, 16, generator=torch.Generator().manual_seed(1))
-    with torch.no_grad():
-        err = (MODEL(mirror_image(x)) - mirror_points(MODEL(x))).abs().max()
-        # and a wrapper that flips the image but forgets to mirror the output
-        forgot = MODEL(torch.flip(mirror_image(x), dims=(-1,)))
-        good = predict_hand(MODEL, mirror_image(x), True)
-    assert err > 1.0
-    assert (forgot - good).abs().max() > 1.0
-
-
-def test_predict_hand_checks_the_flags():
-    with pytest.raises(ValueError, match="handedness flags"):
-        predict_hand(MODEL, torch.rand(3, 3, 16, 16), [True, False])
 
 
 def test_chirality_is_rotation_invariant_and_mirror_odd():

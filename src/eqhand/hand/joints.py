@@ -67,7 +67,7 @@ class JointRegressor:
         """Raise when the mesh (its hash, or its vertex count) is not the one this regressor was fitted for."""
         if topology_hash is not None and topology_hash != self.topology_hash:
             raise ValueError(f"joint regressor fitted for topology {self.topology_hash[:12]}..., the mesh has "
-                             f"{topology_hash[:12]}...: fit one for this template (eqhand.joints.fit_regressor)")
+                             f"{topology_hash[:12]}...: fit one for this template (eqhand.hand.joints.fit_regressor)")
         if n_vertices is not None and n_vertices != self.n_vertices:
             raise ValueError(f"joint regressor expects meshes of {self.n_vertices} vertices, got {n_vertices}")
 
@@ -136,7 +136,10 @@ def regressor_residual_mm(reg: JointRegressor, vertices, joints) -> dict[str, fl
 
 
 def _procedural_hands(n: int, seed: int, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    from .hand import articulate, sample_orientation, sample_pose, sample_shape, template
+    from .articulate import articulate
+    from .pose import sample_orientation, sample_pose
+    from .shape import sample_shape
+    from .template import template
 
     rng = np.random.default_rng(seed)
     tpl = template(n_vertices)
@@ -152,7 +155,7 @@ def _procedural_hands(n: int, seed: int, n_vertices: int) -> tuple[np.ndarray, n
 @functools.lru_cache(maxsize=4)
 def default_regressor(n_vertices: int = 954, n_hands: int = 120, seed: int = 0) -> JointRegressor:
     """The regressor of the procedural hand (module docstring), fitted on ``n_hands`` of its hands."""
-    from .hand.template import template
+    from .template import template
 
     v, j = _procedural_hands(n_hands, seed, n_vertices)
     return fit_regressor(v, j, template(n_vertices).topology_hash(),

@@ -1,4 +1,4 @@
-"""The vertex -> joint regressor (eqhand.joints): sparse, non-negative, convex rows, exact on the
+"""The vertex -> joint regressor (eqhand.hand.joints): sparse, non-negative, convex rows, exact on the
 procedural hand, equivariant under similarities and the mirror, versioned by the topology hash."""
 
 import numpy as np
@@ -7,7 +7,7 @@ import torch
 
 from eqhand.hand import template
 from eqhand.hand.handedness import mirror_points
-from eqhand.joints import (JointRegressor, _procedural_hands, adapt_regressor, default_regressor, fit_regressor,
+from eqhand.hand.joints import (JointRegressor, _procedural_hands, adapt_regressor, default_regressor, fit_regressor,
                            regressor_residual_mm)
 
 
