@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eqcheck.util.atomic import atomic_open, atomic_write_text, temp_file
+from eqcheck.util.atomic import atomic_open, temp_file
 from eqhand.checksum import DIGEST_KEY, damaged_keys, digest_of, digest_problem
 from eqhand.errors import EqhandError
 

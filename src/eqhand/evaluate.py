@@ -20,14 +20,15 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset, Subset
 
-from eqhand.checkpoint import atomic_write_text
+from eqcheck.util.atomic import atomic_write_text
 from eqhand.data.batches import collate
 from eqhand.data.resize import resize_images
 from eqhand.data.rotated import Rotated90, rz_camera
 from eqhand.data.splits import FIXED_SPLIT, ROTATED_SPLITS, SPLITS, available_splits, open_split
 from eqhand.losses import laplacian_loss, laplacian_matrix, vertex_loss
-from eqhand.hand.handedness import chirality, predict_hand
+from eqhand.hand.handedness import chirality
 from eqhand.hand.joints import JointRegressor, default_regressor
+from eqhand.inference import predict_hand
 from eqhand.metrics import JointMetricAccumulator, MetricAccumulator
 
 __all__ = [
@@ -75,7 +76,7 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
     """Run ``model`` (in eval mode) over ``dataset``: ``(pred, target, extras)`` with meshes ``(n, 954, 3)``.
 
     ``model`` is a right-hand model: left hands (:func:`left_flags`) are predicted as mirrored right
-    hands and mirrored back (:func:`eqhand.hand.handedness.predict_hand`). ``extras`` holds ``index``,
+    hands and mirrored back (:func:`eqhand.inference.predict_hand`). ``extras`` holds ``index``,
     ``rotation_deg``, ``extra_rotation_deg``, ``joints3d`` (true joints), ``is_left`` and ``has_mesh``
     when the samples have them.
     """

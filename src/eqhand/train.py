@@ -18,16 +18,13 @@ Runs on CUDA when present; under ``torchrun`` it trains data-parallel (:mod:`eqh
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
-import json
 import math
 import os
-import random
 import sys
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +34,8 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from eqhand import checkpoint as ckpt_io
-from eqcheck.util.atomic import atomic_write_bytes
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
-from eqhand.errors import EqhandError, OutputExistsError, UsageError
-from eqhand.outputs import OutputFolder
+from eqhand.errors import EqhandError, UsageError
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
 from eqhand.data.verification import check_dataset_root
@@ -55,13 +50,13 @@ from eqhand.hand.template import template
 from eqhand.losses import HandLoss
 from eqhand.presets import TrainConfig
 from eqhand.registry import MODELS
+from eqhand.reproducible import deterministic, seed_everything, seed_worker
+from eqhand.run_folder import claim_run_folder, note_config_changes, refuse_other_run, repair_best, unclaim_new_folder
 
 __all__ = [
     "TrainResult",
     "TrainingDiverged",
     "train",
-    "seed_everything",
-    "deterministic",
     "model_config_of",
     "read_log",
     "plot_curves",
@@ -89,48 +84,6 @@ class TrainResult:
     model: nn.Module
     config: TrainConfig
     global_step: int
-
-
-# ---------------------------------------------------------------------------------------------
-# reproducibility
-
-def seed_everything(seed: int) -> None:
-    """Seed python's ``random``, numpy's global generator and torch (CPU and CUDA)."""
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.manual_seed(seed)
-
-
-@contextlib.contextmanager
-def deterministic(enabled: bool = True) -> Iterator[None]:
-    """``torch.use_deterministic_algorithms(True)`` inside the block, the previous setting after it.
-
-    On CUDA it sets ``CUBLAS_WORKSPACE_CONFIG`` and uses ``warn_only`` (some CUDA kernels have no
-    deterministic version); on the CPU it is strict.
-    """
-    if not enabled:
-        yield
-        return
-    prev = torch.are_deterministic_algorithms_enabled()
-    prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()
-    prev_bench = torch.backends.cudnn.benchmark
-    cuda = torch.cuda.is_available()
-    if cuda:
-        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
-    torch.use_deterministic_algorithms(True, warn_only=cuda)
-    torch.backends.cudnn.benchmark = False
-    try:
-        yield
-    finally:
-        torch.use_deterministic_algorithms(prev, warn_only=prev_warn)
-        torch.backends.cudnn.benchmark = prev_bench
-
-
-def _seed_worker(worker_id: int, base: int) -> None:
-    s = (base + 1_000_003 * worker_id) % 2**32
-    random.seed(s)
-    np.random.seed(s)
-    torch.manual_seed(s)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -301,20 +254,13 @@ def _prepare_folder(cfg: TrainConfig, out: Path, ctx: DistContext, *, data: str 
                     train_set: Dataset | None, val_set: Dataset | None, train_split: str, resume: bool,
                     overwrite: bool) -> tuple[Dataset, Dataset | None, bool]:
     """Refuse a run folder that holds another run, open the data (before creating OUT: bad data leaves
-    nothing), claim the folder and clear killed writes' debris; returns the sets and whether OUT is new."""
-    latest, best_path = out / ckpt_io.LATEST, out / ckpt_io.BEST
-    if ctx.is_main and latest.exists() and not resume and not overwrite:
-        raise OutputExistsError(f"{out} already holds a training run ({latest}); pass resume=True (--resume) to "
-                                f"continue it, overwrite=True (--overwrite) to start again, or another out_dir")
+    nothing), claim the folder (:mod:`eqhand.run_folder`); returns the sets and whether OUT is new."""
+    if ctx.is_main:
+        refuse_other_run(out, resume=resume, overwrite=overwrite)
     train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)
     created = not out.exists()
     if ctx.is_main:
-        folder = OutputFolder(out, "train", force=overwrite, option="--out")  # a file or unwritable: refused
-        if not latest.exists():  # a new run never replaces a log, plot or best.pt that eqhand train did not write
-            folder.claim([LOG_NAME, PLOT_NAME, ckpt_io.LATEST, ckpt_io.BEST])
-        ckpt_io.clean_temporaries(out, (ckpt_io.LATEST, ckpt_io.BEST, LOG_NAME, PLOT_NAME))  # killed writes' debris
-        if overwrite and not resume:
-            best_path.unlink(missing_ok=True)  # the old run's best must not outlive it
+        claim_run_folder(out, resume=resume, overwrite=overwrite)
     barrier(ctx)
     return train_set, val_set, created
 
@@ -327,9 +273,7 @@ def _build_model(cfg: TrainConfig, mcfg: dict[str, Any], bp: Blueprint, out: Pat
         return bp.build(mcfg)
     except (ValueError, TypeError) as exc:
         if created and ctx.is_main:  # leave no run folder behind: only what this call wrote is removed
-            (out / ".eqhand-train.json").unlink(missing_ok=True)
-            if not any(out.iterdir()):
-                out.rmdir()
+            unclaim_new_folder(out)
         raise UsageError(f"cannot build model {cfg.model!r} with these settings: {exc}",
                          fix="change the option it names (eqhand train --help)") from None
 
@@ -373,9 +317,9 @@ def _resume(run: _Run) -> None:
                                       topology_hash=run.mesh_hash)
     run.global_step, run.best = int(ck["global_step"]), dict(ck["best"])
     run.history = [r for r in read_log(run.out) if r["epoch"] <= run.start_epoch]
-    _note_config_changes(ck["train_config"], run.cfg, run.ctx)
     if run.ctx.is_main:
-        _repair_best(ck, run.latest, run.best_path)
+        note_config_changes(ck["train_config"], run.cfg.to_dict())
+        repair_best(ck, run.latest, run.best_path)
 
 
 def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> dict[str, Any]:
@@ -385,7 +329,7 @@ def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> d
     gen = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
     loader = DataLoader(run.train_set, batch_size=local_batch_size(cfg.batch_size, ctx), sampler=sampler,
                         collate_fn=collate, num_workers=cfg.num_workers, generator=gen, drop_last=False,
-                        worker_init_fn=functools.partial(_seed_worker, base=cfg.seed * 7919 + epoch),
+                        worker_init_fn=functools.partial(seed_worker, base=cfg.seed * 7919 + epoch),
                         pin_memory=ctx.device.type == "cuda")
     w_l = 0.0 if epoch < cfg.laplacian_from_epoch else cfg.lambda_l
     lr = run.optimizer.param_groups[0]["lr"]
@@ -474,44 +418,9 @@ def _save(run: _Run, record: dict[str, Any], final: bool) -> None:
               f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {record['lr']:.2g}{v}", flush=True)
 
 
-def _repair_best(latest_ck: Mapping[str, Any], latest: Path, best_path: Path) -> None:
-    """Make ``best.pt`` hold the epoch ``latest.pt`` records as the best, where that can be done.
-
-    A run killed between the two writes of an older eqhand (latest first) left ``best.pt`` one
-    improvement behind; when the recorded best is latest's own epoch, latest.pt is copied over it.
-    """
-    record = latest_ck.get("best") or {}
-    want = record.get("epoch")
-    if want is None:
-        return
-    try:
-        have = ckpt_io.load_checkpoint(best_path)["epoch"] if best_path.is_file() else None
-    except ckpt_io.CheckpointError:
-        have = None
-    if have == want or (have is not None and have > latest_ck["epoch"]):
-        return  # consistent, or ahead from a crash after the best write (the epoch is repeated)
-    if want == latest_ck["epoch"]:
-        atomic_write_bytes(best_path, latest.read_bytes())
-        print(f"eqhand train: repaired {best_path}: it held epoch {have}, the best is epoch {want}", file=sys.stderr)
-    else:
-        print(f"eqhand train: warning: {best_path} holds epoch {have} but the best was epoch {want}, whose weights "
-              f"are lost; it is replaced at the next improvement", file=sys.stderr)
-
-
 def _progress(loader: DataLoader, desc: str, enabled: bool) -> Any:
     if not enabled:
         return loader
     from tqdm.auto import tqdm
 
     return tqdm(loader, desc=desc, leave=False, dynamic_ncols=True, file=sys.stderr)
-
-
-def _note_config_changes(saved: Mapping[str, Any], cfg: TrainConfig, ctx: DistContext) -> None:
-    if not ctx.is_main:
-        return
-    now = cfg.to_dict()
-    changed = [f"{k}: {saved.get(k)!r} -> {now[k]!r}" for k in now if k in saved and saved[k] != now[k]]
-    if changed:
-        print("eqhand train: resuming with changed settings: " + "; ".join(changed), file=sys.stderr)
-
-

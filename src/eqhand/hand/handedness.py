@@ -7,7 +7,8 @@ point ``p -> M p`` (camera frame, ``x -> -x``), and every face's winding reverse
 ``u(M p) = -f x / z + c = (S - 1) - u(p)``, so the image of a mirrored scene is the image flipped
 left-right (column ``j -> S - 1 - j``), to rounding (:meth:`eqhand.render.Scene.mirrored`).
 
-**The handedness scheme.** A model ``f`` trained on right hands answers for either hand:
+**The handedness scheme.** A model ``f`` trained on right hands answers for either hand
+(:func:`eqhand.inference.predict_hand` runs it):
 
 .. math:: f_{\mathrm{hand}}(x, \mathrm{left}) = M\, f(\mathrm{flip}(x)), \qquad
           f_{\mathrm{hand}}(x, \mathrm{right}) = f(x),
@@ -36,7 +37,7 @@ import torch
 
 __all__ = [
     "MIRROR", "chirality", "is_left_of", "mirror_faces", "mirror_image", "mirror_points",
-    "predict_hand", "to_right_hand", "batch_to_right_hand", "HAND_NAMES",
+    "to_right_hand", "batch_to_right_hand", "HAND_NAMES",
 ]
 
 MIRROR = np.diag([-1.0, 1.0, 1.0])
@@ -156,20 +157,3 @@ def batch_to_right_hand(batch: Mapping[str, Any]) -> dict[str, Any]:
             b[key] = torch.cat([x[..., :1] * sign.reshape(-1, *([1] * (x.ndim - 1))), x[..., 1:]], dim=-1)
     b["is_left"] = torch.zeros_like(left)
     return b
-
-
-def predict_hand(model: torch.nn.Module, images: torch.Tensor, is_left) -> torch.Tensor:
-    """``f_hand(x, h)`` of the module docstring: a right-hand ``model`` answering for either hand.
-
-    ``images (B, 3, H, W)``, ``is_left`` a bool, or ``(B,)`` bools; returns ``(B, N, 3)``: left
-    hands' images are flipped before ``model`` and their outputs mirrored after it.
-    """
-    left = torch.as_tensor(is_left, dtype=torch.bool, device=images.device).reshape(-1)
-    if left.numel() == 1 and images.shape[0] != 1:
-        left = left.expand(images.shape[0])
-    if left.shape[0] != images.shape[0]:
-        raise ValueError(f"predict_hand: {images.shape[0]} images but {left.shape[0]} handedness flags")
-    x = torch.where(left[:, None, None, None], torch.flip(images, dims=(-1,)), images)
-    out = model(x)
-    sign = torch.where(left, -1.0, 1.0).to(out.dtype)
-    return torch.cat([out[..., :1] * sign[:, None, None], out[..., 1:]], dim=-1)
