@@ -14,6 +14,11 @@ seeded from ``(seed, epoch)`` and the global RNG state is restored, the resumed 
 same losses and weights as an uninterrupted run (on CPU, with ``deterministic=True``).
 
 Runs on CUDA when present; under ``torchrun`` it trains data-parallel (:mod:`eqhand.distributed`).
+
+**The steps.** :func:`train` is set-up (the run folder, :mod:`eqhand.run_folder`; the seeds,
+:mod:`eqhand.reproducible`; model, loss, Adam and schedule, resume: ``_set_up``), then per epoch
+``_train_epoch`` (``_step`` per batch), ``_validate`` and ``_save`` (log, ``best.pt``,
+``latest.pt``, plot, progress line); the state they share is one ``_Run``.
 """
 
 from __future__ import annotations
