@@ -13,6 +13,29 @@ MB; M MB free)".
 
 Subclasses also derive from the builtin type older callers caught (``ValueError``,
 ``FileExistsError``, ...), so ``except ValueError`` around a data loader keeps working.
+
+**Which is which.** The test: could someone using ``eqhand`` (its command line, or its documented
+API called with values of the documented types) cause it by what they chose? Then it is an
+:class:`EqhandError`; otherwise a bare ``ValueError`` (or ``TypeError``), a bug in the caller.
+
+* :class:`UsageError`: a value the user chose is out of range or names nothing: a CLI option, a
+  ``--set KEY=VALUE``, a field of a config the user fills (``TrainConfig``, ``SynthConfig``, a model
+  size's ``EqHandConfig`` / ``BaselineConfig``: layer counts, widths, pooling names, image size),
+  the arguments of a stage's or a baseline's constructor that come from those configs, a camera's
+  size and field of view, a hand's shape factors, a pose, finger or joint name, a template's vertex
+  count, a joint regressor that does not fit the checkpoint's mesh, the comparison's runs folder
+  holding another configuration's run. :class:`eqhand.data.errors.DataError`: a dataset on disk
+  (files, sizes, indices, an empty split). :class:`OutputError`, :class:`ResourceLimitError`,
+  :class:`eqhand.checkpoint.CheckpointError`: outputs, limits and checkpoint files.
+* ``ValueError`` stays for programming errors: a tensor of the wrong shape, rank or type handed
+  between eqhand's own functions (a forward pass's input, a ``GeometricTensor`` of another field
+  type, faces not ``(F, 3)``, a Laplacian of another size, handedness flags for another batch), a
+  module in training mode where eval mode is required, an EMLP layer's internal arguments
+  (:mod:`eqhand.nn`). These cannot come from the command line, whose inputs are validated first.
+
+One translation is deliberate: ``eqhand train`` builds the model from the user's configuration,
+so whatever the constructor (or the torch / escnn layers under it) refuses with a ``ValueError`` or
+``TypeError`` is reported as a :class:`UsageError` naming the setting (:mod:`eqhand.train`).
 """
 
 from __future__ import annotations

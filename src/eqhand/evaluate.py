@@ -30,6 +30,7 @@ from eqhand.hand.handedness import chirality
 from eqhand.hand.joints import JointRegressor, default_regressor
 from eqhand.inference import predict_hand
 from eqhand.metrics import JointMetricAccumulator, MetricAccumulator
+from eqhand.data.errors import DataError
 
 __all__ = [
     "SPLITS",
@@ -83,7 +84,7 @@ def predict(model: torch.nn.Module, dataset: Dataset, *, image_size: int | None 
     if limit is not None:
         dataset = Subset(dataset, range(min(limit, len(dataset))))  # type: ignore[arg-type]
     if len(dataset) == 0:  # type: ignore[arg-type]
-        raise ValueError("predict: the dataset is empty")
+        raise DataError("predict: the dataset is empty")
     was_training = model.training
     model.eval()
     device = _model_device(model)

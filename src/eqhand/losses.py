@@ -45,6 +45,7 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import torch
 from torch import nn
+from eqhand.errors import UsageError
 
 __all__ = [
     "vertex_loss",
@@ -185,7 +186,7 @@ class MeshLoss(nn.Module):
                  lambda_l: float = LAMBDA_L, unit_mm: float = 1.0) -> None:
         super().__init__()
         if unit_mm <= 0:
-            raise ValueError(f"MeshLoss: unit_mm must be > 0 (mm per loss unit), got {unit_mm}")
+            raise UsageError(f"MeshLoss: unit_mm must be > 0 (mm per loss unit), got {unit_mm}")
         self.lambda_v = float(lambda_v)
         self.lambda_l = float(lambda_l)
         self.unit_mm = float(unit_mm)
@@ -259,7 +260,7 @@ class HandLoss(MeshLoss):
             zero = out["total"].new_zeros(())
             return {**out, "joint": zero, "template_laplacian": zero}
         if joints is None:
-            raise ValueError("HandLoss: the batch has samples without a mesh (has_mesh False) but no 'joints3d'; "
+            raise UsageError("HandLoss: the batch has samples without a mesh (has_mesh False) but no 'joints3d'; "
                              "joints-only data must carry the true joints (B, 21, 3)")
         has_mesh = has_mesh.to(device=pred.device, dtype=torch.bool)
         wl = self.lambda_l if laplacian_weight is None else float(laplacian_weight)

@@ -36,6 +36,7 @@ import math
 from collections.abc import Iterable
 
 import torch
+from eqhand.errors import UsageError
 
 __all__ = [
     "mpvpe",
@@ -116,7 +117,7 @@ def f_score(pred: torch.Tensor, target: torch.Tensor, threshold_mm: float, align
     ``align=True`` (the FreiHAND protocol) aligns ``pred`` to ``target`` with :func:`procrustes_align`.
     """
     if not (isinstance(threshold_mm, (int, float)) and math.isfinite(threshold_mm) and threshold_mm > 0):
-        raise ValueError(f"f_score: threshold_mm must be a positive number of millimetres, got {threshold_mm!r}")
+        raise UsageError(f"f_score: threshold_mm must be a positive number of millimetres, got {threshold_mm!r}")
     p, t = _check(pred, target, "f_score")
     if align:
         p = procrustes_align(p, t)
@@ -208,7 +209,7 @@ def pck_auc(pred: torch.Tensor, target: torch.Tensor, lo_mm: float = AUC_RANGE_M
             steps: int = 31) -> torch.Tensor:
     """Area under the 3D PCK curve over ``[lo_mm, hi_mm]``, normalised to [0, 1]: ``(B,)``."""
     if not (0 <= lo_mm < hi_mm) or steps < 2:
-        raise ValueError(f"pck_auc: need 0 <= lo_mm < hi_mm and steps >= 2, got {lo_mm}, {hi_mm}, {steps}")
+        raise UsageError(f"pck_auc: need 0 <= lo_mm < hi_mm and steps >= 2, got {lo_mm}, {hi_mm}, {steps}")
     th = torch.linspace(lo_mm, hi_mm, steps, dtype=torch.float64)
     curve = pck(pred, target, th)
     return torch.trapezoid(curve, th, dim=-1) / (hi_mm - lo_mm)

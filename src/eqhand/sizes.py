@@ -32,7 +32,7 @@ from typing import Any, TypeVar
 
 from eqhand.errors import UsageError
 
-__all__ = ["EqHandConfig", "BaselineConfig", "SIZES", "SIZE_NAMES", "FAMILIES", "config_for", "check_size",
+__all__ = ["EqHandConfig", "BaselineConfig", "SIZES", "SIZE_NAMES", "FAMILIES", "config_for",
            "replace_fields", "unknown_name"]
 
 C = TypeVar("C")
@@ -131,14 +131,6 @@ def unknown_name(kind: str, found: Any, choices: Any, fix: str = "") -> UsageErr
     return UsageError(f"unknown {kind} {found!r}; choose one of {list(choices)}" + (f"; {fix}" if fix else ""))
 
 
-def check_size(size: str) -> str:
-    """``size`` when it names a model size, else :class:`eqhand.errors.UsageError` listing the sizes."""
-    if size not in SIZES:
-        raise unknown_name("model size", size, SIZE_NAMES,
-                           "a size says how big a model is; a training schedule (eqhand.presets) is not one")
-    return size
-
-
 def replace_fields(config: C, overrides: Mapping[str, Any], *, what: str) -> C:
     """A copy of the dataclass ``config`` with ``overrides``; unknown field names are refused.
 
@@ -158,5 +150,8 @@ def config_for(family: str, size: str = "small", **overrides: Any) -> Any:
     """The ``size`` config of model family ``family`` (``emlp`` or ``cnn``) with ``overrides``."""
     if family not in FAMILIES:
         raise unknown_name("model family", family, sorted(FAMILIES))
+    if size not in SIZES:  # the registry's check_size names a schedule given for a size; this is the floor under it
+        raise unknown_name("model size", size, SIZE_NAMES,
+                           "a size says how big a model is; a training schedule (eqhand.presets) is not one")
     what = "EqHandModel" if family == "emlp" else "baseline"
-    return replace_fields(SIZES[check_size(size)][family], overrides, what=what)
+    return replace_fields(SIZES[size][family], overrides, what=what)

@@ -203,12 +203,13 @@ def _at_least(value: int | None, low: int, option: str) -> None:
 
 
 def _train_config(args: argparse.Namespace) -> Any:
-    """The TrainConfig from the preset and the options; a ValueError/TypeError while building it is
-    the options' fault (an out-of-range or mistyped value), so it becomes a UsageError here."""
+    """The TrainConfig from the preset and the options; its refusals (UsageError: an out-of-range
+    value; TypeError: a ``--set`` value of the wrong type compared with a number) are named here as
+    the training settings'."""
     overrides = _overrides(args)
     try:
         return get_preset(args.preset, args.model, **overrides).validate()
-    except (ValueError, TypeError) as exc:
+    except (UsageError, TypeError) as exc:
         raise UsageError(f"invalid training settings: {exc}", fix="correct the option or --set value") from None
 
 

@@ -134,7 +134,7 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
         ck = ckpt_io.load_checkpoint(latest)
         changed = _changed_settings(ck["train_config"], cfg)
         if changed:
-            raise ValueError(
+            raise UsageError(
                 f"{run_dir} holds a {name} run with other settings ({'; '.join(changed)}); its numbers would not "
                 f"belong to this comparison. Delete {run_dir} or pass another runs directory (--runs).")
         done = ck["epoch"] >= cfg.epochs or (cfg.max_steps is not None and ck["global_step"] >= cfg.max_steps)

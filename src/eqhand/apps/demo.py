@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from eqhand.registry import MODEL_NAMES
+from eqhand.errors import UsageError
 
 __all__ = ["main", "run_demo"]
 
@@ -228,7 +229,7 @@ def default_jobs() -> int:
 def split_lanes(models: Sequence[str], jobs: int) -> list[list[str]]:
     """The models in ``jobs`` lanes of about equal cost (longest first onto the least loaded lane)."""
     if jobs < 1:
-        raise ValueError(f"expected jobs >= 1, got {jobs}")
+        raise UsageError(f"expected jobs >= 1, got {jobs}")
     lanes: list[list[str]] = [[] for _ in range(min(jobs, len(models)))]
     load = [0.0] * len(lanes)
     for name in sorted(models, key=lambda m: -LANE_COST.get(m, 1.0)):

@@ -24,6 +24,7 @@ import math
 import numpy as np
 import torch
 from torch import nn
+from ..errors import UsageError
 
 __all__ = ["ChebConv", "chebyshev_laplacian", "mesh_edges"]
 
@@ -81,7 +82,7 @@ class ChebConv(nn.Module):
     def __init__(self, in_channels: int, out_channels: int, K: int = 3, *, bias: bool = True) -> None:
         super().__init__()
         if K < 1:
-            raise ValueError(f"`K` (Chebyshev terms) must be >= 1, got {K}")
+            raise UsageError(f"`K` (Chebyshev terms) must be >= 1, got {K}")
         self.in_channels, self.out_channels, self.K = in_channels, out_channels, K
         bound = 1.0 / math.sqrt(K * in_channels)
         self.weight = nn.Parameter(torch.empty(K, in_channels, out_channels).uniform_(-bound, bound))

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from eqhand.image_batch import check_image
+from eqhand.errors import UsageError
 
 __all__ = ["CNNEncoder", "mlp"]
 
@@ -76,9 +77,9 @@ class CNNEncoder(nn.Module):
         super().__init__()
         self.multiple = 2**num_blocks
         if not isinstance(image_size, int) or image_size < self.multiple or image_size % self.multiple:
-            raise ValueError(f"`image_size` must be a positive multiple of 2**num_blocks = {self.multiple}, got {image_size!r}")
+            raise UsageError(f"`image_size` must be a positive multiple of 2**num_blocks = {self.multiple}, got {image_size!r}")
         if kernel_size % 2 == 0:
-            raise ValueError(f"`kernel_size` must be odd (padding kernel_size // 2 keeps the size), got {kernel_size}")
+            raise UsageError(f"`kernel_size` must be odd (padding kernel_size // 2 keeps the size), got {kernel_size}")
         self.image_size, self.latent = image_size, latent
         pad = kernel_size // 2
         layers: list[nn.Module] = [nn.Conv2d(3, channels, kernel_size, padding=pad), nn.BatchNorm2d(channels), nn.ReLU()]
@@ -92,7 +93,7 @@ class CNNEncoder(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_image(x, multiple=self.multiple)
         if x.shape[-1] != self.image_size:
-            raise ValueError(
+            raise UsageError(
                 f"this CNN encoder was built for {self.image_size}x{self.image_size} images (its MLP head "
                 f"fixes the size), got {tuple(x.shape)}; build the model with image_size={x.shape[-1]}"
             )

@@ -25,6 +25,7 @@ from eqhand.baselines.gnn_decoder import GNNDecoder
 from eqhand.baselines.mlp_decoder import MLPDecoder
 from eqhand.baselines.reshaper import MLPReshaper
 from eqhand.sizes import BaselineConfig, config_for
+from eqhand.errors import UsageError
 
 __all__ = ["BaselineConfig", "MLPBaseline", "GNNBaseline", "baseline_config"]
 
@@ -70,7 +71,7 @@ class GNNBaseline(_Baseline):
         config = config or BaselineConfig()
         super().__init__(config)
         if laplacian.shape[0] != config.out_points:
-            raise ValueError(
+            raise UsageError(
                 f"the Laplacian is for a mesh of {laplacian.shape[0]} vertices, but out_points = "
                 f"{config.out_points}; pass the template's Laplacian or set out_points"
             )

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import torch
+from .errors import DataError
 
 __all__ = ["collate"]
 
@@ -24,7 +25,7 @@ def collate(samples: Sequence[Mapping[str, Any]]) -> dict[str, torch.Tensor]:
         raise KeyError(f"a dataset sample has no {exc} key; samples must be dicts with 'image' (3,H,W) and "
                        f"'vertices' (954,3) (docs/CONVENTIONS.md)") from None
     except RuntimeError as exc:
-        raise ValueError(f"samples of one batch have different shapes ({exc}); all images must be the same "
+        raise DataError(f"samples of one batch have different shapes ({exc}); all images must be the same "
                          f"size (3, H, H) and all meshes (954, 3)") from None
     out = {"image": images, "vertices": verts}
     if all("index" in s for s in samples):

@@ -68,14 +68,15 @@ def _add_check(sub) -> None:
 
 
 def _run_synth(args) -> int:
+    from ..errors import UsageError
     from .errors import DataError
     from .storage import generate_dataset
     from .synthetic import SynthConfig
 
-    try:  # the options' values are checked by SynthConfig: its ValueError is a bad option, not a bug
+    try:  # the options' values are checked by SynthConfig (UsageError): named here as the synth options
         config = SynthConfig.named(args.world, size=args.size, rotation_range_deg=args.train_rotation,
                                    supersample=args.supersample)
-    except ValueError as exc:
+    except UsageError as exc:
         raise DataError(f"invalid synth option: {exc}", fix="see `eqhand data synth --help`") from None
     t0 = time.perf_counter()
     meta = generate_dataset(args.out, n_train=args.n_train, n_val=args.n_val, seed=args.seed, config=config,

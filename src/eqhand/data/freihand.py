@@ -33,6 +33,7 @@ from ..render import project_with_K
 from .errors import DataFileError
 from .realworld import N_VERTICES, read_square_crop, virtual_camera, warp_to_virtual
 from .samples import record_to_sample
+from .errors import DataError
 
 __all__ = ["FreiHandDataset", "looks_like_freihand"]
 
@@ -80,7 +81,7 @@ class FreiHandDataset(Dataset):
         self.indices = list(range(n)) if indices is None else [int(i) for i in indices]
         bad = [i for i in self.indices if not 0 <= i < n]
         if bad:
-            raise ValueError(f"indices {bad[:5]} out of range: {rgb} holds {n} images")
+            raise DataError(f"indices {bad[:5]} out of range: {rgb} holds {n} images")
         self.size, self.recentre, self.fill = size, bool(recentre), float(fill)
         self.has_meshes = False
 

@@ -18,6 +18,7 @@ import numpy as np
 from ..hand.skeleton import BONES
 from ..render import project_with_K
 from .storage import atomic_write_bytes
+from .errors import DataError
 
 FINGER_COLOURS = ((230, 60, 60), (245, 150, 40), (70, 190, 80), (60, 130, 230), (170, 90, 220))
 
@@ -78,7 +79,7 @@ def make_grid(dataset, out: str | os.PathLike, faces: np.ndarray | None = None, 
     from PIL import Image
 
     if len(dataset) == 0:
-        raise ValueError("make_grid: the dataset is empty")
+        raise DataError("make_grid: the dataset is empty")
     if faces is None:
         faces = getattr(dataset, "faces", None)
     if faces is None:

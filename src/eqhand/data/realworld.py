@@ -59,6 +59,8 @@ from ..hand.handedness import chirality
 from ..render import project_with_K, rasterize
 from .errors import DataFileError
 from .samples import record_to_sample
+from .errors import DataError
+from ..errors import UsageError
 
 __all__ = ["ARM_RANGE", "N_PAPER", "N_TEMPLATE_WITH_ARM", "N_VERTICES", "RealWorldDataset", "TRAIN_INDICES",
            "VAL_INDICES", "looks_like_ge2019", "read_obj", "read_square_crop", "remove_arm", "split_indices", "virtual_camera",
@@ -76,7 +78,7 @@ N_PAPER = 583
 def split_indices(name: str, n: int) -> range:
     """``train`` / ``val`` indices of an ``n``-sample set: the paper's 500 / 83 for 583, else the same share."""
     if name not in ("train", "val"):
-        raise ValueError(f"unknown split {name!r}: expected 'train' or 'val' (or pass a sequence of indices)")
+        raise UsageError(f"unknown split {name!r}: expected 'train' or 'val' (or pass a sequence of indices)")
     n_train = 500 if n == N_PAPER else min(max(1, round(n * 500 / N_PAPER)), n - 1)
     return range(0, n_train) if name == "train" else range(n_train, n)
 
@@ -255,12 +257,12 @@ class RealWorldDataset(Dataset):
             indices = range(n)
         elif isinstance(indices, str):
             if indices not in ("train", "val"):
-                raise ValueError("indices must be 'train', 'val', None or a sequence of ints")
+                raise UsageError("indices must be 'train', 'val', None or a sequence of ints")
             indices = split_indices(indices, n)
         self.indices = [int(i) for i in indices]
         bad = [i for i in self.indices if not 0 <= i < n]
         if bad:
-            raise ValueError(f"indices {bad[:5]} out of range: {self.root / 'params.mat'} lists {n} samples")
+            raise DataError(f"indices {bad[:5]} out of range: {self.root / 'params.mat'} lists {n} samples")
         self.size = size
         self.recentre = bool(recentre)
         self.fill = float(fill)

@@ -13,6 +13,12 @@ rotation at every other angle. For an equivariant hand-mesh model ``M`` the iden
 ``M(render(theta)) = M(render(0)) Rz(-theta)^T`` (:func:`eqhand.data.rotated.rz_camera`); the residual at 45 degrees is the model's own
 discretisation error, with no harness error on either side. ``theta`` is in degrees, or an
 eqcheck group element (``.radians``); ``None`` is 0. Renders are cached per angle.
+
+**How it differs from its two siblings.** :mod:`eqhand.data.rotated` and
+:mod:`eqhand.data.rotated45` turn the samples of **a dataset** (quarter turns exactly; 45-degree
+multiples by interpolating one image); this module turns **the scene** of one synthetic hand and
+renders it again, so every angle is exact but only the generator's hands can be turned. It is an
+input for :func:`eqcheck.inputs.check_rendered`, not a dataset.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import torch
 
 from eqhand.data.synthetic import SynthConfig, sample_rng, upright_scene
 from eqhand.render import render
+from eqhand.errors import UsageError
 
 __all__ = ["turning_hand"]
 
@@ -33,7 +40,7 @@ def turning_hand(size: int, *, index: int = 0, seed: int = 0, split: str = "val"
                  supersample: int = 2) -> Callable[[Any], torch.Tensor]:
     """``render(theta) -> (1, 3, size, size)``: hand ``index`` of ``split`` drawn turned by ``theta`` (module doc)."""
     if not isinstance(size, int) or isinstance(size, bool) or size < 8:
-        raise ValueError(f"size must be an int >= 8 (pixels), got {size!r}")
+        raise UsageError(f"size must be an int >= 8 (pixels), got {size!r}")
     cfg = SynthConfig(size=size, supersample=supersample)
     scene = upright_scene(sample_rng(seed, split, index), cfg).scene
     cam = cfg.camera()

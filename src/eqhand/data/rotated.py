@@ -5,6 +5,17 @@ counter-clockwise on screen by ``theta`` shows the camera-frame points ``p Rz(-t
 ``theta = 90 k`` both sides are exact: ``torch.rot90`` permutes pixels, and ``Rz(-90 k)`` permutes
 coordinates with sign changes (this needs the principal point at the image centre, as the
 synthetic data and the re-centred real crops have).
+
+**How it differs from its two siblings.** Three modules turn hands about the optical axis:
+
+* this one turns **any dataset's** samples by **quarter turns only** (``val_rot90/180/270``):
+  exact on both sides, nothing re-rendered or interpolated;
+* :mod:`eqhand.data.rotated45` turns any dataset's samples by the **eight multiples of 45
+  degrees**: the odd ones interpolate **one** image (for data that cannot be re-rendered: real
+  photos), so the 45-degree resampling is its one approximation;
+* :mod:`eqhand.data.rendered_turns` **re-renders one synthetic hand** at **any angle** (the scene
+  turned, then rasterised): exact at every angle, but only for the generator's hands, one at a time
+  (an eqcheck input, not a dataset).
 """
 
 from __future__ import annotations

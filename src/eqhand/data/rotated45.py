@@ -8,6 +8,13 @@ the source; :func:`eqhand.render.rotate_image`), so an exactly C4-equivariant mo
 errors at 45, 135, 225 and 315 degrees and the 45-degree interpolation is the only approximation.
 This needs the principal point at the image centre (re-centred crops). The mask is rotated by
 nearest neighbour. ``extra_rotation_deg`` is ``45 k`` (per-angle evaluation).
+
+**How it differs from its two siblings.** :mod:`eqhand.data.rotated` turns a dataset by quarter
+turns only, exactly (``val_rot90/180/270``); this module adds the odd multiples of 45 degrees by
+interpolating one image per sample, for data that cannot be re-rendered; and
+:mod:`eqhand.data.rendered_turns` re-renders one synthetic hand at any angle, exact at every angle
+(an input for eqcheck, not a dataset). The synthetic ``val_rot45`` split is re-rendered by the
+generator instead; this is its stand-in for real photos.
 """
 
 from __future__ import annotations

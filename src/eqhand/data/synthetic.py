@@ -44,6 +44,7 @@ from ..render.forearm import forearm_albedo, forearm_mesh
 from ..render.optical_axis import quarter_turns
 from ..render.shading import Lighting
 from .world import REALCROPS_BACKGROUNDS, WORLDS, WorldDraw, apply_sensor, draw_world
+from ..errors import UsageError
 
 GENERATOR_VERSION = "1.0.0"
 """Bumped whenever the same (seed, config) would give different bytes."""
@@ -70,21 +71,21 @@ class SynthConfig:
 
     def __post_init__(self) -> None:
         if int(self.size) != self.size or self.size < 8:
-            raise ValueError(f"SynthConfig.size must be an integer >= 8 pixels, got {self.size}")
+            raise UsageError(f"SynthConfig.size must be an integer >= 8 pixels, got {self.size}")
         if not 0.0 <= self.rotation_range_deg <= 180.0:
-            raise ValueError(f"SynthConfig.rotation_range_deg must be in [0, 180], got {self.rotation_range_deg}")
+            raise UsageError(f"SynthConfig.rotation_range_deg must be in [0, 180], got {self.rotation_range_deg}")
         lo, hi = self.fill_range
         if not 0.1 <= lo <= hi <= 1.2:
-            raise ValueError(f"SynthConfig.fill_range must satisfy 0.1 <= lo <= hi <= 1.2, got {self.fill_range}")
+            raise UsageError(f"SynthConfig.fill_range must satisfy 0.1 <= lo <= hi <= 1.2, got {self.fill_range}")
         if not 0.0 <= self.max_offset <= 0.3:
-            raise ValueError(f"SynthConfig.max_offset must be in [0, 0.3], got {self.max_offset}")
+            raise UsageError(f"SynthConfig.max_offset must be in [0, 0.3], got {self.max_offset}")
         if not 0.0 <= self.left_fraction <= 1.0:
-            raise ValueError(f"SynthConfig.left_fraction must be in [0, 1] (the share of left hands), got {self.left_fraction}")
+            raise UsageError(f"SynthConfig.left_fraction must be in [0, 1] (the share of left hands), got {self.left_fraction}")
         for k in self.background_kinds:
             if k not in ALL_KINDS:
-                raise ValueError(f"unknown background kind {k!r}: expected a subset of {ALL_KINDS}")
+                raise UsageError(f"unknown background kind {k!r}: expected a subset of {ALL_KINDS}")
         if self.world not in WORLDS:
-            raise ValueError(f"SynthConfig.world must be one of {WORLDS}, got {self.world!r}")
+            raise UsageError(f"SynthConfig.world must be one of {WORLDS}, got {self.world!r}")
         object.__setattr__(self, "fill_range", (float(lo), float(hi)))
         object.__setattr__(self, "background_kinds", tuple(self.background_kinds))
 
@@ -98,7 +99,7 @@ class SynthConfig:
         base = {"default": {}, "realcrops": {"world": "realcrops", "left_fraction": 0.5,
                                              "background_kinds": REALCROPS_BACKGROUNDS}}
         if world not in base:
-            raise ValueError(f"unknown synthetic world {world!r}: expected one of {WORLDS}")
+            raise UsageError(f"unknown synthetic world {world!r}: expected one of {WORLDS}")
         return cls(**{**base[world], **overrides})
 
     def to_dict(self) -> dict:
@@ -134,7 +135,7 @@ def sample_rng(seed: int, split: str, index: int) -> np.random.Generator:
     """The random stream of one hand: seeded by ``(seed, family(split), index)``."""
     family = _family(split)
     if int(seed) < 0 or int(index) < 0:
-        raise ValueError(f"seed and index must be non-negative integers, got seed={seed}, index={index}")
+        raise UsageError(f"seed and index must be non-negative integers, got seed={seed}, index={index}")
     return np.random.default_rng(np.random.SeedSequence([int(seed), family, int(index)]))
 
 
@@ -164,7 +165,7 @@ def mirror_upright(up: UprightScene) -> UprightScene:
 def _family(split: str) -> int:
     base = "val" if split.startswith("val") else split
     if base not in FAMILIES:
-        raise ValueError(f"unknown split {split!r}: expected 'train', 'val' or 'val_rot*'")
+        raise UsageError(f"unknown split {split!r}: expected 'train', 'val' or 'val_rot*'")
     return FAMILIES[base]
 
 

@@ -28,6 +28,7 @@ import io
 from dataclasses import dataclass
 
 import numpy as np
+from ..errors import UsageError
 
 __all__ = ["WORLDS", "WorldDraw", "draw_world", "apply_sensor", "world_rng"]
 
@@ -62,7 +63,7 @@ def draw_world(world: str, seed: int, family: int, index: int) -> WorldDraw | No
     if world == "default":
         return None
     if world != "realcrops":
-        raise ValueError(f"unknown synthetic world {world!r}: expected one of {WORLDS}")
+        raise UsageError(f"unknown synthetic world {world!r}: expected one of {WORLDS}")
     r = world_rng(seed, family, index)
     forearm = bool(r.uniform() < 0.85)
     sleeve = bool(r.uniform() < 0.7)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from ..errors import UsageError
 
 __all__ = ["JointRegressor", "adapt_regressor", "default_regressor", "fit_regressor", "regressor_for_checkpoint",
            "regressor_residual_mm", "FORMAT"]
@@ -48,9 +49,9 @@ class JointRegressor:
     def __post_init__(self) -> None:
         w = np.asarray(self.weights, dtype=np.float64)
         if w.ndim != 2 or w.shape[0] != 21:
-            raise ValueError(f"JointRegressor: weights must be (21, N_vertices), got {w.shape}")
+            raise UsageError(f"JointRegressor: weights must be (21, N_vertices), got {w.shape}")
         if (w < 0).any() or not np.allclose(w.sum(1), 1.0, atol=1e-6):
-            raise ValueError("JointRegressor: weights must be non-negative with rows summing to 1 "
+            raise UsageError("JointRegressor: weights must be non-negative with rows summing to 1 "
                              f"(row sums {w.sum(1).min():.6g}..{w.sum(1).max():.6g}); refit with fit_regressor")
         object.__setattr__(self, "weights", w)
 
@@ -66,10 +67,10 @@ class JointRegressor:
     def check(self, topology_hash: str | None = None, n_vertices: int | None = None) -> None:
         """Raise when the mesh (its hash, or its vertex count) is not the one this regressor was fitted for."""
         if topology_hash is not None and topology_hash != self.topology_hash:
-            raise ValueError(f"joint regressor fitted for topology {self.topology_hash[:12]}..., the mesh has "
+            raise UsageError(f"joint regressor fitted for topology {self.topology_hash[:12]}..., the mesh has "
                              f"{topology_hash[:12]}...: fit one for this template (eqhand.hand.joints.fit_regressor)")
         if n_vertices is not None and n_vertices != self.n_vertices:
-            raise ValueError(f"joint regressor expects meshes of {self.n_vertices} vertices, got {n_vertices}")
+            raise UsageError(f"joint regressor expects meshes of {self.n_vertices} vertices, got {n_vertices}")
 
     def __call__(self, vertices):
         """Joints ``(..., 21, 3)`` of meshes ``(..., N, 3)`` (numpy or torch, keeps the type and dtype)."""
@@ -91,7 +92,7 @@ class JointRegressor:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "JointRegressor":
         if d.get("format") != FORMAT:
-            raise ValueError(f"not a joint regressor: format {d.get('format')!r}, expected {FORMAT!r}")
+            raise UsageError(f"not a joint regressor: format {d.get('format')!r}, expected {FORMAT!r}")
         w = np.zeros((21, int(d["n_vertices"])))
         for j, (idx, val) in enumerate(zip(d["indices"], d["values"])):
             w[j, np.asarray(idx, dtype=np.int64)] = val
@@ -114,7 +115,7 @@ def fit_regressor(vertices, joints, topology_hash: str, source: str = "", candid
 
     v, j = _as_numpy(vertices), _as_numpy(joints)
     if v.ndim != 3 or v.shape[-1] != 3 or j.shape != (v.shape[0], 21, 3):
-        raise ValueError(f"fit_regressor: expected vertices (n, N, 3) and joints (n, 21, 3), got {v.shape} and {j.shape}")
+        raise UsageError(f"fit_regressor: expected vertices (n, N, 3) and joints (n, 21, 3), got {v.shape} and {j.shape}")
     scale = float(np.abs(v).max()) or 1.0
     dist = np.linalg.norm(v[:, None, :, :] - j[:, :, None, :], axis=-1).mean(0)  # (21, N)
     w = np.zeros((21, v.shape[1]))

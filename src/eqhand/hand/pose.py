@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinematics import DOF_NAMES, N_DOF, clip_to_limits
+from ..errors import UsageError
 
 _FINGER_KEYS = ("index", "middle", "ring", "little")
 
@@ -45,7 +46,7 @@ _FLEX_MASK = np.array([("flex" in n) for n in DOF_NAMES])
 def prototype(name: str) -> np.ndarray:
     """The pose vector ``(21,)`` in radians of a named prototype."""
     if name not in PROTOTYPES_DEG:
-        raise ValueError(f"unknown pose prototype {name!r}: expected one of {tuple(PROTOTYPES_DEG)}")
+        raise UsageError(f"unknown pose prototype {name!r}: expected one of {tuple(PROTOTYPES_DEG)}")
     p = PROTOTYPES_DEG[name]
     deg = list(p["thumb"]) + [a for f in _FINGER_KEYS for a in p[f]]
     return np.radians(np.array(deg, dtype=np.float64))

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from ..errors import UsageError
 
 MEAN_HAND_LENGTH_MM = 180.0
 
@@ -44,21 +45,21 @@ class HandShape:
 
     def __post_init__(self) -> None:
         if not 100.0 <= self.length_mm <= 260.0:
-            raise ValueError(
+            raise UsageError(
                 f"HandShape.length_mm={self.length_mm} is outside [100, 260] mm: "
                 "an adult hand is about 160-200 mm long"
             )
         if len(self.finger_length) != 5:
-            raise ValueError(
+            raise UsageError(
                 f"HandShape.finger_length needs 5 factors (thumb..little), got {len(self.finger_length)}"
             )
         for name in ("palm_width", "palm_thickness", "finger_width", "palm_length"):
             v = getattr(self, name)
             if not 0.5 <= v <= 2.0:
-                raise ValueError(f"HandShape.{name}={v} is outside [0.5, 2.0]")
+                raise UsageError(f"HandShape.{name}={v} is outside [0.5, 2.0]")
         for v in self.finger_length:
             if not 0.5 <= v <= 2.0:
-                raise ValueError(f"HandShape.finger_length factor {v} is outside [0.5, 2.0]")
+                raise UsageError(f"HandShape.finger_length factor {v} is outside [0.5, 2.0]")
 
     @property
     def scale(self) -> float:

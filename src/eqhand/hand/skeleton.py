@@ -22,6 +22,8 @@ to ``4 f + 4`` (``f = 0`` thumb ... ``4`` little) form a chain whose parent is t
 
 from __future__ import annotations
 
+from ..errors import UsageError
+
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 """Finger names, in joint order (thumb first)."""
 
@@ -54,12 +56,12 @@ def finger_chain(finger: str | int) -> tuple[int, int, int, int]:
     """
     if isinstance(finger, str):
         if finger not in FINGERS:
-            raise ValueError(f"unknown finger {finger!r}: expected one of {FINGERS}")
+            raise UsageError(f"unknown finger {finger!r}: expected one of {FINGERS}")
         f = FINGERS.index(finger)
     else:
         f = int(finger)
         if not 0 <= f < 5:
-            raise ValueError(f"finger index must be in 0..4 (thumb..little), got {finger}")
+            raise UsageError(f"finger index must be in 0..4 (thumb..little), got {finger}")
     base = 4 * f + 1
     return (base, base + 1, base + 2, base + 3)
 
@@ -73,6 +75,6 @@ def joint_index(name: str) -> int:
     try:
         return JOINT_NAMES.index(name)
     except ValueError:
-        raise ValueError(
+        raise UsageError(
             f"unknown joint {name!r}: expected one of {', '.join(JOINT_NAMES)}"
         ) from None

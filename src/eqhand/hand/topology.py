@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .skeleton import FINGERS
+from ..errors import UsageError
 
 __all__ = ["DEFAULT_N_VERTICES", "RING", "PALM_RING", "PORT_FIRST_RING", "Topology", "counts",
            "build_topology", "orient"]
@@ -35,7 +36,7 @@ def counts(n_vertices: int) -> tuple[int, int, int]:
     palm_rings = 11 if (n_vertices - 234) % 8 == 0 else 12
     rest = n_vertices - 14 - 20 * palm_rings
     if n_vertices % 4 != 2 or rest < 40 * 6:
-        raise ValueError(
+        raise UsageError(
             f"template(n_vertices={n_vertices}) is not available: the tube construction gives "
             "V = 20*palm_rings + 32*finger_rings + 8*thumb_rings + 14, so V must be 2 mod 4 and at "
             f"least {14 + 220 + 240}; 954 is the paper's count"

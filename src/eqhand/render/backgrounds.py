@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .optical_axis import _exact_cos_sin
+from .optical_axis import exact_cos_sin
+from ..errors import UsageError
 
 KINDS = ("flat", "noise", "texture")
 EXTRA_KINDS = ("clutter",)
@@ -39,7 +40,7 @@ class Background:
 
     def __post_init__(self) -> None:
         if self.kind not in ALL_KINDS:
-            raise ValueError(f"unknown background kind {self.kind!r}: expected one of {ALL_KINDS}")
+            raise UsageError(f"unknown background kind {self.kind!r}: expected one of {ALL_KINDS}")
 
     @property
     def angle_deg(self) -> float:
@@ -52,7 +53,7 @@ class Background:
         ``b.rotated(a).rotated(90)`` is the exact quarter turn of ``b.rotated(a)``.
         """
         c, s = self.rotation
-        cb, sb = _exact_cos_sin(theta_deg)
+        cb, sb = exact_cos_sin(theta_deg)
         if self.mirror:  # F R_theta^-1 = R_theta F: a mirrored background turns the other way
             sb = -sb
         if sb == 0.0:
@@ -181,7 +182,7 @@ def sample_background(rng: np.random.Generator, kinds: tuple[str, ...] = KINDS,
     """
     for k in kinds:
         if k not in ALL_KINDS:
-            raise ValueError(f"unknown background kind {k!r}: expected one of {ALL_KINDS}")
+            raise UsageError(f"unknown background kind {k!r}: expected one of {ALL_KINDS}")
     kind = kinds[int(rng.choice(len(kinds), p=probabilities))]
     base = rng.uniform(0.1, 0.9, size=3)
     if kind == "clutter":

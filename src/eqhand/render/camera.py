@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ..errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -31,15 +32,15 @@ class PinholeCamera:
 
     def __post_init__(self) -> None:
         if int(self.size) != self.size or self.size < 2:
-            raise ValueError(f"camera size must be an integer >= 2 pixels, got {self.size}")
+            raise UsageError(f"camera size must be an integer >= 2 pixels, got {self.size}")
         if not (np.isfinite(self.focal) and self.focal > 0):
-            raise ValueError(f"camera focal length must be a positive number of pixels, got {self.focal}")
+            raise UsageError(f"camera focal length must be a positive number of pixels, got {self.focal}")
 
     @classmethod
     def from_fov(cls, size: int, fov_deg: float) -> "PinholeCamera":
         """Camera whose full horizontal field of view is ``fov_deg`` degrees."""
         if not 1.0 <= fov_deg <= 170.0:
-            raise ValueError(f"field of view must be in [1, 170] degrees, got {fov_deg}")
+            raise UsageError(f"field of view must be in [1, 170] degrees, got {fov_deg}")
         return cls(int(size), float(0.5 * size / np.tan(np.radians(fov_deg) / 2)))
 
     @property

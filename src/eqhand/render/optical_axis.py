@@ -22,10 +22,11 @@ import numpy as np
 from eqcheck.actions.image import quarter_turns as _element_quarter_turns
 from eqcheck.groups import SO2
 
-__all__ = ["quarter_turns", "rz_deg", "rotate_points", "rotate_directions", "rotate_pixels", "rotate_image"]
+__all__ = ["exact_cos_sin", "quarter_turns", "rz_deg", "rotate_points", "rotate_directions", "rotate_pixels", "rotate_image"]
 
 
-def _exact_cos_sin(theta_deg: float) -> tuple[float, float]:
+def exact_cos_sin(theta_deg: float) -> tuple[float, float]:
+    """``(cos theta, sin theta)`` of an angle in degrees, exactly ``(±1|0, 0|±1)`` at the quarter turns."""
     k = quarter_turns(theta_deg)
     if k is not None:
         return ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[k]
@@ -44,7 +45,7 @@ def quarter_turns(theta_deg: float) -> int | None:
 
 def rz_deg(theta_deg: float) -> np.ndarray:
     """``Rz(theta)`` (3, 3) float64, exact at multiples of 90 degrees."""
-    c, s = _exact_cos_sin(theta_deg)
+    c, s = exact_cos_sin(theta_deg)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=np.float64)
 
 
@@ -75,7 +76,7 @@ def rotate_pixels(uv: np.ndarray, theta_deg: float, size: int | tuple[int, int])
     uv = np.asarray(uv, dtype=np.float64)
     cu, cv = (w - 1) / 2.0, (h - 1) / 2.0
     x, y = uv[..., 0] - cu, uv[..., 1] - cv
-    c, s = _exact_cos_sin(theta_deg)
+    c, s = exact_cos_sin(theta_deg)
     return np.stack([c * x + s * y + cu, -s * x + c * y + cv], axis=-1)
 
 
@@ -98,7 +99,7 @@ def rotate_image(image: np.ndarray, theta_deg: float, channels_last: bool = Fals
     h, w = img.shape[axes[0]], img.shape[axes[1]]
     if h != w:
         raise ValueError(f"interpolated rotation needs a square image, got {h}x{w}")
-    c, s = _exact_cos_sin(theta_deg)
+    c, s = exact_cos_sin(theta_deg)
     cen = (h - 1) / 2.0
     rows, cols = np.meshgrid(np.arange(h, dtype=np.float64) - cen, np.arange(w, dtype=np.float64) - cen, indexing="ij")
     # destination offset (x, y) = (col, row) came from the source offset Rz(-theta)^-1 (x, y)

@@ -26,6 +26,7 @@ from .camera import PinholeCamera
 from .optical_axis import rotate_points
 from .rasterizer import Fragments, rasterize
 from .shading import Lighting, lambertian, normalise, vertex_normals
+from ..errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ def render(scene: Scene, camera: PinholeCamera, supersample: int = 1, keep_fragm
     template; pass False for meshes of unknown winding).
     """
     if int(supersample) != supersample or supersample < 1:
-        raise ValueError(f"supersample must be a positive integer, got {supersample}")
+        raise UsageError(f"supersample must be a positive integer, got {supersample}")
     cam = camera.upsampled(supersample) if supersample > 1 else camera
     frags = rasterize(scene.vertices, scene.faces, cam.K, cam.size, cull_back=cull_back)
     mask = frags.mask

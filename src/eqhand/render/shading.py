@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .optical_axis import rotate_directions
+from ..errors import UsageError
 
 SKIN_TONES: np.ndarray = np.array(
     [
@@ -50,12 +51,12 @@ class Lighting:
         d = np.asarray(self.directions, dtype=np.float64).reshape(-1, 3)
         n = np.linalg.norm(d, axis=1)
         if np.any(np.abs(n - 1) > 1e-6):
-            raise ValueError(f"light directions must be unit vectors, got norms {n}")
+            raise UsageError(f"light directions must be unit vectors, got norms {n}")
         object.__setattr__(self, "directions", d)
         object.__setattr__(self, "intensities", np.asarray(self.intensities, dtype=np.float64).reshape(-1))
         object.__setattr__(self, "colours", np.asarray(self.colours, dtype=np.float64).reshape(-1, 3))
         if not (len(self.intensities) == len(self.colours) == len(d)):
-            raise ValueError("Lighting needs as many intensities and colours as directions")
+            raise UsageError("Lighting needs as many intensities and colours as directions")
 
     @classmethod
     def frontal(cls, ambient: float = 0.35, intensity: float = 0.75) -> "Lighting":

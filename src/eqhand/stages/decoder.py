@@ -53,13 +53,14 @@ from eqhand.sizes import EqHandConfig
 
 from eqhand.nn import EMLP, TensorLayout
 from eqhand.nn._checks import check_points
+from eqhand.errors import UsageError
 
 __all__ = ["Decoder"]
 
 
 def _int_at_least(name: str, value: object, minimum: int) -> int:
     if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
-        raise ValueError(f"Decoder expected {name} to be an int >= {minimum}, got {value!r}")
+        raise UsageError(f"Decoder expected {name} to be an int >= {minimum}, got {value!r}")
     return value
 
 

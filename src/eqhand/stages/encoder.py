@@ -64,6 +64,7 @@ from escnn import nn as enn
 from eqhand.image_batch import check_image
 from eqhand.sizes import EqHandConfig
 from eqhand.stages.pooling import POOLINGS, Downsample2x, Pooling
+from eqhand.errors import UsageError
 
 __all__ = ["Encoder", "ResidualBlock", "ExportedEncoder", "check_image"]
 
@@ -146,17 +147,17 @@ class Encoder(enn.EquivariantModule):
         for name, value, low in (("fields", fields, 1), ("latent_fields", latent_fields, 1),
                                  ("num_blocks", num_blocks, 0), ("order", order, 1)):
             if not isinstance(value, int) or value < low:
-                raise ValueError(f"`{name}` must be an int >= {low}, got {value!r}")
+                raise UsageError(f"`{name}` must be an int >= {low}, got {value!r}")
         if not isinstance(kernel_size, int) or kernel_size < 1 or kernel_size % 2 == 0:
-            raise ValueError(
+            raise UsageError(
                 f"`kernel_size` must be a positive odd int (even kernels give an empty or unstable "
                 f"steerable basis), got {kernel_size!r}"
             )
         if downsample not in ("maxpool", "stride"):
-            raise ValueError(f"`downsample` must be 'maxpool' or 'stride', got {downsample!r}")
+            raise UsageError(f"`downsample` must be 'maxpool' or 'stride', got {downsample!r}")
         self.fields, self.latent_fields, self.num_blocks = fields, latent_fields, num_blocks
         if pooling not in POOLINGS:
-            raise ValueError(f"`pooling` must be one of {POOLINGS}, got {pooling!r}")
+            raise UsageError(f"`pooling` must be one of {POOLINGS}, got {pooling!r}")
         self.kernel_size, self.order, self.downsample = kernel_size, order, downsample
         self.pooling = pooling
 

@@ -33,6 +33,7 @@ import torch
 from eqcheck.groups import SO3
 from eqcheck.representations import Representation, vector
 from eqhand.sizes import EqHandConfig
+from eqhand.errors import UsageError
 
 __all__ = ["CameraFrame", "P"]
 
@@ -54,9 +55,9 @@ class CameraFrame(torch.nn.Module):
     def __init__(self, num_points: int = 954, scale: float = 1.0) -> None:
         super().__init__()
         if not isinstance(num_points, int) or num_points < 1:
-            raise ValueError(f"`num_points` must be a positive int, got {num_points!r}")
+            raise UsageError(f"`num_points` must be a positive int, got {num_points!r}")
         if not (isinstance(scale, (int, float)) and scale > 0):
-            raise ValueError(f"`scale` must be a positive number (mm per model unit), got {scale!r}")
+            raise UsageError(f"`scale` must be a positive number (mm per model unit), got {scale!r}")
         self.num_points = num_points
         self.scale = float(scale)
         self.register_buffer("signs", torch.tensor([1.0, -1.0, -1.0]), persistent=False)

@@ -27,6 +27,7 @@ from typing import Literal
 import torch
 import torch.nn.functional as F
 from escnn import nn as enn
+from ..errors import UsageError
 
 __all__ = ["Downsample2x", "POOLINGS", "Pooling"]
 
@@ -43,7 +44,7 @@ class Downsample2x(enn.EquivariantModule):
     def __init__(self, field_type: enn.FieldType, pooling: Pooling = "max", sigma: float = 0.66) -> None:
         super().__init__()
         if pooling not in POOLINGS:
-            raise ValueError(f"`pooling` must be one of {POOLINGS}, got {pooling!r}")
+            raise UsageError(f"`pooling` must be one of {POOLINGS}, got {pooling!r}")
         self.in_type = self.out_type = field_type
         self.pooling = pooling
         if pooling == "max":

@@ -43,13 +43,14 @@ from eqhand.sizes import EqHandConfig
 
 from eqhand.nn import EMLP, TensorLayout
 from eqhand.nn._checks import check_points
+from eqhand.errors import UsageError
 
 __all__ = ["Projection3D"]
 
 
 def _positive_int(name: str, value: object, minimum: int = 1) -> int:
     if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
-        raise ValueError(f"Projection3D expected {name} to be an int >= {minimum}, got {value!r}")
+        raise UsageError(f"Projection3D expected {name} to be an int >= {minimum}, got {value!r}")
     return value
 
 

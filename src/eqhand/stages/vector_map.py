@@ -61,6 +61,7 @@ from escnn import nn as enn
 from eqcheck.groups import SO2
 from eqcheck.representations import Representation, irrep
 from eqhand.sizes import EqHandConfig
+from eqhand.errors import UsageError
 
 __all__ = ["VectorMap", "latent_type", "rho1_basis"]
 
@@ -82,7 +83,7 @@ def rho1_basis(field_type: enn.FieldType) -> list[np.ndarray]:
     """
     group = field_type.fibergroup
     if not (group.order() > 2 and hasattr(group, "irrep")):
-        raise ValueError(f"the vector map needs a finite rotation group C_N with N >= 3, got {group}")
+        raise UsageError(f"the vector map needs a finite rotation group C_N with N >= 3, got {group}")
     rho1 = group.irrep(1)
     if rho1.size != 2:
         raise ValueError(f"expected a 2-dimensional irrep(1) for {group}, got size {rho1.size}")
@@ -132,18 +133,18 @@ class VectorMap(torch.nn.Module):
         if not isinstance(in_type, enn.FieldType):
             raise TypeError(f"`in_type` must be an escnn FieldType (the encoder's out_type), got {type(in_type).__name__}")
         if pool not in _POOLS:
-            raise ValueError(f"`pool` must be one of {sorted(_POOLS)}, got {pool!r}")
+            raise UsageError(f"`pool` must be one of {sorted(_POOLS)}, got {pool!r}")
         if "max" in _POOLS[pool]:
             bad = [r.name for r in in_type.representations if "pointwise" not in r.supported_nonlinearities]
             if bad:
-                raise ValueError(
+                raise UsageError(
                     f"pool={pool!r} takes a channel-wise max, which commutes only with permutation "
                     f"representations; fields {bad} are not; use pool='mean'"
                 )
         if out_vectors is not None and (not isinstance(out_vectors, int) or out_vectors < 1):
-            raise ValueError(f"`out_vectors` must be a positive int or None, got {out_vectors!r}")
+            raise UsageError(f"`out_vectors` must be a positive int or None, got {out_vectors!r}")
         if not learnable and out_vectors is not None:
-            raise ValueError("learnable=False fixes one map per field: use it with out_vectors=None")
+            raise UsageError("learnable=False fixes one map per field: use it with out_vectors=None")
         self.in_type = in_type
         self.pool = pool
         self._pools = _POOLS[pool]

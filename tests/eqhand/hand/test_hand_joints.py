@@ -70,3 +70,11 @@ def test_adapting_to_another_joint_definition_is_measured(reg):
 def test_fit_errors():
     with pytest.raises(ValueError, match="21, 3"):
         fit_regressor(np.zeros((2, 10, 3)), np.zeros((2, 20, 3)), "x")
+
+
+def test_the_old_path_is_the_same_module():
+    """``eqhand.joints`` (before issue 22) resolves to ``eqhand.hand.joints`` itself (eqhand._MOVED)."""
+    import eqhand.hand.joints as new
+    import eqhand.joints as old
+
+    assert old is new and old.default_regressor is default_regressor
