@@ -17,9 +17,9 @@ export PYTHONHASHSEED := 0
 
 .PHONY: setup verify test properties demo bench report clean fuzz mutants
 
-$(STAMP): requirements/stack.txt pyproject.toml
+$(STAMP): requirements/stack.txt pyproject.toml packages/eqcheck/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q -c requirements/stack.txt -e ".[test]" 2>&1 | grep -v "is ignored: it is neither" || true
+	$(BIN)/python -m pip install -q -c requirements/stack.txt -e ./packages/eqcheck -e ".[test]" 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -m pip install -q --no-deps escnn==1.0.11 2>&1 | grep -v "is ignored: it is neither" || true
 	$(BIN)/python -W ignore::UserWarning -c "import torch, escnn, emlp, eqcheck, eqhand; print('stack ok: torch', torch.__version__)"
 	@touch $(STAMP)

@@ -1,12 +1,15 @@
-"""eqcheck installs on its own: a bare venv with the core dependencies only.
+"""eqcheck installs on its own, as the distribution named eqcheck: a bare venv with the core only.
 
-The core of the distribution is eqcheck's: ``torch``, ``numpy``, ``hypothesis`` and ``pytest``
-(pyproject.toml). This test proves it without a network: a new venv sees exactly the closure of
-those four distributions (symlinked from the project's venv, through a ``.pth`` file), and
-``pip install --no-index`` of a copy of the project must succeed there, so a core dependency
-outside that closure would fail the install (negative control: adding emlp does). In that venv it then runs a check on a plain torch
-module and a pytest session with the eqcheck plugin, and asserts that escnn, emlp and jax are
-neither importable nor imported.
+The eqcheck distribution (packages/eqcheck/pyproject.toml, code in src/eqcheck/) depends on
+``torch``, ``numpy``, ``hypothesis`` and ``pytest`` only. This test proves it without a network: a
+new venv sees exactly the closure of those four distributions (symlinked from the project's venv,
+through a ``.pth`` file), and ``pip install --no-index`` of a copy of the checkout's
+``packages/eqcheck`` must succeed there, so a core dependency outside that closure would fail the
+install (negative control: adding emlp does). In that venv: the installed distribution is named
+eqcheck, at eqcheck's own version, and eqhand is not installed; a check runs on a plain torch
+module; a pytest session lists ``plugins: eqcheck-<version>``, records the check, and says that
+the HTML report needs ``pip install 'eqcheck[report]'`` (the venv has no matplotlib); escnn,
+emlp and jax are neither importable nor imported.
 """
 
 from __future__ import annotations
@@ -65,9 +68,18 @@ def _link_distributions(dists: list[md.Distribution], site: Path) -> None:
                 (site / top).symlink_to(src)
 
 
+def _version_of_source() -> str:
+    """eqcheck.__version__ as written in src/eqcheck/__init__.py (the distribution's dynamic version)."""
+    text = (ROOT / "src" / "eqcheck" / "__init__.py").read_text(encoding="utf-8")
+    found = re.search(r'^__version__ = "([^"]+)"', text, re.M)
+    assert found, "src/eqcheck/__init__.py sets no __version__"
+    return found.group(1)
+
+
 def _bare_venv_install(tmp_path: Path, extra_core_dependency: str | None = None) -> tuple[Path, dict, subprocess.CompletedProcess]:
-    """A venv that sees only the core closure, and ``pip install --no-index`` of a copy of the project
-    (optionally with one more core dependency written into its pyproject.toml)."""
+    """A venv that sees only the core closure, and ``pip install --no-index`` of a copy of the
+    checkout's eqcheck distribution (optionally with one more core dependency written into its
+    pyproject.toml)."""
     dists = closure(CORE + BUILD)
     names = {d.metadata["Name"].lower() for d in dists}
     assert not names & set(HEAVY), f"the core closure pulls in {sorted(names & set(HEAVY))}"
@@ -83,7 +95,7 @@ def _bare_venv_install(tmp_path: Path, extra_core_dependency: str | None = None)
         ".venv", ".git", "reports", "data", "runs", "build", "*.egg-info", "__pycache__", "tests",
         "properties", "benchmarks", "docs", ".hypothesis"))
     if extra_core_dependency:
-        toml = project / "pyproject.toml"
+        toml = project / "packages" / "eqcheck" / "pyproject.toml"
         text = toml.read_text(encoding="utf-8")
         toml.write_text(text.replace('  "pytest>=8",\n]', f'  "pytest>=8",\n  "{extra_core_dependency}",\n]', 1),
                         encoding="utf-8")
@@ -93,7 +105,7 @@ def _bare_venv_install(tmp_path: Path, extra_core_dependency: str | None = None)
     env.update(PIP_DISABLE_PIP_VERSION_CHECK="1", PIP_NO_INPUT="1")
     install = subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(py), "install", "--no-index", "--no-build-isolation",
-         "-q", str(project)], capture_output=True, text=True, env=env, cwd=tmp_path)
+         "-q", str(project / "packages" / "eqcheck")], capture_output=True, text=True, env=env, cwd=tmp_path)
     return py, env, install
 
 
@@ -108,8 +120,10 @@ def test_core_install_in_a_bare_venv(tmp_path):
     assert install.returncode == 0, f"core install failed:\n{install.stdout}\n{install.stderr}"
 
     probe = textwrap.dedent("""
-        import importlib.util, sys
+        import importlib.metadata as md, importlib.util, sys
         import torch, eqcheck
+        print("distribution", md.version("eqcheck"), eqcheck.__version__)
+        print("eqhand installed", importlib.util.find_spec("eqhand") is not None)
         rot = eqcheck.ImageRotation(eqcheck.C(4))
         conv = torch.nn.Conv2d(1, 1, 3, padding=1)
         good = eqcheck.check_equivariance(torch.nn.Identity(), torch.rand(2, 1, 9, 9), rot, rot)
@@ -120,6 +134,9 @@ def test_core_install_in_a_bare_venv(tmp_path):
     """).format(heavy=HEAVY)
     out = subprocess.run([str(py), "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
+    version = _version_of_source()
+    assert f"distribution {version} {version}" in out.stdout, out.stdout
+    assert "eqhand installed False" in out.stdout, out.stdout  # eqcheck's distribution carries no eqhand
     assert "statuses passed failed" in out.stdout, out.stdout  # the broken conv is caught
     assert "importable []" in out.stdout and "imported []" in out.stdout, out.stdout
 
@@ -136,9 +153,11 @@ def test_core_install_in_a_bare_venv(tmp_path):
         def test_nothing_heavy_was_imported():
             assert not [m for m in ("escnn", "emlp", "jax") if m in sys.modules]
     """))
-    run = subprocess.run([str(py), "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "equivariance or not equivariance",
+    run = subprocess.run([str(py), "-m", "pytest", "-p", "no:cacheprovider", "-m", "equivariance or not equivariance",
                           "--eqcheck-report-dir", str(tmp_path / "reports"), str(tmp_path / "suite")],
                          capture_output=True, text=True, env=env, cwd=tmp_path / "suite")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "2 passed" in run.stdout, run.stdout
+    assert re.search(rf"^plugins: .*\beqcheck-{re.escape(version)}\b", run.stdout, re.M), run.stdout
+    assert "pip install 'eqcheck[report]'" in run.stdout, run.stdout  # no matplotlib here: the hint names eqcheck
     assert (tmp_path / "reports" / "results.json").is_file()  # the plugin recorded the check

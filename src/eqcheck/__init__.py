@@ -19,7 +19,7 @@ import importlib.abc
 import importlib.machinery
 import sys as _sys
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # name -> the module that defines it
 _EXPORTS: dict[str, str] = {

@@ -239,7 +239,7 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         if e.name in ("jinja2", "matplotlib", "markupsafe"):
             # eqcheck's core install has no HTML report: results.json is written, the page is not.
             state.problem = (f"results.json written; the HTML report needs {e.name}, which is not "
-                             "installed (pip install 'eqhand[report]')")
+                             "installed (pip install 'eqcheck[report]')")
             return
         state.problem = f"importing eqcheck.report failed: {type(e).__name__}: {e}"
         return

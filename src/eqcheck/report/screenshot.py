@@ -63,7 +63,7 @@ def launch(executable: str | None = None) -> Iterator[Any]:
         from playwright.sync_api import sync_playwright
     except ModuleNotFoundError:
         raise BrowserError("Playwright is not installed: expected the `playwright` package "
-                           "(pip install 'eqhand[browser]' or `pip install playwright`; it drives the "
+                           "(pip install 'eqcheck[browser]' or `pip install playwright`; it drives the "
                            "system Chromium, no browser download)") from None
     with sync_playwright() as p:
         try:

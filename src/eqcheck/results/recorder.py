@@ -190,6 +190,11 @@ def _version(dist: str) -> str | None:
         return None
 
 
+def _source_version() -> str | None:
+    """eqcheck's own ``__version__``, when it runs from a source tree that pip did not install."""
+    return getattr(sys.modules.get("eqcheck"), "__version__", None)
+
+
 def _cpu() -> str:
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
@@ -230,7 +235,8 @@ def environment(seed: int | None = None, cwd: str | os.PathLike[str] | None = No
         "numpy": _version("numpy"),
         "jax": _version("jax"),
         "hypothesis": _version("hypothesis"),
-        "eqcheck": _version("eqhand"),
+        "eqcheck": _version("eqcheck") or _source_version(),
+        "eqhand": _version("eqhand"),
         "platform": platform.platform(),
         "machine": platform.node(),
         "cpu": _cpu(),
