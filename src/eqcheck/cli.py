@@ -6,8 +6,16 @@ eqcheck pytest plugin writes. ``--screenshot FILE.png`` also opens the page in h
 and saves a screenshot
 (Playwright driving the system Chromium).
 
-Exit status: 0 on success, 2 when the results file is missing or does not follow the schema
-(the message says which key is wrong and how to fix it), 3 when Chromium fails.
+Exit status: 0 on success, 2 for what the user can fix: a results file that is missing,
+unreadable, not JSON, nested too deeply or not following the schema (the message says which key
+is wrong and how to fix it), a missing extra (``pip install 'eqcheck[report]'``), an output folder
+that cannot be written, a full disk or quota, a read-only file system; 3 when Chromium fails.
+Each is one line on stderr, and no file is left half-written (every file is written atomically; an
+output folder the command created is removed again when nothing was written into it).
+
+One error boundary (:func:`main`, :func:`report_error`), as eqhand's command line: any other
+exception is a bug, one ``internal error`` line and exit status 1 (``EQCHECK_DEBUG=1`` shows the
+traceback); Ctrl-C exits 130.
 
 ``eqcheck mutate --target Encoder [--target ...] [--kinds a,b] [--dtype float64] -- properties/``
 runs the test selection after ``--`` against every equivariance mutant that applies to the
@@ -20,10 +28,15 @@ survived or errored, 2 on bad arguments or when the unmutated selection fails.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "report_error", "EXTRAS"]
+
+#: The optional packages a command needs, and the extra of the eqcheck distribution that installs them.
+EXTRAS = {"jinja2": "report", "markupsafe": "report", "matplotlib": "report", "PIL": "report",
+          "playwright": "browser"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,18 +116,15 @@ def _mutate(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from eqcheck.errors import EqcheckError
     from eqcheck.report import load_results, render
 
+    results = load_results(args.results)  # before anything is created: a bad file writes nothing
+    created = _missing_ancestor(args.out)
     try:
-        path = render(load_results(args.results), args.out)
-    except EqcheckError as exc:
-        print(f"eqcheck report: {exc}", file=sys.stderr)
-        return 2
-    except UnicodeDecodeError:  # a binary file: not JSON at all
-        print(f"eqcheck report: {args.results} is not a results JSON (not UTF-8 text); pass the file the eqcheck "
-              f"pytest plugin wrote (`make verify` writes reports/results.json)", file=sys.stderr)
-        return 2
+        path = render(results, args.out)
+    except BaseException:
+        _remove_if_empty(created, args.out)
+        raise
     print(f"eqcheck report: wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     if args.screenshot is not None:
         from eqcheck.report.page import atomic_write_bytes
@@ -126,24 +136,88 @@ def _report(args: argparse.Namespace) -> int:
         except BrowserError as exc:
             print(f"eqcheck report: screenshot failed: {exc}", file=sys.stderr)
             return 3
-        args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(args.screenshot, png)
+        atomic_write_bytes(args.screenshot, png)  # creates the folder; a full disk leaves no part
         print(f"eqcheck report: wrote {args.screenshot} ({len(png) / 1024:.0f} KiB)")
         for line in console_errors:
             print(f"eqcheck report: console error in the page: {line}", file=sys.stderr)
     return 0
 
 
+def _missing_ancestor(path: Path) -> Path | None:
+    """The outermost folder of ``path`` that does not exist yet (what a ``mkdir -p`` would create)."""
+    top = None
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p != p.parent:
+        top, p = p, p.parent
+    return top
+
+
+def _remove_if_empty(top: Path | None, path: Path) -> None:
+    """Remove the folders from ``path`` up to ``top`` that a failed command created and left empty."""
+    if top is None:
+        return
+    p = Path(os.path.abspath(path))
+    while True:
+        try:
+            p.rmdir()  # only an empty folder goes
+        except OSError:
+            return
+        if p == top:
+            return
+        p = p.parent
+
+
+def report_error(prog: str, exc: BaseException, debug: bool = False) -> int:
+    """The error boundary: print one line for ``exc`` on stderr and return the exit status (2: the
+    user's to fix, 1: a bug). Re-raises a bug under ``debug``."""
+    from eqcheck.errors import EqcheckError
+    from eqcheck.util.full_disk import storage_error
+
+    def say(text: str) -> None:
+        print(f"{prog}: " + " | ".join(ln.strip() for ln in str(text).splitlines() if ln.strip()), file=sys.stderr)
+
+    if isinstance(exc, EqcheckError):
+        say(str(exc))
+        return 2
+    if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
+        name = exc.name.split(".")[0]
+        say(f"this command needs {name}, which is not installed; install eqcheck's "
+            f"{EXTRAS[name]!r} extra: pip install 'eqcheck[{EXTRAS[name]}]'")
+        return 2
+    full = storage_error(exc)  # a full disk, a quota, a read-only file system: device, file, space
+    if full is not None:
+        say(str(full))
+        return 2
+    if isinstance(exc, OSError) and exc.filename is not None:  # a path the user gave or must fix
+        where = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+        say(f"cannot use {where}: {exc.strerror or type(exc).__name__}; check the path and its permissions, "
+            "or choose another one")
+        return 2
+    if debug:
+        raise exc
+    text = " | ".join(ln.strip() for ln in str(exc).splitlines() if ln.strip())[:300] or "(no message)"
+    say(f"internal error (a bug, please report it with the command line): {type(exc).__name__}: {text}; "
+        "rerun with EQCHECK_DEBUG=1 for the traceback")
+    return 1
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``eqcheck`` console script; returns the exit status."""
+    """Entry point of the ``eqcheck`` console script; returns the exit status (0 ok, 1 bug, 2 the
+    user's to fix, 3 Chromium failed, 130 interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "report":
-        return _report(args)
-    if args.command == "mutate":
-        return _mutate(args)
-    parser.error(f"unknown command {args.command!r}")  # exits with status 2
-    return 2
+    commands = {"report": _report, "mutate": _mutate}
+    if args.command not in commands:
+        parser.error(f"unknown command {args.command!r}")  # exits with status 2
+    prog = f"eqcheck {args.command}"
+    try:
+        return commands[args.command](args)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; every file is written atomically, so none is left half-written",
+              file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the boundary: every exception ends in one line and a status
+        return report_error(prog, exc, debug=bool(os.environ.get("EQCHECK_DEBUG")))
 
 
 if __name__ == "__main__":

@@ -61,6 +61,7 @@ class _EqcheckState:
         self.problem: str | None = None
         self.saved_defaults = {k: collect.get_default(k) for k in ("seed", "dtype")}
         self.outcomes: dict[str, str] = {}
+        self.falsifying: dict[str, str] = {}
 
 
 def _register_hypothesis_profiles() -> None:
@@ -192,8 +193,34 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> 
         with collect.recording(test=item.nodeid, into=collect.Collector()):  # recorded, then dropped
             yield
         return
-    with collect.recording(test=item.nodeid, into=state.collector):
+    with collect.recording(test=item.nodeid, into=state.collector, labels=labels_of_test(item)):
         yield
+
+
+def _is_module(value: Any) -> bool:
+    """A ``torch.nn.Module`` instance, told without importing torch."""
+    return any(c.__name__ == "Module" and c.__module__.startswith("torch.nn") for c in type(value).__mro__)
+
+
+def labels_of_test(item: pytest.Item) -> dict[str, str]:
+    """The ``model`` and ``stage`` a test's checks get when they name none: the stage is the test
+    function's name without ``test_`` (``test_invariant_score`` -> ``invariant score``); the
+    model is the class of a parameter that is a torch module, else the value of a parameter
+    named ``model``, else the test's parameter id (``test_x[BrokenNet-float32]`` -> ``BrokenNet-float32``)."""
+    name = getattr(item, "originalname", None) or item.name.split("[", 1)[0]
+    stage = name[len("test_"):] if name.startswith("test_") else name
+    labels = {"stage": stage.replace("_", " ").strip() or name}
+    callspec = getattr(item, "callspec", None)
+    if callspec is not None:
+        params = getattr(callspec, "params", {}) or {}
+        modules = [type(v).__name__ for v in params.values() if _is_module(v)]
+        if modules:
+            labels["model"] = "+".join(modules)
+        elif isinstance(params.get("model"), (str, int, float)):
+            labels["model"] = str(params["model"])
+        elif getattr(callspec, "id", None):
+            labels["model"] = callspec.id
+    return labels
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -208,6 +235,45 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Any:
         previous = state.outcomes.get(item.nodeid)
         if previous in (None, "passed"):  # the first non-passing phase wins
             state.outcomes[item.nodeid] = report.outcome
+    if state is not None and call.excinfo is not None and report.when == "call":
+        example = falsifying_example(call.excinfo.value)
+        if example:
+            state.falsifying[item.nodeid] = example
+
+
+#: How hypothesis's notes introduce the example it reports (6.1xx: "Failing test case"; older: "Falsifying example").
+_EXAMPLE_NOTES = ("Failing test case: ", "Falsifying example: ", "Failing explicit example: ",
+                  "Falsifying explicit example: ")
+#: The longest example text kept (a tensor's or a module's repr can be long).
+MAX_EXAMPLE_CHARS = 2000
+
+
+def falsifying_example(exc: BaseException) -> str | None:
+    """The example hypothesis reports for a failed test (``test_x(g=..., x=...)``, from the notes it
+    adds to the exception, or to the first of an exception group's), without the note's first
+    words; None if there is none."""
+    todo = [exc]
+    while todo:
+        e = todo.pop(0)
+        for note in getattr(e, "__notes__", None) or []:
+            text = str(note)
+            for head in _EXAMPLE_NOTES:
+                if text.startswith(head):
+                    text = text[len(head):].strip()
+                    return text if len(text) <= MAX_EXAMPLE_CHARS else text[:MAX_EXAMPLE_CHARS] + " ..."
+        todo.extend(getattr(e, "exceptions", ()) or ())
+    return None
+
+
+def _mark_falsifying(checks: list[dict[str, Any]], falsifying: dict[str, str]) -> None:
+    """Give the check that hypothesis's reported example made (the last check of its test made
+    while hypothesis replayed it, ``hypothesis.phase == "final"``, that did not pass) the
+    example's text, as ``hypothesis.falsifying``."""
+    for test, text in falsifying.items():
+        final = [c for c in checks if c.get("test") == test and (c.get("hypothesis") or {}).get("phase") == "final"
+                 and c.get("status") != "passed"]
+        if final:
+            final[-1]["hypothesis"] = dict(final[-1]["hypothesis"], falsifying=text)
 
 
 @pytest.fixture
@@ -230,7 +296,15 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         for entry in payload[section]:
             if entry.get("test") in state.outcomes:
                 entry["test_outcome"] = state.outcomes[entry["test"]]
-    state.written = collect.write_results(state.report_dir / "results.json", payload)
+    _mark_falsifying(payload["checks"], state.falsifying)
+    try:
+        state.written = collect.write_results(state.report_dir / "results.json", payload)
+    except OSError as e:  # a full disk, a quota, a read-only or unwritable folder: one line, no traceback
+        from eqcheck.util.full_disk import storage_error
+
+        full = storage_error(e, state.report_dir / "results.json")
+        state.problem = f"results.json not written: {full if full is not None else e}"
+        return
     try:
         from eqcheck import report
     except ModuleNotFoundError as e:
@@ -248,6 +322,8 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         return
     try:
         state.html = render(payload, state.report_dir)
+    except OSError as e:  # e.g. the disk filled up between the JSON and the page
+        state.problem = f"results.json written; index.html not written: {e}"
     except Exception as e:  # noqa: BLE001 - the JSON is written; say what went wrong with the HTML
         state.problem = f"eqcheck.report.render failed: {type(e).__name__}: {e}"
 
@@ -258,6 +334,8 @@ def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pyte
     if line:
         terminalreporter.write_line(line)
     state = config.stash.get(_STATE, None)
+    if state is not None and state.written is None and state.problem:
+        terminalreporter.write_line(f"eqcheck: {state.problem}", red=True)
     if state is None or state.written is None:
         return
     counts = state.collector.counts()
@@ -273,7 +351,8 @@ def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pyte
         n = len(state.collector.sections[section])
         if n:
             extra.append(f"{n} {section}")
-    line = f"eqcheck: {sum(counts.values())} checks ({tally})"
+    tests = len({c.get("test") or f"#{i}" for i, c in enumerate(state.collector.checks)})
+    line = f"eqcheck: {sum(counts.values())} checks in {tests} test{'' if tests == 1 else 's'} ({tally})"
     if extra:
         line += ", " + ", ".join(extra)
     terminalreporter.write_line(f"{line} -> {state.written}")

@@ -67,8 +67,93 @@ def test_results_json_is_written_with_every_check(pytester):
         assert section in doc
     assert by_name["first row"]["expected"] == "failed"
     assert by_name["double"]["test_outcome"] == "passed" and doc["traces"][0]["test_outcome"] == "passed"
-    res.stdout.fnmatch_lines(["eqcheck: 3 checks (1 failed (1 expected), 2 passed), 1 traces -> *results.json"])
+    res.stdout.fnmatch_lines(["eqcheck: 3 checks in 3 tests (1 failed (1 expected), 2 passed), 1 traces -> *results.json"])
     assert not list((pytester.path / "out").glob(".results.json.*"))  # no temp file left behind
+
+
+HYPOTHESIS = """
+import pytest
+import torch
+from hypothesis import example, given, settings, strategies as st
+from eqcheck import C, ImageRotation, assert_equivariant, check_equivariance
+
+ROT = ImageRotation(C(4))
+
+
+class Blur(torch.nn.Module):
+    def forward(self, x):
+        return x + x.roll(1, -1) + x.roll(-1, -1) + x.roll(1, -2) + x.roll(-1, -2)
+
+
+class Lean(Blur):
+    def forward(self, x):
+        return x + 2 * x.roll(1, -1)
+
+
+@pytest.mark.parametrize("model", [Blur(), Lean()])
+@settings(max_examples=6, derandomize=True, database=None)
+@example(k=0)
+@given(k=st.integers(0, 3))
+def test_quarter_turns(model, k):
+    assert_equivariant(model, torch.arange(25.0).reshape(1, 1, 5, 5), ROT, ROT, elements=[k])
+
+
+@pytest.mark.parametrize("model", ["emlp", "mlp"])
+def test_named(model):
+    check_equivariance(lambda x: x, torch.rand(1, 1, 5, 5), ROT, ROT)
+
+
+def test_labelled_by_the_caller():
+    check_equivariance(lambda x: x, torch.rand(1, 1, 5, 5), ROT, ROT, model="Mine", stage="mine")
+"""
+
+
+def test_checks_are_labelled_from_the_test_and_hypothesis_examples_are_marked(pytester):
+    """Model and stage from the test's id and parameters when the check gives none; each check
+    made under hypothesis carries its phase; the example hypothesis reported is marked with its
+    text (on the last check of the final replay that failed)."""
+    pytester.makepyfile(test_h=HYPOTHESIS)
+    res = pytester.runpytest_subprocess("--eqcheck-report-dir", "out", "-p", "no:cacheprovider")
+    res.assert_outcomes(passed=4, failed=1)
+    checks = _results(pytester)["checks"]
+    by_test: dict = {}
+    for c in checks:
+        by_test.setdefault(c["test"], []).append(c)
+    blur, lean = by_test["test_h.py::test_quarter_turns[model0]"], by_test["test_h.py::test_quarter_turns[model1]"]
+    assert {(c["model"], c["stage"]) for c in blur} == {("Blur", "quarter turns")}
+    assert {(c["model"], c["stage"]) for c in lean} == {("Lean", "quarter turns")}
+    assert all(c["labels_from_test"] == ["stage", "model"] for c in blur + lean)
+    assert blur[0]["hypothesis"] == {"phase": "final"}  # the explicit @example runs first
+    assert {c["hypothesis"]["phase"] for c in blur[1:]} == {"search"}
+    marked = [c for c in lean if "falsifying" in c["hypothesis"]]
+    assert len(marked) == 1 and marked[0] is lean[-1] and marked[0]["status"] == "failed"
+    assert marked[0]["hypothesis"]["phase"] == "final"
+    assert marked[0]["hypothesis"]["falsifying"].startswith("test_quarter_turns(")
+    assert "k=1" in marked[0]["hypothesis"]["falsifying"]  # shrunk to the first quarter turn
+    assert [c["model"] for t in ("test_h.py::test_named[emlp]", "test_h.py::test_named[mlp]")
+            for c in by_test[t]] == ["emlp", "mlp"]
+    (mine,) = by_test["test_h.py::test_labelled_by_the_caller"]
+    assert (mine["model"], mine["stage"]) == ("Mine", "mine") and "labels_from_test" not in mine
+    assert "hypothesis" not in mine
+
+
+def test_a_full_disk_at_session_end_is_one_line(pytester):
+    """results.json cannot be written (the storage refuses): one red line, no INTERNALERROR."""
+    pytester.makeconftest("""
+import errno, os
+from eqcheck.results import recorder
+
+def refuse(path, text, **kw):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+recorder.atomic_write_text = refuse
+""")
+    pytester.makepyfile(test_checks=CHECKS)
+    res = pytester.runpytest_subprocess("--eqcheck-report-dir", "out", "-p", "no:cacheprovider", "-k", "good")
+    res.assert_outcomes(passed=1, deselected=3)
+    assert res.ret == 0 and "INTERNALERROR" not in res.stdout.str() + res.stderr.str()
+    res.stdout.fnmatch_lines(["eqcheck: results.json not written: no space left on * writing *out/results.json*"])
+    assert not (pytester.path / "out" / "results.json").exists()
 
 
 def test_conflicting_flags_are_a_usage_error(pytester):

@@ -22,11 +22,13 @@ import jinja2
 
 from eqcheck.util.atomic import atomic_write_bytes as _atomic_write_bytes
 from eqcheck.report import figures as F
+from eqcheck.report.by_test import SHOWN, fmt_angle, group_by_test, sane_angles, shown_status, worst_status
 from eqcheck.report import sections as S
 from eqcheck.report.paper import METRIC_LABELS, PAPER_TABLES
 from eqcheck.report.schema import NONFINITE, is_finite, validate_results
 
-__all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["render", "render_html", "build_context", "atomic_write_text", "atomic_write_bytes", "shown_status",
+           "SECTIONS", "EQHAND_SECTIONS"]
 
 #: Machine epsilon (spacing of floats at 1.0) per dtype, for "error in epsilons".
 EPS = {"float32": 2.0**-23, "float64": 2.0**-52, "float16": 2.0**-10, "bfloat16": 2.0**-7}
@@ -64,20 +66,8 @@ def fmt_paper(x: Any) -> str:
     return f"{x:.6g}" if isinstance(x, (int, float)) else str(x)
 
 
-#: What the summary shows: a check whose status is the one it declared (``expected``), such as a
-#: negative control that fails or an untestable module reported untested, counts as
-#: ``as expected`` rather than as a failure; any other status is shown as it is.
-SHOWN = ("passed", "as expected", "untested", "failed", "error")
-
-
-def shown_status(check: dict) -> str:
-    status, expected = check["status"], check.get("expected")
-    return "as expected" if expected and expected == status and status != "passed" else status
-
-
 def _worst(statuses) -> str | None:
-    ranked = [s for s in SHOWN[::-1] if s in statuses]
-    return ranked[0] if ranked else None
+    return worst_status(statuses)
 
 
 def _css(status: str | None) -> str | None:
@@ -89,23 +79,17 @@ def _environment(results: dict) -> list[tuple[str, Any]]:
     return [(k, v if v is None or isinstance(v, (str, int, float)) else json.dumps(v)) for k, v in env.items()]
 
 
-def _stage_label(check: dict) -> str:
-    """The stage, or for a check that names none the test file it came from (``test_x.py``)."""
-    if check.get("stage"):
-        return check["stage"]
-    test = check.get("test") or ""
-    return test.split("::", 1)[0].rsplit("/", 1)[-1] or "—"
-
-
-def _summary(checks: list[dict]) -> dict:
-    """Rows (model, stage) x columns (group): the status counts of the checks in each cell."""
+def _summary(units: list[dict]) -> dict:
+    """Rows (model, stage) x columns (group): the status counts of the tests in each cell (a test
+    unit of :func:`~eqcheck.report.by_test.group_by_test` counts once, however many checks or
+    hypothesis examples it made)."""
     rows: dict[tuple[str, str], dict[str, Counter]] = {}
     groups: list[str] = []
-    for c in checks:
-        model, stage, group = c.get("model") or "—", _stage_label(c), c.get("group") or "—"
+    for u in units:
+        model, stage, group = u["model"], u["stage"], u["group"]
         if group not in groups:
             groups.append(group)
-        rows.setdefault((model, stage), {}).setdefault(group, Counter())[shown_status(c)] += 1
+        rows.setdefault((model, stage), {}).setdefault(group, Counter())[u["status"]] += 1
     table = []
     for (model, stage), cells in rows.items():
         row_cells = []
@@ -135,6 +119,7 @@ def _element_rows(check: dict) -> list[dict]:
         rows.append({
             **el,
             "degrees": math.degrees(rad) if is_finite(rad) else None,
+            "label": sane_angles(el.get("label")),
             "eps_units": eps_units,
             "eps_derived": derived,
             "tol": tol,
@@ -144,11 +129,19 @@ def _element_rows(check: dict) -> list[dict]:
     return rows
 
 
-def _checks_by_model(checks: list[dict]) -> list[tuple[str, list[dict]]]:
-    grouped: dict[str, list[dict]] = {}
+def _units_by_model(checks: list[dict]) -> list[tuple[str, list[dict]]]:
+    """The test units (one per test, model, stage and group) grouped by model, each check with
+    its page anchor and element rows."""
+    entries = []
     for i, c in enumerate(checks):
-        entry = {**c, "anchor": f"check-{i}", "element_rows": _element_rows(c)}
-        grouped.setdefault(c.get("model") or "(no model named)", []).append(entry)
+        worst = c.get("worst")
+        if isinstance(worst, dict):
+            worst = {**worst, "label": sane_angles(worst.get("label"))}
+        entries.append({**c, "anchor": f"check-{i}", "element_rows": _element_rows(c), "worst": worst})
+    grouped: dict[str, list[dict]] = {}
+    for j, u in enumerate(group_by_test(entries)):
+        u["anchor"] = f"test-{j}"
+        grouped.setdefault(u["model"] if u["model"] != "—" else "(no model named)", []).append(u)
     return list(grouped.items())
 
 
@@ -246,37 +239,75 @@ def build_context(results: dict, *, mutants: dict | None = None, bench: dict | N
         number += 1
         numbered[fig.id] = number
 
-    totals = Counter(shown_status(c) for c in checks)
-    per_model: dict[str, Counter] = {}
-    for c in checks:
-        per_model.setdefault(c.get("model") or "(no model named)", Counter())[shown_status(c)] += 1
-    models = [{"model": m, "worst": _css(_worst(n)), "counts": [(s, n[s]) for s in SHOWN if n[s]]}
-              for m, n in per_model.items()]
+    by_model = _units_by_model(checks)
+    units = [u for _, us in by_model for u in us]
+    mutation, performance = S.mutation_context(mutants), S.bench_context(bench)
+    problems = problems or {}
+    precision = [c for u in units for c in u["shown"] if c.get("precision")]
+    show, hidden = _sections({
+        "curves": bool(curve_figs), "traces": bool(trace_views), "lie": bool(lie), "meshes": bool(mesh_figs),
+        "training": bool(training), "mutants": bool(mutation or problems.get("mutants")),
+        "bench": bool(performance or problems.get("bench")), "precision": bool(precision)})
     return {
         "schema": results.get("schema"),
         "created": results.get("created"),
         "environment": _environment(results),
-        "totals": [(s, totals[s]) for s in SHOWN],
+        **_tallies(units),
         "n_checks": len(checks),
-        "overall": _css(_worst(totals)) if checks else None,
-        "models": models,
-        "summary": _summary(checks),
-        "precision": [c for c in checks if c.get("precision")],
-        "checks_by_model": _checks_by_model(checks),
+        "summary": _summary(units),
+        "precision": precision,
+        "units_by_model": by_model,
         "curve_figs": curve_figs,
         "lie": lie,
         "lie_fig": lie_fig,
         "traces": trace_views,
-        "mutants": S.mutation_context(mutants),
-        "bench": S.bench_context(bench),
-        "problems": problems or {},
+        "mutants": mutation,
+        "bench": performance,
+        "problems": problems,
         "mesh_figs": mesh_figs,
         "training": training,
         "train_fig": train_fig,
         "train_tables": _training_tables(ttables) if ttables else [],
         "fig_number": numbered,
         "n_figures": number,
+        "show": show,
+        "hidden": hidden,
         "has": {k: bool(results.get(k)) for k in ("checks", "curves", "traces", "lie", "meshes", "training")},
+    }
+
+
+#: The page's optional sections in page order: (key, what the hidden-sections line calls it).
+SECTIONS = (("curves", "error-versus-angle curves"), ("traces", "per-layer blame"), ("lie", "Lie derivatives"),
+            ("meshes", "meshes"), ("training", "training curves and Tables 1–3"), ("mutants", "mutation score"),
+            ("bench", "performance"), ("precision", "float32 against float64"))
+#: The sections only eqhand's runs fill (its trained models, make mutants, make bench).
+EQHAND_SECTIONS = ("meshes", "training", "mutants", "bench")
+
+
+def _sections(has: dict[str, bool]) -> tuple[dict[str, bool], list[tuple[str, str]]]:
+    """Which optional sections the page shows, and the ``(key, name)`` of those it leaves out.
+
+    A section with data is shown. On a report that holds some of eqhand's own data
+    (:data:`EQHAND_SECTIONS`) every section is shown, those without data as "Absent", so that a
+    missing part of eqhand's run is seen; on any other report (a user's own project) sections
+    without data are left out, and named in one line under the summary."""
+    eqhand = any(has[k] for k in EQHAND_SECTIONS)
+    show = {k: has[k] or eqhand for k, _ in SECTIONS}
+    return show, [(k, name) for k, name in SECTIONS if not show[k]]
+
+
+def _tallies(units: list[dict]) -> dict:
+    """The header's counts: tests by status, overall, and per model."""
+    totals = Counter(u["status"] for u in units)
+    per_model: dict[str, Counter] = {}
+    for u in units:
+        per_model.setdefault(u["model"] if u["model"] != "—" else "(no model named)", Counter())[u["status"]] += 1
+    return {
+        "totals": [(s, totals[s]) for s in SHOWN],
+        "n_tests": len(units),
+        "overall": _css(_worst(totals)) if units else None,
+        "models": [{"model": m, "worst": _css(_worst(n)), "counts": [(s, n[s]) for s in SHOWN if n[s]]}
+                   for m, n in per_model.items()],
     }
 
 
@@ -291,6 +322,7 @@ def _environment_jinja() -> jinja2.Environment:
     )
     env.filters["num"] = fmt_num
     env.filters["paper"] = fmt_paper
+    env.filters["angle"] = fmt_angle
     return env
 
 

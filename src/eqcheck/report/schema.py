@@ -29,6 +29,9 @@ __all__ = [
     "ResultsSchemaError",
     "ResultsNotFound",
     "load_results",
+    "read_json",
+    "nesting_depth",
+    "MAX_DEPTH",
     "validate_results",
     "is_finite",
     "as_float",
@@ -255,28 +258,76 @@ def validate_results(results: Any, source: str = "results") -> dict:
     return results
 
 
-def load_results(path: str | Path) -> dict:
-    """Read and validate a results JSON file; return the parsed dict.
+#: The deepest nesting of arrays and objects a results file may hold. The schema's own is 5
+#: (``checks[i].elements[j].fields.PATH.worst_index``); 64 leaves room for keys that writers add,
+#: and keeps every later walk (validation, the template, ``json.dumps``) far from Python's
+#: recursion limit.
+MAX_DEPTH = 64
 
-    Raises :class:`ResultsNotFound` when the file is missing and :class:`ResultsSchemaError` when
-    it is not valid JSON or does not follow the schema.
-    """
+
+def nesting_depth(value: Any, limit: int = MAX_DEPTH) -> int:
+    """How deeply ``value`` nests lists and dicts (a scalar: 0, ``[]``: 1), counted without
+    recursion; stops counting past ``limit`` (returns ``limit + 1``)."""
+    deepest, todo = 0, [(value, 0)]
+    while todo:
+        v, d = todo.pop()
+        if isinstance(v, (list, dict)):
+            d += 1
+            if d > limit:
+                return limit + 1
+            deepest = max(deepest, d)
+            todo.extend((x, d) for x in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def read_json(path: str | Path, what: str, fix: str) -> Any:
+    """The JSON value in the file ``path``, or :class:`ResultsSchemaError` in one line saying why
+    it cannot be read (not UTF-8, not JSON, nested deeper than :data:`MAX_DEPTH`, unreadable);
+    ``what`` names the file's kind, ``fix`` how to get a good one."""
     path = Path(path)
-    if not path.is_file():
-        raise ResultsNotFound(
-            f"results file {str(path)!r} not found (expected the JSON written by the eqcheck "
-            "pytest plugin). Run `make verify` to produce reports/results.json, or pass the "
-            "right file with --results."
-        )
-    text = path.read_text(encoding="utf-8")
     try:
-        results = json.loads(text)
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ResultsSchemaError(f"{path} is not {what} (not UTF-8 text); {fix}") from None
+    except OSError as exc:
+        raise ResultsSchemaError(f"cannot read {path}: {exc.strerror or type(exc).__name__}; {fix}") from None
+    try:
+        value = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ResultsSchemaError(
             f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}. "
             "The file may be truncated (written while a run was interrupted); rerun to "
             "regenerate it."
         ) from None
+    except RecursionError:  # json's decoder gives up near Python's recursion limit (~1000 levels)
+        value = None
+        depth = f"more than {MAX_DEPTH}"
+    else:
+        d = nesting_depth(value)
+        depth = None if d <= MAX_DEPTH else f"more than {MAX_DEPTH}"
+    if depth is not None:
+        raise ResultsSchemaError(f"{path}: arrays and objects nested {depth} levels deep; {what} nests at "
+                                 f"most a few levels (docs/RESULTS_SCHEMA.md); {fix}")
+    return value
+
+
+def load_results(path: str | Path) -> dict:
+    """Read and validate a results JSON file; return the parsed dict.
+
+    Raises :class:`ResultsNotFound` when the file is missing and :class:`ResultsSchemaError` when
+    it cannot be read, is not valid JSON, nests deeper than :data:`MAX_DEPTH` or does not follow
+    the schema.
+    """
+    path = Path(path)
+    if not path.is_file():
+        found = "a folder" if path.is_dir() else "nothing"
+        raise ResultsNotFound(
+            f"results file {str(path)!r} not found (expected the JSON written by the eqcheck "
+            f"pytest plugin, found {found}). Run `make verify` to produce reports/results.json, or pass the "
+            "right file with --results."
+        )
+    results = read_json(path, "a results JSON", "pass the file the eqcheck pytest plugin wrote "
+                        "(`make verify` writes reports/results.json)")
     return validate_results(results, source=str(path))
 
 

@@ -16,7 +16,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from eqcheck.report.schema import is_finite
+from eqcheck.errors import EqcheckError
+from eqcheck.report.schema import is_finite, read_json
 
 __all__ = ["read_optional", "mutation_context", "bench_context", "stage_levels"]
 
@@ -28,9 +29,9 @@ def read_optional(path: str | Path, schema: str) -> tuple[dict | None, str | Non
     if not path.is_file():
         return None, None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        return None, f"{path.name} is not readable JSON ({type(e).__name__}); rerun the command that writes it"
+        data = read_json(path, f"an {schema} record", "rerun the command that writes it")
+    except EqcheckError as e:
+        return None, f"{path.name} is not readable JSON: {e}"
     if not isinstance(data, dict) or data.get("schema") != schema:
         found = data.get("schema") if isinstance(data, dict) else type(data).__name__
         return None, f"{path.name} is not an {schema} record (found schema {found!r})"

@@ -43,6 +43,8 @@ __all__ = [
     "recording",
     "record",
     "record_entry",
+    "hypothesis_phase",
+    "LABELS",
     "active",
     "environment",
     "write_results",
@@ -55,9 +57,12 @@ SCHEMA = "eqcheck.results/1"
 #: Sections of the results JSON that hold lists of records.
 SECTIONS = ("checks", "curves", "traces", "lie", "meshes")
 
-_ACTIVE: contextvars.ContextVar[tuple["Collector", str | None] | None] = contextvars.ContextVar(
+_ACTIVE: contextvars.ContextVar[tuple["Collector", str | None, dict[str, str]] | None] = contextvars.ContextVar(
     "eqcheck_collector", default=None
 )
+
+#: The labels a :func:`recording` block may give the records that name none of their own.
+LABELS = ("model", "stage")
 
 # Session-wide defaults for checks that do not set them (the plugin's --eqcheck-seed/-dtype).
 _DEFAULTS: dict[str, Any] = {"seed": 0, "dtype": None}
@@ -134,11 +139,21 @@ def active() -> Collector | None:
 
 
 @contextlib.contextmanager
-def recording(test: str | None = None, into: Collector | None = None) -> Iterator[Collector]:
+def recording(test: str | None = None, into: Collector | None = None,
+              labels: dict[str, str] | None = None) -> Iterator[Collector]:
     """Record every result made inside the block into ``into`` (a new :class:`Collector` if None),
-    labelling each with ``test``; yields the collector."""
+    labelling each with ``test``; yields the collector.
+
+    ``labels``: defaults for the keys of :data:`LABELS` (``model``, ``stage``), given to a record
+    whose own value is empty; the record then lists them in ``labels_from_test`` (the pytest
+    plugin takes them from the test's id and parameters)."""
     collector = Collector() if into is None else into
-    token = _ACTIVE.set((collector, test))
+    unknown = set(labels or {}) - set(LABELS)
+    if unknown:
+        from eqcheck.errors import InvalidArgument
+
+        raise InvalidArgument(f"labels may set {LABELS}, got {sorted(unknown)}")
+    token = _ACTIVE.set((collector, test, {k: v for k, v in (labels or {}).items() if v}))
     try:
         yield collector
     finally:
@@ -158,7 +173,7 @@ def record(result: Any) -> None:
     cur = _ACTIVE.get()
     if cur is None:
         return
-    collector, test = cur
+    collector, test, labels = cur
     section = _SECTION_OF.get(type(result).__name__)
     if section is None:
         from eqcheck.errors import InvalidArgument
@@ -169,7 +184,7 @@ def record(result: Any) -> None:
         )
     if test is not None and getattr(result, "test", None) is None and dataclasses.is_dataclass(result):
         result.test = test
-    collector.add(section, result.to_json(), test)
+    collector.add(section, _annotated(result.to_json(), labels), test)
 
 
 def record_entry(section: str, entry: dict[str, Any]) -> None:
@@ -178,9 +193,37 @@ def record_entry(section: str, entry: dict[str, Any]) -> None:
     cur = _ACTIVE.get()
     if cur is None:
         return
-    collector, test = cur
+    collector, test, labels = cur
     json.dumps(entry)  # fail here, not at session end, when the entry is not JSON
-    collector.add(section, entry, test)
+    collector.add(section, _annotated(entry, labels), test)
+
+
+def hypothesis_phase() -> str | None:
+    """Inside a hypothesis test: ``"final"`` while hypothesis runs an explicit ``@example`` or
+    replays the (shrunk) falsifying example it reports, ``"search"`` while it generates and
+    shrinks; ``None`` outside one. Reads hypothesis only when the test imported it."""
+    control = sys.modules.get("hypothesis.control")
+    if control is None:
+        return None
+    try:
+        context = control.current_build_context()
+    except Exception:  # noqa: BLE001 - no build context: not inside a hypothesis test
+        return None
+    return "final" if getattr(context, "is_final", False) else "search"
+
+
+def _annotated(entry: dict[str, Any], labels: dict[str, str]) -> dict[str, Any]:
+    """``entry`` with the block's default labels where it has none, and the hypothesis phase."""
+    entry = dict(entry)
+    filled = [k for k, v in labels.items() if not entry.get(k)]
+    for k in filled:
+        entry[k] = labels[k]
+    if filled:
+        entry["labels_from_test"] = filled
+    phase = hypothesis_phase()
+    if phase is not None:
+        entry["hypothesis"] = {"phase": phase}
+    return entry
 
 
 def _version(dist: str) -> str | None:

@@ -3,8 +3,9 @@
 :func:`inspect_page` loads one HTML file in the system Chromium (launched by
 :func:`eqcheck.report.screenshot.launch`) and returns a :class:`PageReport`: console errors,
 uncaught exceptions, JavaScript dialogs, every network request other than the page itself and
-``data:`` URIs, the figures (present, visible, image decoded, caption), the summary table, the page
-text and a PNG screenshot. It measures only; the tests decide what passes.
+``data:`` URIs, the figures (present, visible, image decoded, caption), the summary table, the
+sections present, each test row (open or folded, its counterexample and folded examples visible or
+not), the page text and a PNG screenshot. It measures only; the tests decide what passes.
 """
 
 from __future__ import annotations
@@ -45,8 +46,10 @@ _DOM_PROBE = r"""
   const visible = el => {
     if (!el) return false;
     const r = el.getBoundingClientRect(), s = getComputedStyle(el);
+    // checkVisibility: false inside a closed <details> too (its content is content-visibility: hidden,
+    // which still gives the boxes a size)
     return r.width > 0 && r.height > 0 && s.display !== 'none' && s.visibility !== 'hidden'
-      && parseFloat(s.opacity) > 0;
+      && parseFloat(s.opacity) > 0 && (!el.checkVisibility || el.checkVisibility());
   };
   const figures = [...document.querySelectorAll('figure')].map(f => {
     const img = f.querySelector('img'), cap = f.querySelector('figcaption');
@@ -62,6 +65,7 @@ _DOM_PROBE = r"""
     title: document.title, ready_state: document.readyState, figures,
     declared_figures: document.body ? Number(document.body.dataset.figures) : null,
     summary_visible: visible(summary),
+    summary_text: summary ? summary.innerText : '',
     summary_rows: summary && summary.tBodies.length ? summary.tBodies[0].rows.length : 0,
     summary_cell_classes: summary ? [...summary.querySelectorAll('td.cell')].map(td => td.className) : [],
     scripts: document.scripts.length,
@@ -69,6 +73,15 @@ _DOM_PROBE = r"""
     injected: document.querySelectorAll('img[onerror], img[src="x"], [onload]').length,
     text: document.body ? document.body.innerText : '',
     page_height: document.documentElement.scrollHeight,
+    sections: [...document.querySelectorAll('main > section')].map(s => s.id),
+    tests: [...document.querySelectorAll('details.test')].map(d => {
+      const rows = [...d.querySelectorAll('table.examples tbody tr')];
+      return {id: d.id, open: d.open, summary: d.querySelector('summary').innerText.trim(),
+              counterexample_visible: visible(d.querySelector('p.counterexample')),
+              falsifying_visible: visible(d.querySelector('pre.falsifying')),
+              element_rows_visible: [...d.querySelectorAll('table.elements tbody tr')].filter(visible).length,
+              folded_rows: rows.length, folded_rows_visible: rows.filter(visible).length};
+    }),
   };
 }
 """

@@ -6,6 +6,12 @@ and every figure (visible, image decoded, captioned), its screenshot is not blan
 name containing HTML markup is text, not executed. Each check has a negative control on a broken
 page, so that a check that cannot fail would be noticed.
 
+Beside eqhand's report, a newcomer's: a small project of its own (fixtures/newcomer: plain-torch
+models, each with a broken twin, tested with assert_equivariant and hypothesis) run by pytest in a
+fresh folder, its page opened in Chromium: one row per test, the broken ones open on the
+counterexample hypothesis reported with the other examples folded away, models named after the
+tests' parameters, no section of eqhand's, and no angle in e-notation.
+
 Chromium missing: skipped locally with the reason; a failure when CI=true (`make verify` installs
 it through scripts/ensure-chromium.sh).
 """
@@ -16,6 +22,10 @@ import copy
 import io
 import json
 import os
+import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -27,7 +37,7 @@ from eqcheck.report.screenshot import find_chromium, launch
 
 from .browser_probe import PageReport, inspect_page
 
-from .conftest import XSS, expected_figure_count
+from .conftest import FIXTURES, XSS, expected_figure_count
 
 pytestmark = pytest.mark.browser
 
@@ -105,6 +115,46 @@ def test_generated_report_in_chromium(browser, request):
         expected = expected_figure_count(json.loads(results.read_text(encoding="utf-8")))
     report = inspect_page(html, browser)
     assert page_problems(report, expected) == []
+
+
+@pytest.fixture(scope="module")
+def newcomer(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """The newcomer's project run by pytest in a folder of its own: (its reports folder, the run)."""
+    project = tmp_path_factory.mktemp("newcomer")
+    shutil.copytree(FIXTURES / "newcomer", project, dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("__pycache__", ".hypothesis", "reports"))
+    env = {**os.environ, "EQCHECK_PROFILE": "fast"}
+    run = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-o", "python_files=check_*.py",
+                          "--eqcheck-report-dir", str(project / "reports"), str(project)],
+                         cwd=project, capture_output=True, text=True, timeout=900, env=env)
+    return project / "reports", run
+
+
+def test_a_newcomers_report_reads_like_the_test_run(browser, newcomer):
+    reports, run = newcomer
+    assert run.returncode == 1 and "2 failed, 2 passed" in run.stdout, run.stdout[-3000:] + run.stderr[-3000:]
+    results = json.loads((reports / "results.json").read_text(encoding="utf-8"))
+    tests = {c["test"] for c in results["checks"]}
+    assert len(tests) == 4 and len(results["checks"]) > 20  # hypothesis tried many examples
+    report = inspect_page(reports / "index.html", browser, height=1400)
+    assert page_problems(report, expected_figures=0) == []
+    rows = report.dom["tests"]
+    assert len(rows) == 4 and report.dom["summary_rows"] == 4  # one row per test, not per example
+    broken = [r for r in rows if r["summary"].startswith("failed")]
+    good = [r for r in rows if r["summary"].startswith("passed")]
+    assert len(broken) == 2 and len(good) == 2, [r["summary"] for r in rows]
+    for r in broken:  # open on the shrunk counterexample; the search and shrinking folded away
+        assert r["open"] and r["counterexample_visible"] and r["falsifying_visible"], r
+        assert r["element_rows_visible"] == 1 and r["folded_rows"] > 0 and r["folded_rows_visible"] == 0, r
+    for r in good:
+        assert not r["open"] and r["folded_rows_visible"] == 0, r
+    summary = report.dom["summary_text"]
+    for model, stage in (("Smooth", "blur commutes with quarter turns"), ("Skewed", "blur commutes with quarter turns"),
+                         ("DistanceScore", "score is invariant"), ("ShiftedScore", "score is invariant")):
+        assert re.search(rf"{model}\s+{stage}", summary), (model, summary)
+    assert set(report.dom["sections"]) == {"summary", "tests", "environment"}, report.dom["sections"]
+    assert "Not in these results, so not shown:" in report.text
+    assert not re.search(r"\de-\d+°", report.text), re.findall(r".{30}\de-\d+°", report.text)
 
 
 # -- negative controls: the same checks on broken pages ------------------------------------------

@@ -102,7 +102,7 @@ def raw_markup(html: str) -> bool:
 
 def test_public_api_is_exactly_all():
     public = {n for n in vars(eqcheck.report) if not n.startswith(("_", "@"))} - {
-        "page", "schema", "figures", "paper", "screenshot", "annotations", "sections"}
+        "page", "schema", "figures", "paper", "screenshot", "annotations", "sections", "by_test"}
     assert set(eqcheck.report.__all__) == public
 
 
@@ -357,14 +357,18 @@ def test_environment_note_is_shown_under_the_title(rendered_sample, sample_resul
     assert f'<div class="note">{sample_results["environment"]["note"].replace(chr(39), "&#39;")}</div>' in header
 
 
-def test_checks_without_model_or_stage_are_grouped_by_test_file():
+def test_checks_without_model_or_stage_are_one_summary_row_and_one_test_row_each():
+    """No labels (a writer other than the plugin, which labels from the test id): the summary does
+    not invent a stage from the file name (round two showed "test_models.py" as a stage); each
+    test is still its own row in the Tests section."""
     checks = [{"name": n, "status": st, "group": "C4", "test": t} for n, st, t in (
         ("a", "passed", "tests/eqcheck/test_check.py::test_a"),
         ("b", "failed", "tests/eqcheck/test_controls.py::test_b"),
         ("c", "passed", None))]
-    rows = [r for r in Page(render_html({"schema": SCHEMA_ID, "checks": checks})).summary if r]
-    assert [(r[0][1], r[1][1], r[2][0]) for r in rows] == [
-        ("—", "test_check.py", "cell passed"), ("—", "test_controls.py", "cell failed"), ("—", "—", "cell passed")]
+    html = render_html({"schema": SCHEMA_ID, "checks": checks})
+    rows = [r for r in Page(html).summary if r]
+    assert [(r[0][1], r[1][1], r[2]) for r in rows] == [("—", "—", ("cell failed", "2 passed1 failed"))]
+    assert html.count('<details class="test"') == 3
 
 
 def test_checks_that_got_their_declared_status_are_shown_as_expected():
