@@ -12,7 +12,14 @@ of the session, when anything was recorded, ``<report dir>/results.json`` is wri
 (schema ``eqcheck.results/1``, docs/RESULTS_SCHEMA.md; each record also gets ``test_outcome``, the
 outcome of the test that made it) and, if :mod:`eqcheck.report` is installed,
 ``eqcheck.report.render(results, report_dir)`` writes ``index.html`` next to it. A run that records
-nothing (plain unit tests) leaves an earlier results.json alone.
+nothing (plain unit tests) leaves an earlier results.json alone; one whose results.json cannot be
+written (a full disk, a read-only folder) says so in one line at the end, not with a traceback.
+
+Each record names its test as the report lists it: a check that gives no ``model`` / ``stage`` is
+labelled from the test's id and parameters (:func:`labels_of_test`; ``labels_from_test`` says so),
+a check made under hypothesis carries ``hypothesis.phase`` (``final`` for explicit examples and the
+replay of the example hypothesis reports, ``search`` otherwise), and the example a failed test
+reported is attached to its last final check as ``hypothesis.falsifying``.
 
 Options (group ``eqcheck``; see ``pytest --help``):
 
