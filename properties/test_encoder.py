@@ -143,7 +143,9 @@ def test_encoder_45_degree_error_falls_with_refinement(shallow_encoder):
     verdicts = {}
     for name, fn in [("correct", enc)] + [(m, permuted(enc, live.out_type.size, p)) for m, p in FIBRE_MUTANTS.items()]:
         def error(S, fn=fn):
-            return odd_error(moment_check(fn, live.out_type, lambda g: field.render(g, S), elements=[1, 3]))
+            # float64 whatever --eqcheck-dtype says: fn closes over the float64 encoder, so no cast reaches it
+            return odd_error(moment_check(fn, live.out_type, lambda g: field.render(g, S), elements=[1, 3],
+                                          dtype="float64"))
 
         v = verdicts[name] = refine(error, ladder, level_of=field.cycles_per_pixel)
         print(f"refinement {name}: {v.status}, slope {v.slope:.2f}, floor {v.floor}, errors {[f'{e:.3g}' for e in v.errors]}")

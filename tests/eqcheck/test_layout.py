@@ -13,10 +13,11 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "eqcheck"
 
 #: The rooms, lowest first (as in .importlinter).
 LAYERS = [
-    ["util/trees"], ["util/runtime"], ["results/jsonnum", "results/tolerance"], ["results/layers"],
-    ["results/checks"], ["check/tolerance"], ["check/declarations", "check/elements", "check/measure"],
-    ["check/settings"], ["check/run"], ["check/message", "check/precision"], ["check/api"],
-    ["diagnose/blame", "diagnose/lie"],
+    ["util/trees"], ["util/runtime"], ["results/jsonnum", "results/tolerance", "results/figures"],
+    ["results/layers"], ["results/checks"], ["check/tolerance"],
+    ["check/declarations", "check/elements", "check/measure"], ["check/settings"], ["check/plan"], ["check/run"],
+    ["check/message", "check/precision"], ["check/api"], ["diagnose/blame", "diagnose/lie"],
+    ["inputs/scene"], ["inputs/refinement"],
 ]
 ROOMS = [m for layer in LAYERS for m in layer]
 
@@ -39,6 +40,14 @@ def test_each_room_is_small_and_says_what_it_exports(name):
     text = (SRC / f"{name}.py").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 450
     assert "__all__ = [" in text or "__all__ = (" in text
+
+
+@pytest.mark.parametrize("name", ["check/plan", "check/run", "diagnose/blame", "inputs/scene", "inputs/refinement"])
+def test_no_function_of_the_pipeline_is_over_80_lines(name):
+    """issue 22: the entry points are short steps of one pipeline, not one long body each."""
+    long = [(n.name, n.end_lineno - n.lineno + 1) for n in ast.walk(_tree(name))
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > 80]
+    assert not long, f"eqcheck.{name.replace('/', '.')}: functions over 80 lines {long}"
 
 
 @pytest.mark.parametrize("name", ROOMS)

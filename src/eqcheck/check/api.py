@@ -36,17 +36,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from eqcheck.results import recorder as collect
 from eqcheck.check.declarations import as_action, infer_actions, infer_declarations, is_declaration
 from eqcheck.check.elements import default_elements
 from eqcheck.errors import EqcheckError
 from eqcheck.check.message import format_result, hint
+from eqcheck.check.plan import record
 from eqcheck.check.run import run_check
 from eqcheck.check.measure import measure_error
 from eqcheck.check.precision import compare_precision
 from eqcheck.results.checks import CheckResult, Precision
 from eqcheck.util.runtime import MODES, module_mode, safe_deepcopy, tensors_of
-from eqcheck.check.settings import STOCHASTIC, CheckSettings
+from eqcheck.check.settings import STOCHASTIC, CheckSettings, Labels
 
 __all__ = [
     "check_equivariance",
@@ -61,6 +61,7 @@ __all__ = [
     "is_declaration",
     "module_mode",
     "CheckSettings",
+    "Labels",
     "MODES",
     "STOCHASTIC",
 ]
@@ -94,7 +95,7 @@ def check_equivariance(
       finite group; for SO(2)/SO(3) the special elements (identity, 90-degree rotations) and
       ``n_samples`` Haar samples drawn with ``seed``.
     - ``dtype``: run in this dtype (``torch.float64``, ``"float32"``). A module is deep-copied before
-      it is cast (never cast in place: escnn's shared basis cache, ENVIRONMENT.md). Default: the
+      it is cast (never cast in place: escnn caches kernel bases and shares them between modules). Default: the
       plugin's ``--eqcheck-dtype`` if set, else the inputs' dtype. A module built in float32 and
       run in float64 keeps float32 rounding in its parameters and cached bases (escnn samples its
       kernel bases in float32), so exact elements get the float32 tolerance then (the ``why``
@@ -114,7 +115,8 @@ def check_equivariance(
     - ``stochastic``: train-mode dropout makes ``f`` random: ``"untested"`` (default) reports so;
       ``"seeded"`` reseeds torch identically before every call (global RNG state restored).
     - ``precision``: also run in float32 and float64 and attach the rounding/structural verdict.
-    - ``name``, ``model``, ``stage``: labels for the report; ``expected``: the status you expect
+    - ``labels``: the report labels, a :class:`~eqcheck.check.settings.Labels` (``name``, ``model``: a
+      string, never the module; ``stage``); ``name=``, ``model=``, ``stage=`` set them too. ``expected``: the status you expect
       (``"failed"`` for a negative control), kept in the result so a report can tell an intended
       failure from a bug; ``record``: send the result to the active :mod:`eqcheck.results.recorder`
       recorder (the pytest plugin's).
@@ -142,9 +144,7 @@ def check_equivariance(
     if s.precision and result.status in ("passed", "failed"):
         result.precision = compare_precision(fn, inputs, in_action, out_action, elements=result.group_elements,
                                              settings=s.replace(seed=result.seed))
-    if s.record:
-        collect.record(result)
-    return result
+    return record(result, s)
 
 
 def assert_equivariant(

@@ -30,6 +30,7 @@ from eqcheck.util.trees import fields_of
 __all__ = [
     "is_declaration",
     "as_action",
+    "infer_declaration",
     "infer_declarations",
     "infer_actions",
     "exactness",
@@ -106,20 +107,26 @@ def first_declared(obj: Any, attrs: tuple[str, ...]) -> Any:
     return None
 
 
+_SIDES = {"in": ("in_type", "in_rep"), "out": ("out_type", "out_rep")}
+
+
+def infer_declaration(fn: Any, given: Any, side: str) -> Any:
+    """One side's declaration (``side`` ``"in"`` or ``"out"``): ``given``, else ``fn``'s escnn
+    ``in_type`` / ``out_type`` or declared ``in_rep`` / ``out_rep``; raises naming what to add."""
+    attrs = _SIDES[side]
+    if given is None:
+        given = first_declared(fn, attrs)
+    if given is None:
+        raise InvalidArgument(
+            f"{side}_action is missing: pass {side}_action=... (an eqcheck Action), or give "
+            f"{type(fn).__name__} an escnn `{attrs[0]}` or an `{attrs[1]}` attribute"
+        )
+    return given
+
+
 def infer_declarations(fn: Any, in_action: Any = None, out_action: Any = None) -> tuple[Any, Any]:
-    """The input and output declarations: the given ones, else ``fn``'s escnn ``in_type`` /
-    ``out_type`` or declared ``in_rep`` / ``out_rep``; raises naming what to add when missing."""
-    out = []
-    for given, attrs, side in ((in_action, ("in_type", "in_rep"), "in"), (out_action, ("out_type", "out_rep"), "out")):
-        if given is None:
-            given = first_declared(fn, attrs)
-        if given is None:
-            raise InvalidArgument(
-                f"{side}_action is missing: pass {side}_action=... (an eqcheck Action), or give "
-                f"{type(fn).__name__} an escnn `{attrs[0]}` or an `{attrs[1]}` attribute"
-            )
-        out.append(given)
-    return out[0], out[1]
+    """The input and output declarations (:func:`infer_declaration` of each side)."""
+    return infer_declaration(fn, in_action, "in"), infer_declaration(fn, out_action, "out")
 
 
 def infer_actions(fn: Any, in_action: Any = None, out_action: Any = None) -> tuple[Any, Any]:

@@ -8,7 +8,9 @@ Per tensor leaf (field) of the output, with the difference taken in float64:
   ``rel_norm = ||a - b||_2 / ||b||_2``;
 * ``ratio``: the judged error (``abs_max`` for the tolerance metric ``"max"``, ``||a-b||`` for
   ``"norm"``) over :meth:`Tolerance.bound <eqcheck.check.tolerance.Tolerance.bound>` of the field's
-  scale. The element passes when every field's ratio is at most 1.
+  scale. The element passes when every field's ratio is at most 1; that judgement is not made
+  here (:func:`eqcheck.results.figures.verdict`): measuring returns figures only
+  (:class:`~eqcheck.results.figures.Figures`).
 
 Every figure is relative to the field's own scale, so scaling an output (or one field of a
 structured output) by ``c`` leaves the figures, and the verdict, unchanged. **Zero rule:** a field
@@ -25,7 +27,7 @@ from typing import Any
 import torch
 
 from eqcheck.errors import EqcheckError
-from eqcheck.results.layers import FieldError
+from eqcheck.results.figures import Figures
 from eqcheck.check.tolerance import Tolerance, machine_epsilon
 from eqcheck.util.trees import named_parts, parts
 
@@ -48,7 +50,7 @@ def ratio_of(num: float, den: float) -> float:
     return 0.0 if num == 0 else (num / den if den > 0 else math.inf)
 
 
-def _field(ta: torch.Tensor, tb: torch.Tensor, tolerance: Tolerance) -> tuple[dict[str, float], FieldError, torch.Tensor]:
+def _field(ta: torch.Tensor, tb: torch.Tensor, tolerance: Tolerance) -> tuple[dict[str, float], str, torch.Tensor]:
     da, db = ta.detach().to(torch.float64), tb.detach().to(torch.float64)
     d = (da - db).abs()
     n = d.numel()
@@ -61,23 +63,19 @@ def _field(ta: torch.Tensor, tb: torch.Tensor, tolerance: Tolerance) -> tuple[di
                 rel_mean=ratio_of(abs_mean, scale_mean), rel_norm=ratio_of(norm_d, norm_b),
                 ratio=ratio_of(err, tolerance.bound(scale, n)))
     zero = scale_max == 0 and abs_max == 0
-    field = FieldError(abs_max=abs_max, rel_max=figs["rel_max"], rel_norm=figs["rel_norm"], ratio=figs["ratio"],
-                       status="passed" if figs["ratio"] <= 1.0 else "failed",
-                       reason="exactly zero on both sides: nothing measured" if zero else "")
-    return figs, field, d
+    return figs, "exactly zero on both sides: nothing measured" if zero else "", d
 
 
-def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> dict[str, Any]:
+def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> Figures:
     """Compare ``a = f(g.x)`` with ``b = g.f(x)`` (tensors, or trees of tensors of equal shapes:
     tuples, dicts, named tuples, dataclasses).
 
-    Returns ``abs_max, abs_mean, rel_max, rel_mean, rel_norm, eps_units, ratio, worst_index,
-    passed`` (definitions in :class:`~eqcheck.results.checks.ElementError`; for a tree, the maxima over
-    its fields, each measured against its own scale), and ``fields`` (``{path: FieldError}``, None
-    for a single tensor) and ``worst_field`` (the path of ``worst_index``'s field): every key is a
-    field of :class:`~eqcheck.results.checks.ElementError`, except ``passed``. Fields with no entries are skipped (the check
-    refuses empty outputs before measuring). Raises :class:`~eqcheck.errors.EqcheckError` when the
-    trees or shapes differ.
+    Returns the :class:`~eqcheck.results.figures.Figures` (definitions in
+    :class:`~eqcheck.results.checks.ElementRecord`; for a tree, the maxima over its fields, each
+    measured against its own scale, with ``fields``: ``{path: Figures}``, None for a single tensor,
+    and ``worst_field``: the path of ``worst_index``'s field), and no verdict. Fields with no
+    entries are skipped (the check refuses empty outputs before measuring). Raises
+    :class:`~eqcheck.errors.EqcheckError` when the trees or shapes differ.
     """
     pa, pb = named_parts(a), named_parts(b)
     if [p for p, _ in pa] != [p for p, _ in pb]:
@@ -87,7 +85,7 @@ def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> dict[str,
         )
     figs: dict[str, Any] = dict(abs_max=0.0, abs_mean=0.0, rel_max=0.0, rel_mean=0.0, rel_norm=0.0, ratio=0.0)
     structured = len(pa) > 1 or (len(pa) == 1 and pa[0][0] != "")
-    fields: dict[str, FieldError] = {}
+    fields: dict[str, Figures] = {}
     worst_index: list[int] | None = None
     worst_field: str | None = None
     worst_ratio = -1.0
@@ -100,22 +98,17 @@ def measure_error(a: Any, b: Any, dtype: Any, tolerance: Tolerance) -> dict[str,
             )
         if ta.numel() == 0:
             continue
-        one, field, d = _field(ta, tb, tolerance)
+        one, note, d = _field(ta, tb, tolerance)
         idx = unravel(int(torch.argmax(d)), tuple(d.shape))
-        field.worst_index = idx
-        fields[path] = field
+        fields[path] = Figures(eps_units=one["rel_max"] / machine_epsilon(dtype), worst_index=idx, note=note, **one)
         for k, v in one.items():
             figs[k] = max(figs[k], v)
         if one["ratio"] > worst_ratio:
             worst_ratio = one["ratio"]
             worst_index = ([i] if len(pa) > 1 else []) + idx
             worst_field = path if structured else None
-    figs["eps_units"] = figs["rel_max"] / machine_epsilon(dtype)
-    figs["worst_index"] = worst_index
-    figs["passed"] = figs["ratio"] <= 1.0
-    figs["fields"] = fields if structured else None
-    figs["worst_field"] = worst_field
-    return figs
+    return Figures(eps_units=figs["rel_max"] / machine_epsilon(dtype), worst_index=worst_index,
+                   fields=fields if structured else None, worst_field=worst_field, **figs)
 
 
 def all_zero(a: Any, b: Any) -> bool:

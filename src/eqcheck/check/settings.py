@@ -1,11 +1,18 @@
-"""The options of a check, in one validated object: :class:`CheckSettings`.
+"""The options of a check, in one validated object: :class:`CheckSettings`, and its report labels,
+:class:`Labels`.
 
 After hypothesis's ``settings``: a frozen value, checked when it is built (a bad option raises
 :class:`~eqcheck.errors.InvalidArgument` naming it, its value and what is allowed), passed whole
 to :func:`eqcheck.check_equivariance` (``settings=``), and changed by copying
 (:meth:`CheckSettings.replace`). The keyword arguments of ``check_equivariance`` are folded into
 it, so ``check_equivariance(f, x, a, b, rtol=1e-5)`` and
-``check_equivariance(f, x, a, b, settings=CheckSettings(rtol=1e-5))`` are the same check.
+``check_equivariance(f, x, a, b, settings=CheckSettings(rtol=1e-5))`` are the same check. Every
+entry point of the pipeline (``check_equivariance``, ``trace_equivariance``, ``lie_derivative``,
+``lie_derivative_layers``, ``check_rendered``, ``check_refined``) takes ``settings=``.
+
+The labels a report shows (``name``, ``model``, ``stage``) are their own small value,
+:class:`Labels`, held in ``settings.labels``; ``CheckSettings(model="EMLP")`` still works and
+``settings.model`` reads ``settings.labels.model``. ``model`` is always a label, never a module.
 
 >>> s = CheckSettings(mode="train", stochastic="seeded")
 >>> s.replace(seed=3).seed, s.seed
@@ -27,10 +34,34 @@ from eqcheck.results.checks import STATUSES
 from eqcheck.util.runtime import MODES
 from eqcheck.check.tolerance import dtype_name, machine_epsilon
 
-__all__ = ["CheckSettings", "STOCHASTIC", "MODES", "OPTION_NAMES"]
+__all__ = ["CheckSettings", "Labels", "STOCHASTIC", "MODES", "OPTION_NAMES", "LABEL_NAMES"]
 
 #: How train-mode dropout is handled: reported ``untested``, or every call reseeded identically.
 STOCHASTIC = ("untested", "seeded")
+
+#: The fields of :class:`Labels`, also accepted as options of :class:`CheckSettings`.
+LABEL_NAMES = ("name", "model", "stage")
+
+
+@dataclasses.dataclass(frozen=True)
+class Labels:
+    """What a report calls a check: ``name`` (the check's own title), ``model`` (the model's label,
+    e.g. ``"EMLP"``: a string, never the module) and ``stage`` (e.g. ``"encoder"``). None: a name
+    made from the function and the actions; no model or stage column."""
+
+    name: str | None = None
+    model: str | None = None
+    stage: str | None = None
+
+    def __post_init__(self) -> None:
+        for k in LABEL_NAMES:
+            if getattr(self, k) is not None:
+                check_type(getattr(self, k), str, k)
+
+    def replace(self, **changes: Any) -> "Labels":
+        """A copy with ``changes`` (``None`` values are ignored: they keep the current label)."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        return dataclasses.replace(self, **changes) if changes else self
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,8 +83,9 @@ class CheckSettings:
       finite), True or False.
     - ``stochastic``: ``"untested"`` or ``"seeded"``.
     - ``precision``: also run in float32 and float64 and attach the rounding/structural verdict.
-    - ``name``, ``model``, ``stage``: report labels; ``expected``: the status the caller expects
-      (one of ``STATUSES``); ``record``: send the result to the active recorder.
+    - ``labels``: the report labels (:class:`Labels`); ``name=``, ``model=``, ``stage=`` given
+      here set its fields (and ``settings.name`` etc. read them). ``expected``: the status the caller
+      expects (one of ``STATUSES``); ``record``: send the result to the active recorder.
     """
 
     dtype: Any = None
@@ -67,14 +99,19 @@ class CheckSettings:
     orbit_batch: bool | None = None
     stochastic: str = "untested"
     precision: bool = False
-    name: str | None = None
-    model: str | None = None
-    stage: str | None = None
+    labels: Labels = Labels()
     expected: str | None = None
     record: bool = True
+    name: dataclasses.InitVar[str | None] = None
+    model: dataclasses.InitVar[str | None] = None
+    stage: dataclasses.InitVar[str | None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, name: str | None, model: str | None, stage: str | None) -> None:
         set_ = object.__setattr__  # frozen: normalise in place once, at construction
+        if not isinstance(self.labels, Labels):
+            raise InvalidArgument(f"labels must be an eqcheck Labels(name=, model=, stage=), got {self.labels!r} "
+                                  f"of type {type(self.labels).__name__}")
+        set_(self, "labels", self.labels.replace(name=name, model=model, stage=stage))
         if self.dtype is not None:
             name = dtype_name(self.dtype)
             try:
@@ -101,9 +138,6 @@ class CheckSettings:
         check_one_of(self.stochastic, STOCHASTIC, "stochastic")
         for k in ("precision", "record"):
             check_type(getattr(self, k), bool, k)
-        for k in ("name", "model", "stage"):
-            if getattr(self, k) is not None:
-                check_type(getattr(self, k), str, k)
         if self.expected is not None:
             check_one_of(self.expected, STATUSES, "expected")
 
@@ -132,8 +166,13 @@ class CheckSettings:
         return {"atol": self.approx_atol, "rtol": self.approx_rtol}
 
 
+# The labels read through the settings (the InitVars of the same names set them).
+CheckSettings.name = property(lambda self: self.labels.name, doc="``labels.name``")  # type: ignore[assignment]
+CheckSettings.model = property(lambda self: self.labels.model, doc="``labels.model``")  # type: ignore[assignment]
+CheckSettings.stage = property(lambda self: self.labels.stage, doc="``labels.stage``")  # type: ignore[assignment]
+
 #: The option names :class:`CheckSettings` accepts.
-OPTION_NAMES = tuple(f.name for f in dataclasses.fields(CheckSettings))
+OPTION_NAMES = tuple(f.name for f in dataclasses.fields(CheckSettings)) + LABEL_NAMES
 
 
 def _check_names(options: dict[str, Any]) -> None:

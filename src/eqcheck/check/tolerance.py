@@ -69,8 +69,8 @@ EXACT: dict[str, tuple[float, float]] = {
 
 #: Defaults for approximate elements (interpolated rotations): (atol, rtol), metric "norm".
 #: A correct C8 network shows 10-40 % norm-relative error at 45 degrees on 17x17 to 33x33 grids
-#: (smooth inputs, ENVIRONMENT.md: ~18 %), and up to ~80 % on uniform noise, whose interpolation
-#: loses most of the signal. The bound is ``max(rtol, INTERPOLATION_FACTOR * floor)`` where
+#: (smooth inputs: ~18 % on a C8 encoder's feature maps, bilinear with a circular mask), and up
+#: to ~80 % on uniform noise, whose interpolation loses most of the signal. The bound is ``max(rtol, INTERPOLATION_FACTOR * floor)`` where
 #: ``floor`` is the actions' own round-trip error on the data checked (see :func:`tolerance_for`).
 #: This only flags gross breakage: pass ``approx_rtol`` when you know your network's floor.
 APPROXIMATE: dict[str, tuple[float, float]] = {

@@ -28,24 +28,17 @@ from typing import Any
 
 import torch
 
-from eqcheck.results import recorder as collect
 from eqcheck.check.declarations import as_action, first_declared
 from eqcheck.check.measure import measure_error, round_trip
-from eqcheck.util.runtime import (
-    caller,
-    exception_text,
-    is_escnn_module,
-    module_device,
-    module_dtype,
-    module_mode,
-    name_of,
-    safe_deepcopy,
-    walk,
-)
-from eqcheck.util.trees import cast, fields_of, first_float_dtype, named_parts, nonfinite, parts, unwrap
-from eqcheck.errors import EqcheckError, InvalidArgument, check_one_of
-from eqcheck.results.checks import LayerError, TraceResult
-from eqcheck.check.tolerance import dtype_name, tolerance_for
+from eqcheck.check.plan import Plan, entry_settings, prepare, record
+from eqcheck.check.settings import CheckSettings
+from eqcheck.check.tolerance import tolerance_for
+from eqcheck.errors import EqcheckError, InvalidArgument
+from eqcheck.results.checks import LayerRecord, TraceResult
+from eqcheck.results.figures import verdict
+from eqcheck.results.layers import fields_from_figures
+from eqcheck.util.runtime import caller, exception_text, is_escnn_module, module_mode, name_of, walk
+from eqcheck.util.trees import fields_of, named_parts, nonfinite, parts, unwrap
 
 __all__ = ["trace_equivariance", "declared_actions"]
 
@@ -105,75 +98,65 @@ class _Recorder:
                 self.order.append(name)
 
 
-def trace_equivariance(
-    model: torch.nn.Module,
-    x: Any,
-    g: Any,
-    *,
-    in_action: Any = None,
-    dtype: Any = None,
-    mode: str = "eval",
-    atol: float | None = None,
-    rtol: float | None = None,
-    approx_atol: float | None = None,
-    approx_rtol: float | None = None,
-    local: bool = True,
-    name: str | None = None,
-    model_name: str | None = None,
-    record: bool = True,
-) -> TraceResult:
+def trace_equivariance(module: torch.nn.Module, x: Any, g: Any, *, in_action: Any = None, local: bool = True,
+                       settings: CheckSettings | None = None, **options: Any) -> TraceResult:
     """Compare every declared module's output on ``g.x`` with ``g`` applied to its output on ``x``.
 
     **Arguments:**
 
-    - ``model``: an ``nn.Module`` (an escnn stack, or a plain module whose stages declare
-      ``in_rep`` / ``out_rep``).
+    - ``module``: the ``nn.Module`` to trace (an escnn stack, or a plain module whose stages declare
+      ``in_rep`` / ``out_rep``); round two called it ``model`` (positional use is unchanged).
     - ``x``: the input, a tensor ``(B, ...)`` (or a ``GeometricTensor``).
     - ``g``: one group element (of the input action's group, or one that embeds into it).
-    - ``in_action``: the action on ``x``; default from the model's ``in_type`` / ``in_rep``.
-    - ``dtype``: run a deep copy of the model in this dtype (never cast in place); default: the
-      plugin's ``--eqcheck-dtype`` if set, else the dtype of ``x``.
-    - ``mode``: ``"eval"`` (default), ``"train"`` or ``"as_is"``; restored afterwards.
-    - ``atol`` ... ``approx_rtol``: tolerance overrides, as in :func:`eqcheck.check_equivariance`.
-      An element that acts approximately on the model's input or on a module's output gets the
-      approximate tolerance at that module.
+    - ``in_action``: the action on ``x``; default from the module's ``in_type`` / ``in_rep``.
     - ``local``: also check each module alone on its recorded input (needs its input action).
+    - ``settings``: a :class:`~eqcheck.check.settings.CheckSettings`; keyword options beside it
+      override its fields, as in :func:`eqcheck.check_equivariance`. A trace reads ``dtype`` (run a
+      deep copy in this dtype, never cast in place; default: the plugin's ``--eqcheck-dtype`` if set,
+      else the dtype of ``x``), ``mode`` (``"eval"``, ``"train"`` or ``"as_is"``; restored
+      afterwards), ``atol`` ... ``approx_rtol`` (an element that acts approximately on the input or
+      on a module's output gets the approximate tolerance at that module), ``record`` and the labels
+      ``name`` and ``model`` (a string; round two's ``model_name=`` still works).
 
     Returns a :class:`~eqcheck.results.checks.TraceResult`: layers in the order they finished, with
     ``rel_error`` (``rel_max`` of the accumulated error), ``rel_norm``, ``local_rel_error``, status,
     tolerance, and ``first_failure``.
     """
-    check_one_of(mode, ("eval", "train", "as_is"), "mode")
-    if not isinstance(model, torch.nn.Module):
-        raise InvalidArgument(f"model must be a torch.nn.Module, got {type(model).__name__}")
-    in_action = _input_action(model, in_action)
+    if not isinstance(module, torch.nn.Module):
+        raise InvalidArgument(f"model must be a torch.nn.Module, got {type(module).__name__}")
+    s = entry_settings(settings, options)
+    plan = prepare(module, x, s, in_action=in_action, sides=("in",), what="trace")
     try:
-        g = in_action.group.coerce(g)
+        g = plan.in_action.group.coerce(g)
     except EqcheckError as e:
         raise InvalidArgument(f"g: {e}") from None
-    x = unwrap(x)
-    if dtype is None:
-        dtype = collect.get_default("dtype")  # the plugin's --eqcheck-dtype, if set
-    tdtype = first_float_dtype(x) if dtype is None else getattr(torch, dtype_name(dtype))
-    if not isinstance(tdtype, torch.dtype) or not tdtype.is_floating_point:
-        raise InvalidArgument(f"dtype must be a floating-point torch dtype (or x floating), got dtype={dtype!r}")
-    run = model
-    if module_dtype(model) not in (None, tdtype) or mode == "train":
-        run = safe_deepcopy(model)
-        if module_dtype(run) not in (None, tdtype):
-            run = run.to(tdtype)
-    x = cast(x, tdtype, module_device(run))
-    if sum(t.numel() for _, t in named_parts(x)) == 0:
-        raise InvalidArgument(
-            "x has no entries (an empty batch or zero-size tensors): a trace on nothing blames nothing; "
-            "pass at least one sample"
-        )
-    in_action.validate(x)
-    x = in_action.mask(x)
-    dname = dtype_name(tdtype)
-    input_exact = bool(in_action.is_exact(g))
-    input_floor = 0.0 if input_exact else round_trip(in_action, g, x, in_action(g, x))
+    res = TraceResult(name=s.labels.name or f"{type(module).__name__}, {g.label}", element=g.label,
+                      dtype=plan.dname, model=s.labels.model)
+    names, modules, declared, problems = _declared_modules(plan.run)
+    with module_mode(plan.run, s.mode), torch.no_grad():
+        rx, rgx, failed_run = _two_runs(plan, g, names, set(declared))
+        input_floor = None if plan.in_action.is_exact(g) else round_trip(plan.in_action, g, plan.x,
+                                                                        plan.in_action(g, plan.x))
+        for n in rx.order:
+            layer, ia, oa = _compare_at(n, modules[n], declared[n], (rx, rgx, failed_run), g, plan, input_floor)
+            res.layers.append(layer)
+            if local and ia is not None and layer.status != "error":  # compared: now the module alone
+                _local(modules[n], rx.calls[n][0], ia, oa, g, plan, layer)
+        for n, why in problems.items():
+            res.layers.append(LayerRecord(module=n, kind="declared", status="error", reason=why))
+    for which in ("x", "gx"):
+        culprit = failed_run.get(which)
+        if culprit is not None and all(l.module != culprit for l in res.layers):
+            res.layers.append(LayerRecord(module=culprit, kind="", status="error",
+                                          reason=failed_run[which + "_reason"]))
+    res.skipped = [n for n in rx.ran if n not in declared and n not in problems]
+    res.first_failure = next((l.module for l in res.layers if l.status in ("failed", "error")), None)
+    return record(res, s)
 
+
+def _declared_modules(run: torch.nn.Module) -> tuple[dict, dict, dict, dict]:
+    """Every submodule by id (``names``) and by name (``modules``), the declared ones' actions
+    (``declared``: ``(in, out, kind)``) and the declarations not understood (``problems``)."""
     names: dict[int, tuple[torch.nn.Module, str]] = {}  # by id: escnn's __hash__ is slow
     modules: dict[str, torch.nn.Module] = {}
     declared: dict[str, tuple[Any, Any, str]] = {}
@@ -189,96 +172,75 @@ def trace_equivariance(
             continue
         if oa is not None:
             declared[n] = (ia, oa, kind)
+    return names, modules, declared, problems
 
-    res = TraceResult(name=name or f"{type(model).__name__}, {g.label}", element=g.label, dtype=dname,
-                      model=model_name)
-    call = caller(run)
+
+def _two_runs(plan: Plan, g: Any, names: dict, keep: set[str]) -> tuple[_Recorder, _Recorder, dict[str, str]]:
+    """The model on ``x`` and on ``g.x`` with hooks recording the kept modules; ``failed_run`` holds,
+    for a run that raised (``"x"`` / ``"gx"``), the culprit module and the reason."""
+    call = caller(plan.run)
     runs: dict[str, _Recorder] = {}
     failed_run: dict[str, str] = {}
-    with module_mode(run, mode), torch.no_grad():
-        for which, inp in (("x", x), ("gx", None)):
-            rec = _Recorder(names, set(declared))
-            rec.attach()
-            try:
-                if inp is None:
-                    inp = in_action(g, x)
-                call(inp)
-            except Exception as e:  # noqa: BLE001 - a failing model is a result
-                culprit = rec.stack[-1] if rec.stack else "(model)"
-                failed_run[which] = culprit
-                failed_run[which + "_reason"] = f"the run on {'g.x' if which == 'gx' else 'x'} raised in {culprit}: {exception_text(e)}"
-            finally:
-                rec.detach()
-            runs[which] = rec
-        rx, rgx = runs["x"], runs["gx"]
-        for n in rx.order:
-            inp0, out0 = rx.calls[n][0]
-            try:  # refit bare representations to the tensors this module really sees
-                ia, oa, kind = declared_actions(modules[n], inp0, out0)
-            except Exception:  # noqa: BLE001 - keep the unfitted declaration; the comparison reports
-                ia, oa, kind = declared[n]
-            layer = LayerError(module=n, kind=kind, status="passed", out_action=name_of(oa))
-            res.layers.append(layer)
-            exact = input_exact and bool(oa.is_exact(g))
-            layer.exact = exact
-            over = dict(atol=atol, rtol=rtol) if exact else dict(atol=approx_atol, rtol=approx_rtol)
-            how = "exact on the input and at this output" if exact else "interpolated on the input or at this output"
-            layer.tolerance = tolerance_for(dname, exact, how=how, **over)
-            out_x = rx.calls[n][0][1]
-            if n not in rgx.calls:
-                layer.status = "error"
-                layer.reason = failed_run.get("gx_reason", "the module did not run on g.x")
-                continue
-            out_gx = rgx.calls[n][0][1]
-            try:
-                bad = nonfinite(named_parts(out_gx)) or nonfinite(named_parts(out_x))
-                if bad:
-                    layer.status, layer.reason = "error", f"output not finite: {bad}"
-                    continue
-                b = oa(g, out_x)
-                a = oa.mask(out_gx)
-                if not exact:  # the interpolation of the data bounds what a correct prefix can do
-                    floor = input_floor + round_trip(oa, g, out_x, b)
-                    layer.tolerance = tolerance_for(dname, exact, how=how, interpolation_floor=floor, **over)
-                figs = measure_error(a, b, dname, layer.tolerance)
-            except Exception as e:  # noqa: BLE001
-                layer.status, layer.reason = "error", f"comparing at this output failed: {exception_text(e)}"
-                continue
-            layer.rel_error, layer.rel_norm, layer.abs_error = figs["rel_max"], figs["rel_norm"], figs["abs_max"]
-            layer.fields = figs["fields"]
-            layer.status = "passed" if figs["passed"] else "failed"
-            if local and ia is not None:
-                _local(modules[n], rx.calls[n][0], ia, oa, g, dname, dict(atol=atol, rtol=rtol),
-                       dict(atol=approx_atol, rtol=approx_rtol), layer)
-        for n, why in problems.items():
-            res.layers.append(LayerError(module=n, kind="declared", status="error", reason=why))
-    for which in ("x", "gx"):
-        culprit = failed_run.get(which)
-        if culprit is not None and all(l.module != culprit for l in res.layers):
-            res.layers.append(LayerError(module=culprit, kind="", status="error",
-                                         reason=failed_run[which + "_reason"]))
-    res.skipped = [n for n in rx.ran if n not in declared and n not in problems]
-    res.first_failure = next((l.module for l in res.layers if l.status in ("failed", "error")), None)
-    if record:
-        collect.record(res)
-    return res
+    for which, inp in (("x", plan.x), ("gx", None)):
+        rec = _Recorder(names, keep)
+        rec.attach()
+        try:
+            if inp is None:
+                inp = plan.in_action(g, plan.x)
+            call(inp)
+        except Exception as e:  # noqa: BLE001 - a failing model is a result
+            culprit = rec.stack[-1] if rec.stack else "(model)"
+            failed_run[which] = culprit
+            failed_run[which + "_reason"] = (f"the run on {'g.x' if which == 'gx' else 'x'} raised in {culprit}: "
+                                             f"{exception_text(e)}")
+        finally:
+            rec.detach()
+        runs[which] = rec
+    return runs["x"], runs["gx"], failed_run
 
 
-def _input_action(model: torch.nn.Module, in_action: Any) -> Any:
-    if in_action is not None:
-        return as_action(in_action, "in_action")
-    for a in ("in_type", "in_rep"):
-        decl = getattr(model, a, None)
-        if decl is not None:
-            return as_action(decl, a)
-    raise InvalidArgument(
-        f"in_action is missing: pass in_action=... (an eqcheck Action), or give {type(model).__name__} "
-        "an escnn `in_type` or an `in_rep` attribute"
-    )
+def _compare_at(n: str, module: torch.nn.Module, unfitted: tuple[Any, Any, str], runs: tuple, g: Any,
+                plan: Plan, input_floor: float | None) -> tuple[LayerRecord, Any, Any]:
+    """The accumulated error at module ``n``'s output: ``layer, in action, out action`` (the
+    actions fitted to the tensors the module really sees)."""
+    rx, rgx, failed_run = runs
+    inp0, out_x = rx.calls[n][0]
+    try:  # refit bare representations to the tensors this module really sees
+        ia, oa, kind = declared_actions(module, inp0, out_x)
+    except Exception:  # noqa: BLE001 - keep the unfitted declaration; the comparison reports
+        ia, oa, kind = unfitted
+    layer = LayerRecord(module=n, kind=kind, status="passed", out_action=name_of(oa))
+    exact = layer.exact = input_floor is None and bool(oa.is_exact(g))
+    over = plan.settings.tolerance_overrides(exact)
+    how = "exact on the input and at this output" if exact else "interpolated on the input or at this output"
+    layer.tolerance = tolerance_for(plan.dname, exact, how=how, **over)
+    if n not in rgx.calls:
+        layer.status = "error"
+        layer.reason = failed_run.get("gx_reason", "the module did not run on g.x")
+        return layer, ia, oa
+    out_gx = rgx.calls[n][0][1]
+    try:
+        bad = nonfinite(named_parts(out_gx)) or nonfinite(named_parts(out_x))
+        if bad:
+            layer.status, layer.reason = "error", f"output not finite: {bad}"
+            return layer, ia, oa
+        b = oa(g, out_x)
+        a = oa.mask(out_gx)
+        if not exact:  # the interpolation of the data bounds what a correct prefix can do
+            floor = (input_floor or 0.0) + round_trip(oa, g, out_x, b)
+            layer.tolerance = tolerance_for(plan.dname, exact, how=how, interpolation_floor=floor, **over)
+        figs = measure_error(a, b, plan.dname, layer.tolerance)
+    except Exception as e:  # noqa: BLE001
+        layer.status, layer.reason = "error", f"comparing at this output failed: {exception_text(e)}"
+        return layer, ia, oa
+    layer.rel_error, layer.rel_norm, layer.abs_error = figs.rel_max, figs.rel_norm, figs.abs_max
+    layer.fields = fields_from_figures(figs)
+    layer.status = verdict(figs.ratio)
+    return layer, ia, oa
 
 
-def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: Any, dname: str,
-           exact_over: dict[str, Any], approx_over: dict[str, Any], layer: LayerError) -> None:
+def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: Any, plan: Plan,
+           layer: LayerRecord) -> None:
     """The module alone: ``module(ia(g, h))`` against ``oa(g, module(h))`` for its recorded
     ``(h, module(h))``; sets ``layer.local_rel_error`` and ``layer.local_status``."""
     h, y = io
@@ -288,11 +250,11 @@ def _local(module: torch.nn.Module, io: tuple[Any, Any], ia: Any, oa: Any, g: An
         a = oa.mask(caller(module)(gh))
         b = oa(g, y)
         floor = None if exact else round_trip(ia, g, h, gh) + round_trip(oa, g, y, b)
-        tol = tolerance_for(dname, exact, interpolation_floor=floor, **(exact_over if exact else approx_over))
-        figs = measure_error(a, b, dname, tol)
+        tol = tolerance_for(plan.dname, exact, interpolation_floor=floor, **plan.settings.tolerance_overrides(exact))
+        figs = measure_error(a, b, plan.dname, tol)
     except Exception as e:  # noqa: BLE001 - the local figure is extra; the accumulated one stands
         layer.local_status = "error"
         layer.reason = (layer.reason + "; " if layer.reason else "") + f"local check: {exception_text(e)}"
         return
-    layer.local_rel_error = figs["rel_max"]
-    layer.local_status = "passed" if figs["passed"] else "failed"
+    layer.local_rel_error = figs.rel_max
+    layer.local_status = verdict(figs.ratio)

@@ -52,8 +52,9 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 
-from eqcheck.results import recorder as collect
-from eqcheck.util.runtime import caller, is_escnn_module, is_field_type, module_dtype, module_mode, safe_deepcopy, walk
+from eqcheck.check.plan import entry_settings, prepare, record
+from eqcheck.check.settings import CheckSettings
+from eqcheck.util.runtime import caller, is_escnn_module, is_field_type, module_mode, walk
 from eqcheck.util.trees import unwrap
 from eqcheck.errors import InvalidArgument, check_finite_float, check_floating, check_one_of
 from eqcheck.results.checks import LieResult
@@ -166,20 +167,23 @@ def _lie(call: Callable[[Any], Any], x: torch.Tensor, in_side: _Side, out_side: 
     return (plus - minus) / (2 * step)
 
 
-def _prepare(fn: Any, x: Any, dtype: Any) -> tuple[Any, torch.Tensor]:
+def _prepare(fn: Any, x: Any, settings: CheckSettings) -> tuple[Any, torch.Tensor]:
+    """The callable to run and the input, from the one pipeline (:func:`eqcheck.check.plan.prepare`:
+    the dtype of the settings, the session or ``x``; a deep copy, never a cast in place)."""
     x = unwrap(x)
     check_floating(x, "lie_derivative input")
-    if x.numel() == 0:
-        raise InvalidArgument(
-            f"lie_derivative input has no entries (shape {tuple(x.shape)}): the derivative of nothing is no "
-            "figure; pass at least one image"
-        )
-    if dtype is not None:
-        tdtype = getattr(torch, str(dtype).replace("torch.", ""))
-        x = x.to(tdtype)
-    if isinstance(fn, torch.nn.Module) and module_dtype(fn) not in (None, x.dtype):
-        fn = safe_deepcopy(fn).to(x.dtype)  # never in place (escnn's shared cache)
-    return fn, x
+    plan = prepare(fn, x, settings, sides=(), what="lie")
+    return plan.run, plan.x
+
+
+def _check_options(step: float, norm: str, padding: str, region: str) -> float:
+    step = check_finite_float(step, "step")
+    if not 0 < step < 0.5:
+        raise InvalidArgument(f"step must be in (0, 0.5) radians, got step={step}")
+    check_one_of(norm, tuple(NORMS), "norm")
+    check_one_of(padding, PADDINGS, "padding")
+    check_one_of(region, REGIONS, "region")
+    return step
 
 
 def lie_derivative(
@@ -193,11 +197,9 @@ def lie_derivative(
     norm: str = "mean_abs",
     padding: str = "reflection",
     region: str = "disc",
-    dtype: Any = None,
-    mode: str = "eval",
-    model: str | None = None,
     layer: str = "(model)",
-    record: bool = True,
+    settings: CheckSettings | None = None,
+    **options: Any,
 ) -> LieResult:
     """The Lie derivative of ``fn`` at ``x`` (images ``(B, C, H, W)``, scalar channels unless
     ``in_fibre`` is given), reduced by ``norm``; see the module docstring for the definition.
@@ -211,16 +213,16 @@ def lie_derivative(
     - ``step``: the finite-difference step ``h`` in radians; ``norm``: ``"mean_abs"`` or ``"sq"``.
     - ``padding``: grid_sample padding (``"reflection"``, Gruver et al.'s choice; ``"zeros"``).
     - ``region``: ``"disc"`` (default: image outputs are measured on the inscribed disc) or ``"all"``.
-    - ``dtype``: run a deep copy in this dtype; ``mode``: module mode, restored afterwards.
+    - ``layer``: the layer label of the result.
+    - ``settings``: a :class:`~eqcheck.check.settings.CheckSettings` (keyword options beside it
+      override its fields). Read here: ``dtype`` (run a deep copy in this dtype; default: the
+      plugin's ``--eqcheck-dtype`` if set, else the dtype of ``x``), ``mode`` (restored
+      afterwards), ``record`` and the ``model`` label (a string; default the class name of ``fn``).
 
     Returns a :class:`~eqcheck.results.checks.LieResult` (recorded in the active collector).
     """
-    step = check_finite_float(step, "step")
-    if not 0 < step < 0.5:
-        raise InvalidArgument(f"step must be in (0, 0.5) radians, got step={step}")
-    check_one_of(norm, tuple(NORMS), "norm")
-    check_one_of(padding, PADDINGS, "padding")
-    check_one_of(region, REGIONS, "region")
+    step = _check_options(step, norm, padding, region)
+    s = entry_settings(settings, options)
     if out is None:
         out = fn.out_type if is_escnn_module(fn) else "invariant"
     if is_escnn_module(fn):
@@ -231,16 +233,13 @@ def lie_derivative(
     else:
         in_side = _Side(True, in_fibre, -3)
     out_side = _side(out, fibre)
-    run, x = _prepare(fn, x, dtype)
-    with module_mode(run, mode), torch.no_grad():
+    run, x = _prepare(fn, x, s)
+    with module_mode(run, s.mode), torch.no_grad():
         call = caller(run)
         lf = _lie(call, x, in_side, out_side, step, padding)
         y = unwrap(call(x))
     disc = region == "disc" and out_side.spatial
-    res = _measured(model or type(fn).__name__, layer, lf, y, norm, disc, step)
-    if record:
-        collect.record(res)
-    return res
+    return record(_measured(s.labels.model or type(fn).__name__, layer, lf, y, norm, disc, step), s)
 
 
 def _layer_sides(m: torch.nn.Module, inp: Any, outp: Any, assume_scalar: bool) -> tuple[_Side, _Side] | str:
@@ -276,7 +275,7 @@ def _layer_sides(m: torch.nn.Module, inp: Any, outp: Any, assume_scalar: bool) -
 
 
 def lie_derivative_layers(
-    model: torch.nn.Module,
+    module: torch.nn.Module,
     x: torch.Tensor,
     *,
     step: float = 1e-2,
@@ -284,27 +283,26 @@ def lie_derivative_layers(
     padding: str = "reflection",
     region: str = "disc",
     assume_scalar: bool = True,
-    dtype: Any = None,
-    mode: str = "eval",
-    model_name: str | None = None,
-    record: bool = True,
+    settings: CheckSettings | None = None,
+    **options: Any,
 ) -> list[LieResult]:
-    """The Lie derivative of every submodule alone, on the input it receives when ``model`` runs on
+    """The Lie derivative of every submodule alone, on the input it receives when ``module`` runs on
     ``x``, in the order the modules finished (the root module last).
 
     A module's continuous actions come from escnn types (scalar or SO(2) fibres only), declared
     ``in_rep`` / ``out_rep`` (ImageRotation, Trivial, FieldTypeAction) or, with ``assume_scalar``
     (default, Gruver et al.'s convention for ordinary CNNs), from its ``(B, C, H, W)`` tensors read as
     scalar channels. Other modules (e.g. regular fields of C_N, which have no continuous-angle
-    action) get status ``"untested"`` with the reason. Arguments as in :func:`lie_derivative`.
+    action) get status ``"untested"`` with the reason. Arguments as in :func:`lie_derivative`
+    (``module`` was called ``model`` in round two; the ``model`` label, or round two's
+    ``model_name=``, names it in the results).
     """
-    check_one_of(norm, tuple(NORMS), "norm")
-    check_one_of(padding, PADDINGS, "padding")
-    check_one_of(region, REGIONS, "region")
-    if not isinstance(model, torch.nn.Module):
-        raise InvalidArgument(f"model must be a torch.nn.Module, got {type(model).__name__}")
-    run, x = _prepare(model, x, dtype)
-    name = model_name or type(model).__name__
+    step = _check_options(step, norm, padding, region)
+    if not isinstance(module, torch.nn.Module):
+        raise InvalidArgument(f"model must be a torch.nn.Module, got {type(module).__name__}")
+    s = entry_settings(settings, options)
+    run, x = _prepare(module, x, s)
+    name = s.labels.model or type(module).__name__
     calls: dict[str, tuple[torch.nn.Module, Any, Any]] = {}
     handles = []
     for n, m in walk(run):
@@ -313,26 +311,27 @@ def lie_derivative_layers(
                 calls[n] = (mod, unwrap(args[0]) if args else None, unwrap(output))
         handles.append(m.register_forward_hook(hook))
     results = []
-    with module_mode(run, mode), torch.no_grad():
+    with module_mode(run, s.mode), torch.no_grad():
         try:
             caller(run)(x)
         finally:
             for h in handles:
                 h.remove()
         for n, (m, inp, outp) in calls.items():
-            sides = _layer_sides(m, inp, outp, assume_scalar)
-            if isinstance(sides, str):
-                res = LieResult(model=name, layer=n, value=None, kind=NORMS[norm], status="untested",
-                                reason=sides, step=step)
-            else:
-                try:
-                    lf = _lie(caller(m), inp, sides[0], sides[1], step, padding)
-                    disc = region == "disc" and sides[1].spatial
-                    res = _measured(name, n, lf, outp, norm, disc, step)
-                except Exception as e:  # noqa: BLE001 - one layer's failure must not stop the others
-                    res = LieResult(model=name, layer=n, value=None, kind=NORMS[norm], status="untested",
-                                    reason=f"{type(e).__name__}: {e}", step=step)
-            results.append(res)
-            if record:
-                collect.record(res)
+            results.append(record(_layer_result(name, n, m, inp, outp, assume_scalar, step, norm, padding, region), s))
     return results
+
+
+def _layer_result(name: str, n: str, m: torch.nn.Module, inp: Any, outp: Any, assume_scalar: bool, step: float,
+                  norm: str, padding: str, region: str) -> LieResult:
+    """One module's Lie derivative on its recorded input, or ``untested`` with the reason."""
+    sides = _layer_sides(m, inp, outp, assume_scalar)
+    if isinstance(sides, str):
+        return LieResult(model=name, layer=n, value=None, kind=NORMS[norm], status="untested", reason=sides,
+                         step=step)
+    try:
+        lf = _lie(caller(m), inp, sides[0], sides[1], step, padding)
+        return _measured(name, n, lf, outp, norm, region == "disc" and sides[1].spatial, step)
+    except Exception as e:  # noqa: BLE001 - one layer's failure must not stop the others
+        return LieResult(model=name, layer=n, value=None, kind=NORMS[norm], status="untested",
+                         reason=f"{type(e).__name__}: {e}", step=step)

@@ -64,16 +64,19 @@ class EuclideanGroup(Group):
     def identity(self) -> Element:
         return Element(self, (self.rotations.identity().key, (0.0,) * self.n))
 
+    def _rot(self, rot_key: Any) -> Element:
+        return Element(self.rotations, rot_key)
+
     def _R(self, rot_key: Any) -> torch.Tensor:
-        return self.rotations._matrix(Element(self.rotations, rot_key))
+        return self._rot(rot_key).matrix
 
     def _compose_keys(self, a: Any, b: Any) -> Any:
         t = self._R(a[0]) @ torch.tensor(b[1], dtype=torch.float64) + torch.tensor(a[1], dtype=torch.float64)
-        return (self.rotations._compose_keys(a[0], b[0]), tuple(float(v) + 0.0 for v in t))
+        return (self.rotations.compose(self._rot(a[0]), self._rot(b[0])).key, tuple(float(v) + 0.0 for v in t))
 
     def _inverse_key(self, a: Any) -> Any:
         t = -(self._R(a[0]).T @ torch.tensor(a[1], dtype=torch.float64))
-        return (self.rotations._inverse_key(a[0]), tuple(float(v) + 0.0 for v in t))
+        return (self.rotations.inverse(self._rot(a[0])).key, tuple(float(v) + 0.0 for v in t))
 
     def sample(self, n: int, generator: Any = None) -> list[Element]:
         """``n`` motions: Haar rotations, translations uniform in ``[-box, box]^n``."""
@@ -136,7 +139,7 @@ class EuclideanGroup(Group):
         return isinstance(other, EuclideanGroup) and other.n == self.n and self.rotations.embeds_into(other.rotations)
 
     def _parity(self, g: Element) -> int:
-        return self.rotations._parity(Element(self.rotations, g.key[0]))
+        return self._rot(g.key[0]).parity
 
     def _translation(self, g: Element) -> torch.Tensor:
         return torch.tensor(g.key[1], dtype=torch.float64)
@@ -148,12 +151,12 @@ class EuclideanGroup(Group):
         return m
 
     def _label(self, g: Element) -> str:
-        rot = self.rotations._label(Element(self.rotations, g.key[0]))
+        rot = self._rot(g.key[0]).label
         inner = rot.partition(" (")[2][:-1]
         return f"{self.name} ({inner}, t=[{', '.join(_fmt(v) for v in g.key[1])}])"
 
     def _is_identity(self, g: Element) -> bool:
-        return (self.rotations._is_identity(Element(self.rotations, g.key[0]))
+        return (self._rot(g.key[0]).is_identity
                 and max(abs(v) for v in g.key[1]) <= TRANSLATION_ATOL)
 
 

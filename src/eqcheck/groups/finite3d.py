@@ -106,7 +106,7 @@ class MatrixGroup(Group):
         return self._mats[g.key].clone()
 
     def _label(self, g: Element) -> str:
-        inner = O3()._label(O3().element(matrix=self._mats[g.key]))[len("O(3) ("):-1]
+        inner = O3().element(matrix=self._mats[g.key]).label[len("O(3) ("):-1]
         return f"{self.name}[{g.key}] ({inner})"
 
     def _is_identity(self, g: Element) -> bool:

@@ -57,10 +57,10 @@ class O3Group(Group):
         return Element(self, (SO3().identity().key, -1))
 
     def _compose_keys(self, a: tuple[Quaternion, int], b: tuple[Quaternion, int]) -> tuple[Quaternion, int]:
-        return (SO3()._compose_keys(a[0], b[0]), a[1] * b[1])
+        return (SO3().compose(Element(SO3(), a[0]), Element(SO3(), b[0])).key, a[1] * b[1])
 
     def _inverse_key(self, a: tuple[Quaternion, int]) -> tuple[Quaternion, int]:
-        return (SO3()._inverse_key(a[0]), a[1])
+        return (SO3().inverse(Element(SO3(), a[0])).key, a[1])
 
     def sample(self, n: int, generator: Any = None) -> list[Element]:
         """``n`` Haar elements: Haar rotations, each inverted with probability 1/2."""
@@ -115,7 +115,7 @@ class O3Group(Group):
         return other == self
 
     def _radians(self, g: Element) -> float | None:
-        return None if g.key[1] < 0 else SO3()._radians(Element(SO3(), g.key[0]))
+        return None if g.key[1] < 0 else Element(SO3(), g.key[0]).radians
 
     def _parity(self, g: Element) -> int:
         return g.key[1]
@@ -124,17 +124,17 @@ class O3Group(Group):
         return g.key[0]
 
     def _matrix(self, g: Element) -> torch.Tensor:
-        return g.key[1] * SO3()._matrix(Element(SO3(), g.key[0]))
+        return g.key[1] * Element(SO3(), g.key[0]).matrix
 
     def _label(self, g: Element) -> str:
         rot = Element(SO3(), g.key[0])
-        text = SO3()._label(rot)[len("SO(3) ("):-1]
+        text = rot.label[len("SO(3) ("):-1]
         if g.key[1] > 0:
             return f"O(3) ({text})"
         return "O(3) (inversion)" if rot.is_identity else f"O(3) (inversion * {text})"
 
     def _is_identity(self, g: Element) -> bool:
-        return g.key[1] == 1 and SO3()._is_identity(Element(SO3(), g.key[0]))
+        return g.key[1] == 1 and Element(SO3(), g.key[0]).is_identity
 
 
 @functools.cache

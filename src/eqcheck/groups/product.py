@@ -57,6 +57,10 @@ class DirectProductGroup(Group):
     def __reduce__(self):
         return (DirectProduct, self.factors)
 
+    def components(self, g: Element) -> list[Element]:
+        """``g``'s factors, one element of each factor group (``factor(g, i)`` for every ``i``)."""
+        return self._els(self._own(g, "components").key)
+
     def _els(self, key: tuple) -> list[Element]:
         return [Element(f, k) for f, k in zip(self.factors, key)]
 
@@ -64,10 +68,10 @@ class DirectProductGroup(Group):
         return Element(self, tuple(f.identity().key for f in self.factors))
 
     def _compose_keys(self, a: tuple, b: tuple) -> tuple:
-        return tuple(f._compose_keys(x, y) for f, x, y in zip(self.factors, a, b))
+        return tuple(f.compose(x, y).key for f, x, y in zip(self.factors, self._els(a), self._els(b)))
 
     def _inverse_key(self, a: tuple) -> tuple:
-        return tuple(f._inverse_key(x) for f, x in zip(self.factors, a))
+        return tuple(f.inverse(x).key for f, x in zip(self.factors, self._els(a)))
 
     def elements(self) -> list[Element]:
         """Every element (finite factors only), factor-major, identity first."""
@@ -117,7 +121,7 @@ class DirectProductGroup(Group):
     def _from_other(self, g: Element) -> Element | None:
         if isinstance(g.group, DirectProductGroup) and len(g.group.factors) == len(self.factors):
             try:
-                return Element(self, tuple(f.coerce(h).key for f, h in zip(self.factors, g.group._els(g.key))))
+                return Element(self, tuple(f.coerce(h).key for f, h in zip(self.factors, g.group.components(g))))
             except InvalidArgument:
                 return None
         ident = self.identity().key

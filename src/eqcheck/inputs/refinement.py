@@ -39,12 +39,13 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from eqcheck.results import recorder as collect
+from eqcheck.check.plan import conclude, entry_settings, record
+from eqcheck.check.settings import CheckSettings
+from eqcheck.check.tolerance import Tolerance, tolerance_for
 from eqcheck.errors import InvalidArgument
 from eqcheck.inputs.bandlimited import BandLimitedField
 from eqcheck.inputs.scene import check_rendered
-from eqcheck.results.checks import CheckResult
-from eqcheck.check.tolerance import Tolerance, tolerance_for
+from eqcheck.results.checks import CheckResult, ElementRecord
 
 __all__ = ["Refinement", "refinement_verdict", "single_level_verdict", "refine", "check_refined", "MIN_SLOPE",
            "FALLBACK_BOUND"]
@@ -158,13 +159,9 @@ def check_refined(
     level_of: Callable[[Any], float] | None = None,
     group: Any = None,
     summary: Any = None,
-    dtype: Any = None,
     min_slope: float = MIN_SLOPE,
-    name: str | None = None,
-    model: str | None = None,
-    stage: str | None = None,
-    expected: str | None = None,
-    record: bool = True,
+    settings: CheckSettings | None = None,
+    **options: Any,
 ) -> CheckResult:
     """The equivariance check on rendered inputs over a refinement ladder, every element judged.
 
@@ -183,9 +180,44 @@ def check_refined(
       element already at rounding at the finest level (``rel_max`` within the dtype's rounding
       tolerance) passes: a flat ladder there is no floor, there is nothing left to fall.
 
+    ``settings`` (a :class:`~eqcheck.check.settings.CheckSettings`) and keyword options beside it
+    (``dtype``, default the plugin's ``--eqcheck-dtype`` if set, else the rendered input's;
+    ``mode``; ``expected``; ``record``; the labels ``name``, ``model``, ``stage``) are those of
+    :func:`~eqcheck.inputs.check_rendered`, which runs every level with them.
+
     ``result.reason`` gives the ladder and every off-grid element's slope and floor. A model that
     accepts one size only: use :func:`eqcheck.inputs.check_rendered` with a bound (the fallback).
     """
+    s = entry_settings(settings, options)
+    steps, scene, levels = _ladder(scene, ladder, level_of)
+    inner = s.replace(record=False)
+    runs = [check_rendered(fn, scene(st), out_action, elements, group=group, summary=summary, measure_off_grid=True,
+                           settings=inner) for st in steps]
+    order = sorted(range(len(steps)), key=lambda i: -levels[i])  # coarse -> fine
+    finest = runs[order[-1]]
+    res = CheckResult(
+        name=s.labels.name or finest.name.replace("rendered input", "rendered input, refinement ladder"),
+        group=finest.group, in_action=f"rendered at the rotated pose (sampled, exact), ladder {steps}",
+        out_action=finest.out_action, dtype=finest.dtype, status="passed", model=s.labels.model,
+        stage=s.labels.stage, mode=s.mode, expected=s.expected,
+    )
+    notes = []
+    hs = [levels[i] for i in order]
+    for j, e_fine in enumerate(finest.elements):
+        e, note = _judged([runs[i].elements[j] for i in order], hs, min_slope, finest.dtype)
+        if note:
+            notes.append(note)
+        res.elements.append(e)
+        res.group_elements.append(finest.group_elements[j])
+    conclude(res)
+    ladder_txt = ", ".join(f"{st} ({h:.3g})" for st, h in zip(steps, levels))
+    res.reason = f"refinement ladder {ladder_txt}" + (f"; off the grid {'; '.join(notes)}" if notes else "")
+    return record(res, s)
+
+
+def _ladder(scene: Any, ladder: Sequence[Any], level_of: Callable[[Any], float] | None
+            ) -> tuple[list[Any], Callable[[Any], Any], list[float]]:
+    """The steps, ``step -> render`` and the levels of a ladder (validated)."""
     steps = list(ladder)
     if isinstance(scene, BandLimitedField):
         field = scene
@@ -197,56 +229,43 @@ def check_refined(
     if len(steps) < 2:
         raise InvalidArgument(f"a refinement ladder needs at least two steps, got {steps!r}; with one size use "
                               f"eqcheck.inputs.check_rendered with a bound (the labelled fallback)")
-    level_of = level_of or (lambda s: float(s))
-    levels = [float(level_of(s)) for s in steps]
+    level_of = level_of or (lambda st: float(st))
+    levels = [float(level_of(st)) for st in steps]
     if len(set(levels)) != len(levels):
         raise InvalidArgument(f"the ladder's levels must differ, got {dict(zip(steps, levels))}")
-    runs = [check_rendered(fn, scene(s), out_action, elements, group=group, summary=summary, rtol="measure",
-                           dtype=dtype, record=False) for s in steps]
-    order = sorted(range(len(steps)), key=lambda i: -levels[i])  # coarse -> fine
-    finest = runs[order[-1]]
-    res = CheckResult(
-        name=name or finest.name.replace("rendered input", "rendered input, refinement ladder"),
-        group=finest.group, in_action=f"rendered at the rotated pose (sampled, exact), ladder {steps}",
-        out_action=finest.out_action, dtype=finest.dtype, status="passed", model=model, stage=stage,
-        expected=expected,
-    )
-    notes = []
-    for j, e_fine in enumerate(finest.elements):
-        per_level = [runs[i].elements[j] for i in order]
-        broken = next((x for x in per_level if x.status == "error" or x.rel_norm is None
-                       or not math.isfinite(x.rel_norm)), None)
-        if broken is not None:  # the module raised or gave NaN at some level: no ladder to judge
-            e = dataclasses.replace(broken)
-            e.status = "error"
-            e.reason = f"at one level of the ladder: {broken.reason or 'no error figure could be measured'}"
-        elif e_fine.exact:
-            worst = max(per_level, key=lambda e: e.ratio if e.ratio is not None else float("inf"))
-            e = dataclasses.replace(worst)
-            e.status = "failed" if any(x.status != "passed" for x in per_level) else "passed"
-        else:
-            hs, errs = [levels[i] for i in order], [x.rel_norm for x in per_level]
-            v = refinement_verdict(hs, errs, min_slope=min_slope)
-            bound = errs[-2] * (hs[-1] / hs[-2]) ** min_slope
-            rounding = tolerance_for(finest.dtype, True).rtol
-            if e_fine.rel_max <= rounding:  # nothing left to fall: a slope there means nothing, a flat ladder no floor
-                v = dataclasses.replace(v, status="passed", floor=None, reason=(
-                    f"at rounding at the finest level (rel_max {e_fine.rel_max:.3g} <= {rounding:g}, the "
-                    f"{finest.dtype} rounding tolerance): no discretisation error left to fall "
-                    f"[cycles/px: error {', '.join(f'{a:.3g}: {b:.3g}' for a, b in zip(hs, errs))}]"))
-                bound = max(bound, rounding)
-            e = dataclasses.replace(e_fine, status=v.status, ratio=errs[-1] / bound if bound > 0 else float("inf"))
-            e.tolerance = Tolerance(atol=0.0, rtol=bound, metric="norm", why=(
-                f"{finest.dtype}, off-grid element: refinement verdict over {len(hs)} levels "
-                f"(slope >= {min_slope:g}); the finest step may err at most rtol={bound:.3g}"))
-            e.reason = v.reason
-            notes.append(f"{e.label}: slope {v.slope:.2f}" + (f", floor {v.floor:.3g}" if v.floor is not None else ""))
-        res.elements.append(e)
-        res.group_elements.append(finest.group_elements[j])
-    statuses = {e.status for e in res.elements}
-    res.status = "error" if "error" in statuses else "failed" if "failed" in statuses else "passed"
-    ladder_txt = ", ".join(f"{s} ({h:.3g})" for s, h in zip(steps, levels))
-    res.reason = f"refinement ladder {ladder_txt}" + (f"; off the grid {'; '.join(notes)}" if notes else "")
-    if record:
-        collect.record(res)
-    return res
+    return steps, scene, levels
+
+
+def _judged(per_level: list[ElementRecord], hs: list[float], min_slope: float, dname: str
+            ) -> tuple[ElementRecord, str]:
+    """One element judged over the ladder (``per_level``: coarse to fine) and its note for the
+    result's reason ("" for on-grid and broken elements)."""
+    e_fine = per_level[-1]
+    broken = next((x for x in per_level if x.status == "error" or x.rel_norm is None
+                   or not math.isfinite(x.rel_norm)), None)
+    if broken is not None:  # the module raised or gave NaN at some level: no ladder to judge
+        e = dataclasses.replace(broken)
+        e.status = "error"
+        e.reason = f"at one level of the ladder: {broken.reason or 'no error figure could be measured'}"
+        return e, ""
+    if e_fine.exact:
+        worst = max(per_level, key=lambda x: x.ratio if x.ratio is not None else float("inf"))
+        e = dataclasses.replace(worst)
+        e.status = "failed" if any(x.status != "passed" for x in per_level) else "passed"
+        return e, ""
+    errs = [x.rel_norm for x in per_level]
+    v = refinement_verdict(hs, errs, min_slope=min_slope)
+    bound = errs[-2] * (hs[-1] / hs[-2]) ** min_slope
+    rounding = tolerance_for(dname, True).rtol
+    if e_fine.rel_max <= rounding:  # nothing left to fall: a slope there means nothing, a flat ladder no floor
+        v = dataclasses.replace(v, status="passed", floor=None, reason=(
+            f"at rounding at the finest level (rel_max {e_fine.rel_max:.3g} <= {rounding:g}, the "
+            f"{dname} rounding tolerance): no discretisation error left to fall "
+            f"[cycles/px: error {', '.join(f'{a:.3g}: {b:.3g}' for a, b in zip(hs, errs))}]"))
+        bound = max(bound, rounding)
+    e = dataclasses.replace(e_fine, status=v.status, ratio=errs[-1] / bound if bound > 0 else float("inf"))
+    e.tolerance = Tolerance(atol=0.0, rtol=bound, metric="norm", why=(
+        f"{dname}, off-grid element: refinement verdict over {len(hs)} levels "
+        f"(slope >= {min_slope:g}); the finest step may err at most rtol={bound:.3g}"))
+    e.reason = v.reason
+    return e, f"{e.label}: slope {v.slope:.2f}" + (f", floor {v.floor:.3g}" if v.floor is not None else "")

@@ -22,6 +22,10 @@ Tolerances: at elements that act exactly on the pixel grid (multiples of 90 degr
 tolerance of :mod:`eqcheck.check.tolerance`; at the others the model's own discretisation error remains
 and the bound is the caller's ``rtol`` (required; pick it from a refinement ladder,
 :mod:`eqcheck.inputs.refinement`, or the measured figures of a correct model), never a silent default.
+
+The run goes through the one pipeline (:mod:`eqcheck.check.plan`): the dtype of the settings, the
+session (``--eqcheck-dtype``) or the rendered input, a module deep-copied before any cast, each
+rendered input cast like the first, one rule for the status.
 """
 
 from __future__ import annotations
@@ -31,15 +35,17 @@ from typing import Any
 
 import torch
 
-from eqcheck.results import recorder as collect
 from eqcheck.actions.image import quarter_turns
 from eqcheck.check.measure import measure_error
+from eqcheck.check.plan import Plan, conclude, entry_settings, prepare, record
+from eqcheck.check.settings import CheckSettings
+from eqcheck.check.tolerance import Tolerance, tolerance_for
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
-from eqcheck.results.checks import CheckResult, ElementError
-from eqcheck.util.runtime import exception_text
 from eqcheck.inputs.summaries import angular_moment, expected_moment
-from eqcheck.check.tolerance import Tolerance, dtype_name, tolerance_for
+from eqcheck.results.checks import CheckResult, ElementRecord
+from eqcheck.results.figures import verdict
+from eqcheck.util.runtime import caller, exception_text, module_mode
 from eqcheck.util.trees import named_parts, nonfinite
 
 __all__ = ["AngularMoment", "check_rendered", "output_round_trip"]
@@ -69,51 +75,32 @@ class AngularMoment:
         return torch.view_as_real(expected_moment(mc, self.fibre.fibre_matrix(g), float(g.radians), self.order))
 
 
-def _tensor(y: Any) -> Any:
-    """A GeometricTensor's tensor; anything else unchanged."""
-    t = getattr(y, "tensor", None)
-    return t if isinstance(t, torch.Tensor) else y
-
-
 def _on_grid(g: Element) -> bool:
     return quarter_turns(g) is not None
 
 
-def check_rendered(
-    fn: Callable[[Any], Any],
-    render: Callable[[Element | None], Any],
-    out_action: Any,
-    elements: Sequence[Any],
-    *,
-    group: Group | None = None,
-    summary: AngularMoment | None = None,
-    rtol: float | str | None = None,
-    dtype: Any = None,
-    name: str | None = None,
-    model: str | None = None,
-    stage: str | None = None,
-    expected: str | None = None,
-    record: bool = True,
-) -> CheckResult:
-    """``f(render(g))`` against ``out(g, f(render(e)))`` at each element (module docstring).
-
-    **Arguments:** ``fn`` (a module or function); ``render`` (``g -> input``, ``None`` or the identity
-    for the unrotated input); ``out_action`` (an eqcheck Action on the output, or, with ``summary``,
-    the action is ``summary.act`` and ``out_action`` only names it); ``elements`` (Elements, or indices
-    with ``group``); ``rtol`` (norm-relative bound at the off-grid elements: required when there are
-    any; ``"measure"``: record the off-grid figures with status ``untested`` and the reason, no bound,
-    for models whose own error there says nothing, e.g. an untrained network); ``dtype`` (label and
-    tolerance table; default: the rendered input's dtype).
-    """
-    measure_only = rtol == "measure"
-    if isinstance(rtol, str) and not measure_only:
-        raise InvalidArgument(f"rtol must be a number, None or 'measure', got {rtol!r}")
-    group = group or getattr(out_action, "group", None)
+def _elements(elements: Sequence[Any], group: Group | None) -> list[Element]:
     els = [group.element(index=e) if isinstance(e, int) and group is not None else e for e in elements]
     if not els or not all(isinstance(g, Element) for g in els):
         raise InvalidArgument(f"elements must be group Elements (or indices with group=), got {elements!r}")
+    return els
+
+
+def _off_grid_bound(rtol: float | str | None, measure_off_grid: bool, s: CheckSettings) -> tuple[float | None, str]:
+    """The norm-relative bound at off-grid elements (None: measured only) and the words naming how
+    "measured only" was asked for (``rtol='measure'`` is round two's spelling of ``measure_off_grid``)."""
+    if isinstance(rtol, str):
+        if rtol != "measure":
+            raise InvalidArgument(f"rtol must be a number, None or 'measure', got {rtol!r}")
+        return None, "rtol='measure'"
+    if measure_off_grid:
+        return None, "measure_off_grid=True"
+    return (rtol if rtol is not None else s.approx_rtol), ""
+
+
+def _refuse(els: list[Element], bound: float | None, measured_only: str, out_action: Any, summary: Any) -> None:
     off = [g for g in els if not _on_grid(g)]
-    if off and rtol is None:
+    if off and bound is None and not measured_only:
         raise InvalidArgument(
             f"{', '.join(g.label for g in off)} are not pixel permutations: the model's own discretisation "
             f"error remains even on a rendered input, so pass rtol= (from a refinement ladder, "
@@ -126,63 +113,103 @@ def check_rendered(
                 f"{out_action.name} interpolates at {', '.join(bad)}: compare a summary that transforms "
                 f"exactly instead (summary=AngularMoment(FieldTypeAction(out_type)))"
             )
+
+
+def _tolerance(g: Element, plan: Plan, bound: float | None, measured_only: str, summary: Any) -> Tolerance:
+    dname, s = plan.dname, plan.settings
+    if _on_grid(g):
+        return tolerance_for(dname, True, how="rendered input, pixel permutation on the grid",
+                             **s.tolerance_overrides(True))
+    how = (f"{dname}, off-grid element: input rendered at the rotated pose (no interpolation), output "
+           f"compared {'by ' + summary.name if summary else 'exactly'}; ")
+    if measured_only:
+        return Tolerance(atol=s.approx_atol or 0.0, rtol=1.0, metric="norm",
+                         why=how + f"measured only, no bound ({measured_only})")
+    return Tolerance(atol=s.approx_atol or 0.0, rtol=float(bound), metric="norm",
+                     why=how + f"bound rtol={bound:g} on the model's own discretisation error (caller's figure)")
+
+
+def check_rendered(
+    fn: Callable[[Any], Any],
+    render: Callable[[Element | None], Any],
+    out_action: Any,
+    elements: Sequence[Any],
+    *,
+    group: Group | None = None,
+    summary: AngularMoment | None = None,
+    rtol: float | str | None = None,
+    measure_off_grid: bool = False,
+    settings: CheckSettings | None = None,
+    **options: Any,
+) -> CheckResult:
+    """``f(render(g))`` against ``out(g, f(render(e)))`` at each element (module docstring).
+
+    **Arguments:** ``fn`` (a module or function); ``render`` (``g -> input``, ``None`` or the identity
+    for the unrotated input); ``out_action`` (an eqcheck Action on the output, or, with ``summary``,
+    the action is ``summary.act`` and ``out_action`` only names it); ``elements`` (Elements, or indices
+    with ``group``); ``rtol`` (norm-relative bound at the off-grid elements, the approximate
+    elements' ``approx_rtol``: required when there are any); ``measure_off_grid`` (record the
+    off-grid figures with status ``untested`` and the reason, no bound, for models whose own error
+    there says nothing, e.g. an untrained network; round two spelled it ``rtol="measure"``, which
+    still works); ``settings`` (a :class:`~eqcheck.check.settings.CheckSettings`; keyword options
+    beside it override its fields: ``dtype``, default the plugin's ``--eqcheck-dtype`` if set, else
+    the rendered input's; ``mode``; ``atol`` / ``rtol`` of the settings for the on-grid elements,
+    ``approx_atol`` / ``approx_rtol`` for the off-grid ones; ``expected``, ``record`` and the labels
+    ``name``, ``model``, ``stage``).
+    """
+    s = entry_settings(settings, options)
+    bound, measured_only = _off_grid_bound(rtol, measure_off_grid, s)
+    group = group or getattr(out_action, "group", None)
+    els = _elements(elements, group)
+    _refuse(els, bound, measured_only, out_action, summary)
+    plan = prepare(fn, render(None), s, sides=(), what="rendered")
+    out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
+    res = CheckResult(
+        name=s.labels.name or f"{getattr(fn, '__name__', type(fn).__name__)}: rendered input -> {out_name}",
+        group=getattr(group, "name", "?"), in_action="rendered at the rotated pose (sampled, exact)",
+        out_action=out_name, dtype=plan.dname, status="passed", model=s.labels.model, stage=s.labels.stage,
+        mode=s.mode, expected=s.expected,
+    )
     act = summary.act if summary is not None else out_action
     view = summary if summary is not None else (lambda y: y)
-    def call(x: Any) -> Any:
-        return _tensor(fn(x))
+    call = caller(plan.run)
 
     def outcome(x: Any) -> tuple[Any, str]:
         """``(view(f(x)), "")``, or ``(None, why)`` when ``f`` raises or returns NaN / Inf."""
         try:
-            with torch.no_grad():
-                y = call(x)
+            y = call(x)
         except Exception as exc:  # noqa: BLE001 - the module's failure is the check's result
             return None, f"the module raised {exception_text(exc)}"
         bad = nonfinite(named_parts(y))
         return (None, f"the output is not finite: {bad}") if bad else (view(y), "")
 
-    x0 = render(None)
-    y0, why0 = outcome(x0)
-    dname = dtype_name(dtype if dtype is not None else _tensor(x0).dtype)
-    out_name = summary.name if summary is not None else getattr(out_action, "name", str(out_action))
-    res = CheckResult(
-        name=name or f"{getattr(fn, '__name__', type(fn).__name__)}: rendered input -> {out_name}",
-        group=getattr(group, "name", "?"), in_action="rendered at the rotated pose (sampled, exact)",
-        out_action=out_name, dtype=dname, status="passed", model=model, stage=stage, expected=expected,
-    )
-    for g in els:
-        exact = _on_grid(g)
-        if exact:
-            tol = tolerance_for(dname, True, how="rendered input, pixel permutation on the grid")
-        else:
-            how = (f"{dname}, off-grid element: input rendered at the rotated pose (no interpolation), output "
-                   f"compared {'by ' + summary.name if summary else 'exactly'}; ")
-            tol = Tolerance(atol=0.0, rtol=1.0 if measure_only else float(rtol), metric="norm", why=how + (
-                "measured only, no bound (rtol='measure')" if measure_only else
-                f"bound rtol={rtol:g} on the model's own discretisation error (caller's figure)"))
-        a, why = (None, why0) if why0 else outcome(render(g))
-        if why:  # status "error", the run goes on (as check_equivariance)
-            res.elements.append(ElementError(label=g.label, radians=g.radians, exact=exact, status="error",
-                                             tolerance=tol, reason=why))
+    with module_mode(plan.run, s.mode), torch.no_grad():
+        y0, why0 = outcome(plan.x)
+        for g in els:
+            tol = _tolerance(g, plan, bound, measured_only, summary)
+            a, why = (None, why0) if why0 else outcome(plan.cast(render(g)))
+            res.elements.append(_element(g, a, None if why else act(g, y0), why, tol, plan.dname, measured_only))
             res.group_elements.append(g)
-            continue
-        with torch.no_grad():
-            b = act(g, y0)
-        figs = measure_error(a, b, dname, tol)
-        passed = figs.pop("passed")
-        status = "untested" if (measure_only and not exact) else ("passed" if passed else "failed")
-        e = ElementError(label=g.label, radians=g.radians, exact=exact, status=status, tolerance=tol, **figs)
-        if status == "untested":
-            e.reason = "off the grid, measured only (rtol='measure'): the figures are recorded, not judged"
-        res.elements.append(e)
-        res.group_elements.append(g)
-    statuses = {e.status for e in res.elements}
-    res.status = "error" if "error" in statuses else "failed" if "failed" in statuses else "passed"
-    if measure_only and off:
-        res.reason = f"{len(off)} off-grid element(s) measured only, not judged (rtol='measure')"
-    if record:
-        collect.record(res)
-    return res
+    conclude(res)
+    off = [g for g in els if not _on_grid(g)]
+    if measured_only and off:
+        res.reason = f"{len(off)} off-grid element(s) measured only, not judged ({measured_only})"
+    return record(res, s)
+
+
+def _element(g: Element, a: Any, b: Any, why: str, tol: Tolerance, dname: str,
+             measured_only: str) -> ElementRecord:
+    """One element's record (``why``: the module failed there)."""
+    exact = _on_grid(g)
+    if why:  # status "error", the run goes on (as check_equivariance)
+        return ElementRecord(label=g.label, radians=g.radians, exact=exact, status="error", tolerance=tol,
+                             reason=why)
+    figs = measure_error(a, b, dname, tol)
+    status = "untested" if (measured_only and not exact) else verdict(figs.ratio)
+    e = ElementRecord.measured(g.label, g.radians, exact, figs, status, tol)
+    if status == "untested":
+        e.reason = f"off the grid, measured only ({measured_only}): the figures are recorded, not judged"
+    return e
 
 
 def output_round_trip(action: Any, g: Element, y: torch.Tensor) -> float:

@@ -1,12 +1,15 @@
 """The results of checks, as dataclasses with a JSON form (docs/RESULTS_SCHEMA.md).
 
-* :class:`ElementError`: the errors of ``f(rho_in(g) x)`` against ``rho_out(g) f(x)`` at one group
-  element ``g``.
+* :class:`ElementRecord`: the errors of ``f(rho_in(g) x)`` against ``rho_out(g) f(x)`` at one group
+  element ``g``, and the verdict.
 * :class:`CheckResult`: one check over many elements (exact and approximate ones kept apart).
 * :class:`Precision`: the float32-vs-float64 verdict (rounding or structural).
-* :class:`FieldError`: one field of a structured output (dict, named tuple, dataclass, tuple).
-* :class:`LayerError` / :class:`TraceResult`: per-layer blame of one element, and
+* :class:`FieldRecord`: one field of a structured output (dict, named tuple, dataclass, tuple).
+* :class:`LayerRecord` / :class:`TraceResult`: per-layer blame of one element, and
   :class:`LieResult`: Lie derivative values (defined in :mod:`eqcheck.results.layers`, re-exported).
+
+The records hold measurements and their verdict; they are not exceptions. Round two's names
+``ElementError``, ``FieldError`` and ``LayerError`` remain as aliases of the ``*Record`` classes.
 
 Every class has ``to_json() -> dict`` (plain JSON types, ready for ``json.dumps``) and
 ``from_json(dict)``; ``from_json(obj.to_json()) == obj``.
@@ -20,11 +23,25 @@ from typing import Any
 
 from eqcheck.results.jsonnum import num_from_json as _unnum
 from eqcheck.results.jsonnum import num_to_json as _num
-from eqcheck.results.layers import FieldError, LayerError, LieResult, TraceResult, fields_from_json, fields_to_json
+from eqcheck.results.figures import Figures
+from eqcheck.results.layers import (
+    FieldError,
+    FieldRecord,
+    LayerError,
+    LayerRecord,
+    LieResult,
+    TraceResult,
+    fields_from_figures,
+    fields_from_json,
+    fields_to_json,
+)
 from eqcheck.results.tolerance import Tolerance
 
 __all__ = [
     "STATUSES",
+    "ElementRecord",
+    "FieldRecord",
+    "LayerRecord",
     "ElementError",
     "FieldError",
     "Precision",
@@ -41,7 +58,7 @@ STATUSES = ("passed", "failed", "untested", "error")
 
 
 @dataclasses.dataclass
-class ElementError:
+class ElementRecord:
     """The equivariance error at one group element ``g``.
 
     With ``a = f(rho_in(g) x)`` (the output on the transformed input) and ``b = rho_out(g) f(x)``
@@ -60,7 +77,7 @@ class ElementError:
     When the output is a tuple, dict, named tuple or dataclass (e.g. an image and a mesh; positions,
     energy and forces), each figure is the maximum of the figures of its fields, each field
     measured against its own scale; ``fields`` then holds each field's figures
-    (:class:`FieldError`, keyed by the field's path: ``"0"``, ``"energy"``, ``"0.forces"``) and
+    (:class:`FieldRecord`, keyed by the field's path: ``"0"``, ``"energy"``, ``"0.forces"``) and
     ``worst_field`` names the field of ``worst_index``. Both are None for a single tensor.
     """
 
@@ -78,8 +95,16 @@ class ElementError:
     worst_index: list[int] | None = None
     tolerance: Tolerance | None = None
     reason: str = ""
-    fields: dict[str, FieldError] | None = None
+    fields: dict[str, FieldRecord] | None = None
     worst_field: str | None = None
+
+    @classmethod
+    def measured(cls, label: str, radians: float | None, exact: bool, figures: Figures, status: str,
+                 tolerance: Tolerance | None) -> "ElementRecord":
+        """The record of an element from its :class:`~eqcheck.results.figures.Figures` and the
+        verdict on them (``status``), judged against ``tolerance``."""
+        return cls(label=label, radians=radians, exact=exact, status=status, tolerance=tolerance,
+                   fields=fields_from_figures(figures), **figures.summary())
 
     @property
     def passed(self) -> bool:
@@ -114,7 +139,7 @@ class ElementError:
         }
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "ElementError":
+    def from_json(cls, d: dict[str, Any]) -> "ElementRecord":
         tol = d.get("tolerance")
         return cls(
             label=d["label"],
@@ -134,6 +159,10 @@ class ElementError:
             fields=fields_from_json(d.get("fields")),
             worst_field=d.get("worst_field"),
         )
+
+
+#: Round two's name (it is a record, not an exception).
+ElementError = ElementRecord
 
 
 @dataclasses.dataclass
@@ -197,7 +226,7 @@ class CheckResult:
     dtype: str
     status: str
     reason: str = ""
-    elements: list[ElementError] = dataclasses.field(default_factory=list)
+    elements: list[ElementRecord] = dataclasses.field(default_factory=list)
     precision: Precision | None = None
     test: str | None = None
     model: str | None = None
@@ -217,15 +246,15 @@ class CheckResult:
         return self.status == "passed"
 
     @property
-    def exact_elements(self) -> list[ElementError]:
+    def exact_elements(self) -> list[ElementRecord]:
         return [e for e in self.elements if e.exact]
 
     @property
-    def approximate_elements(self) -> list[ElementError]:
+    def approximate_elements(self) -> list[ElementRecord]:
         return [e for e in self.elements if not e.exact]
 
     @staticmethod
-    def _worst_of(elements: list[ElementError]) -> ElementError | None:
+    def _worst_of(elements: list[ElementRecord]) -> ElementRecord | None:
         """The element with the largest error relative to its own bound (errors count as worst)."""
         worst, worst_key = None, None
         for e in elements:
@@ -240,7 +269,7 @@ class CheckResult:
         return worst
 
     @property
-    def worst(self) -> ElementError | None:
+    def worst(self) -> ElementRecord | None:
         """The element furthest beyond (or closest to) its tolerance."""
         return self._worst_of(self.elements)
 
@@ -338,7 +367,7 @@ class CheckResult:
             dtype=d["dtype"],
             status=d["status"],
             reason=d.get("reason", ""),
-            elements=[ElementError.from_json(e) for e in d.get("elements", [])],
+            elements=[ElementRecord.from_json(e) for e in d.get("elements", [])],
             precision=None if prec is None else Precision.from_json(prec),
             test=d.get("test"),
             model=d.get("model"),

@@ -1,8 +1,10 @@
 """Results per layer and of the Lie derivative, as dataclasses with a JSON form
-(docs/RESULTS_SCHEMA.md): :class:`LayerError` and :class:`TraceResult` (per-layer blame,
-:func:`eqcheck.trace_equivariance`), :class:`LieResult` (:func:`eqcheck.lie_derivative`).
+(docs/RESULTS_SCHEMA.md): :class:`LayerRecord` and :class:`TraceResult` (per-layer blame,
+:func:`eqcheck.trace_equivariance`), :class:`LieResult` (:func:`eqcheck.lie_derivative`), and
+:class:`FieldRecord` (one field of a structured output).
 
-``from_json(obj.to_json()) == obj`` for every class.
+They are records of measurements with a verdict, not exceptions; round two's names
+``LayerError`` and ``FieldError`` remain as aliases. ``from_json(obj.to_json()) == obj`` for every class.
 """
 
 from __future__ import annotations
@@ -13,16 +15,18 @@ from typing import Any
 
 from eqcheck.results.jsonnum import num_from_json as _unnum
 from eqcheck.results.jsonnum import num_to_json as _num
+from eqcheck.results.figures import Figures, verdict
 from eqcheck.results.tolerance import Tolerance
 
-__all__ = ["FieldError", "LayerError", "TraceResult", "LieResult", "fields_to_json", "fields_from_json"]
+__all__ = ["FieldRecord", "LayerRecord", "FieldError", "LayerError", "TraceResult", "LieResult", "fields_to_json",
+           "fields_from_json", "fields_from_figures"]
 
 
 @dataclasses.dataclass
-class FieldError:
+class FieldRecord:
     """The error of one field (one tensor leaf) of a structured output, measured against that
     field's own scale: ``abs_max``, ``rel_max``, ``rel_norm`` and ``ratio`` as in
-    :class:`~eqcheck.results.checks.ElementError`, ``worst_index`` within the field; ``status``
+    :class:`~eqcheck.results.checks.ElementRecord`, ``worst_index`` within the field; ``status``
     ``"passed"``/``"failed"``; ``reason`` e.g. when the field is exactly zero on both sides."""
 
     abs_max: float | None = None
@@ -39,25 +43,37 @@ class FieldError:
                 "reason": self.reason}
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "FieldError":
+    def from_figures(cls, f: Figures) -> "FieldRecord":
+        """The record of one field's :class:`~eqcheck.results.figures.Figures`, judged by
+        :func:`~eqcheck.results.figures.verdict`."""
+        return cls(abs_max=f.abs_max, rel_max=f.rel_max, rel_norm=f.rel_norm, ratio=f.ratio,
+                   status=verdict(f.ratio), worst_index=f.worst_index, reason=f.note)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "FieldRecord":
         return cls(abs_max=_unnum(d.get("abs_max")), rel_max=_unnum(d.get("rel_max")),
                    rel_norm=_unnum(d.get("rel_norm")), ratio=_unnum(d.get("ratio")),
                    status=d.get("status", "passed"), worst_index=d.get("worst_index"),
                    reason=d.get("reason", ""))
 
 
-def fields_to_json(fields: dict[str, FieldError] | None) -> dict[str, Any] | None:
-    """``{field: FieldError.to_json()}`` or None."""
+def fields_from_figures(figures: Figures) -> dict[str, FieldRecord] | None:
+    """``{field: FieldRecord}`` of a structured output's figures, or None for a single tensor."""
+    return None if figures.fields is None else {k: FieldRecord.from_figures(v) for k, v in figures.fields.items()}
+
+
+def fields_to_json(fields: dict[str, FieldRecord] | None) -> dict[str, Any] | None:
+    """``{field: FieldRecord.to_json()}`` or None."""
     return None if fields is None else {k: v.to_json() for k, v in fields.items()}
 
 
-def fields_from_json(d: dict[str, Any] | None) -> dict[str, FieldError] | None:
+def fields_from_json(d: dict[str, Any] | None) -> dict[str, FieldRecord] | None:
     """The inverse of :func:`fields_to_json`."""
-    return None if d is None else {k: FieldError.from_json(v) for k, v in d.items()}
+    return None if d is None else {k: FieldRecord.from_json(v) for k, v in d.items()}
 
 
 @dataclasses.dataclass
-class LayerError:
+class LayerRecord:
     """The equivariance error at one module's output in a traced run (see :func:`trace_equivariance`).
 
     ``rel_error`` is the ``rel_max`` of the module's output in the run on ``g.x`` against
@@ -80,7 +96,7 @@ class LayerError:
     out_action: str = ""
     tolerance: Tolerance | None = None
     reason: str = ""
-    fields: dict[str, FieldError] | None = None
+    fields: dict[str, FieldRecord] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -100,7 +116,7 @@ class LayerError:
         }
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "LayerError":
+    def from_json(cls, d: dict[str, Any]) -> "LayerRecord":
         tol = d.get("tolerance")
         return cls(
             module=d["module"],
@@ -119,6 +135,11 @@ class LayerError:
         )
 
 
+#: Round two's names (they are records, not exceptions).
+FieldError = FieldRecord
+LayerError = LayerRecord
+
+
 @dataclasses.dataclass
 class TraceResult:
     """Per-layer blame for one group element: the layers in execution order, the first that breaks.
@@ -131,13 +152,13 @@ class TraceResult:
     name: str
     element: str
     dtype: str
-    layers: list[LayerError] = dataclasses.field(default_factory=list)
+    layers: list[LayerRecord] = dataclasses.field(default_factory=list)
     first_failure: str | None = None
     skipped: list[str] = dataclasses.field(default_factory=list)
     test: str | None = None
     model: str | None = None
 
-    def layer(self, module: str) -> LayerError:
+    def layer(self, module: str) -> LayerRecord:
         """The entry of the module named ``module`` (KeyError listing the traced names otherwise)."""
         for layer in self.layers:
             if layer.module == module:
@@ -164,7 +185,7 @@ class TraceResult:
             name=d["name"],
             element=d["element"],
             dtype=d.get("dtype", ""),
-            layers=[LayerError.from_json(l) for l in d.get("layers", [])],
+            layers=[LayerRecord.from_json(l) for l in d.get("layers", [])],
             first_failure=d.get("first_failure"),
             skipped=list(d.get("skipped", [])),
             test=d.get("test"),

@@ -8,7 +8,8 @@ whose output depends on randomness or on the rest of the batch are found by
 them silently.
 
 escnn is never imported here: :func:`escnn_nn` returns ``escnn.nn`` only when the user has
-imported it already (importing escnn switches jax to float64 process-wide, ENVIRONMENT.md).
+imported it already (importing escnn imports pymanopt, whose jax backend sets ``jax_enable_x64``
+process-wide: every later jax computation in the process would run in float64).
 """
 
 from __future__ import annotations

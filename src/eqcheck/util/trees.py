@@ -42,7 +42,7 @@ __all__ = [
 
 def is_geometric_tensor(y: Any) -> bool:
     """True for an escnn ``GeometricTensor`` (duck-typed: ``.tensor`` and ``.type``; escnn is
-    never imported here, ENVIRONMENT.md)."""
+    never imported here: importing it switches jax to float64 process-wide)."""
     return isinstance(getattr(y, "tensor", None), torch.Tensor) and hasattr(y, "type")
 
 

@@ -24,6 +24,7 @@ from eqcheck import (
     irrep,
 )
 from eqcheck.check import default_elements, measure_error, module_mode
+from eqcheck.results.figures import verdict
 from eqcheck.check.tolerance import tolerance_for
 
 # eqcheck's own unit tests: their deliberately broken functions are no claim about the project.
@@ -53,14 +54,15 @@ def test_measure_error_definitions():
     a = b + torch.tensor([[0.0, 0.5, 0.0, -1.0]])
     tol = tolerance_for("float32", True)
     m = measure_error(a, b, "float32", tol)
-    assert m["abs_max"] == pytest.approx(1.0)
-    assert m["abs_mean"] == pytest.approx(1.5 / 4)
-    assert m["rel_max"] == pytest.approx(1.0 / 4.0)  # against max|b|, not entry by entry
-    assert m["rel_mean"] == pytest.approx((1.5 / 4) / (7.0 / 4))
-    assert m["rel_norm"] == pytest.approx(math.sqrt(1.25) / math.sqrt(21.0))
-    assert m["worst_index"] == [0, 3]
-    assert m["eps_units"] == pytest.approx(0.25 / 2**-23)
-    assert not m["passed"] and m["ratio"] > 1
+    assert m.abs_max == pytest.approx(1.0)
+    assert m.abs_mean == pytest.approx(1.5 / 4)
+    assert m.rel_max == pytest.approx(1.0 / 4.0)  # against max|b|, not entry by entry
+    assert m.rel_mean == pytest.approx((1.5 / 4) / (7.0 / 4))
+    assert m.rel_norm == pytest.approx(math.sqrt(1.25) / math.sqrt(21.0))
+    assert m.worst_index == [0, 3]
+    assert m.eps_units == pytest.approx(0.25 / 2**-23)
+    assert m.ratio > 1 and verdict(m.ratio) == "failed"  # judged apart from measuring
+    assert not hasattr(m, "passed")
 
 
 def test_measure_error_tuple_outputs_prefix_the_part():
@@ -68,8 +70,8 @@ def test_measure_error_tuple_outputs_prefix_the_part():
     a = (torch.zeros(2, 3), torch.ones(4))
     b = (torch.zeros(2, 3), torch.tensor([1.0, 1.0, 3.0, 1.0]))
     m = measure_error(a, b, "float64", tol)
-    assert m["worst_index"] == [1, 2]
-    assert m["rel_max"] == pytest.approx(2 / 3)
+    assert m.worst_index == [1, 2]
+    assert m.rel_max == pytest.approx(2 / 3)
 
 
 def test_equivariant_function_passes_at_every_c4_element():

@@ -34,7 +34,7 @@ def test_worst_index_points_at_the_largest_difference():
     a[0, 1, 3] = 1.0
     m = measure_error(a, b + 1.0, "float32", tolerance_for("float32", True))
     # |a - b| is 1 everywhere except 4 at [1, 2, 0] and 0 at [0, 1, 3]
-    assert m["worst_index"] == [1, 2, 0]
+    assert m.worst_index == [1, 2, 0]
 
 
 def test_a_check_imports_no_sympy():
