@@ -24,6 +24,7 @@ from typing import Any
 
 from eqhand import __version__
 from eqhand.apps import parameters
+from eqhand.apps.terminal import ascii_fallback
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
@@ -246,11 +247,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     res = evaluate_splits(p.model, args.data, splits=args.splits or SPLITS, image_size=p.image_size,
                           batch_size=args.batch_size, neighbours=p.mesh.neighbours, limit=args.limit,
                           joint_regressor=p.regressor)
-    print(format_results(res))
     s = summarise(res, "mpvpe" if all("mpvpe" in r for r in res.values()) else "mpjpe")
-    if args.json:
+    if args.json:  # the file first: printing to the terminal never costs the results
         write_json({"checkpoint": ck["path"], "epoch": ck["epoch"], "model_config": ck["model_config"],
                     "results": res, "summary": s}, args.json)
+    print(format_results(res))
     return 0
 
 
@@ -298,6 +299,7 @@ def _interrupt_hint(args: argparse.Namespace) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 bug, 2 user error, 130 interrupted)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    ascii_fallback()  # a terminal that cannot show '°' gets ' deg', never a crash after the work
     debug = bool(os.environ.get("EQHAND_DEBUG"))
     while argv[:1] == ["--debug"]:
         debug, argv = True, argv[1:]

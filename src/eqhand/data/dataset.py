@@ -55,7 +55,7 @@ class SynthDataset(Dataset):
         """The stored numpy record of sample ``i`` (full size)."""
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples in {self.folder}")
-        return read_sample(self.folder, self.entries[i]["stem"])
+        return read_sample(self.folder, self.entries[i]["stem"], self.entries[i])  # hashes checked
 
     def __getitem__(self, i: int) -> dict:
         if self.cache and i in self._cache:

@@ -94,24 +94,25 @@ def existing_entry(folder: Path, stem: str) -> dict | None:
     return _entry(stem, record, png_hash, sha256(npz_raw))
 
 
-def read_sample(folder: str | os.PathLike, stem: str) -> dict:
-    """Read a sample's record (numpy arrays; ``image (H, W, 3) uint8``). Raises DataFileError."""
+def read_sample(folder: str | os.PathLike, stem: str, entry: dict | None = None) -> dict:
+    """Read a sample's record (numpy arrays; ``image (H, W, 3) uint8``). Raises DataFileError.
+
+    ``entry``: the sample's manifest entry; both files' SHA-256 must then match it, so a damaged
+    (or replaced) file is refused, never decoded into different pixels or meshes.
+    """
     from PIL import Image
 
     folder = Path(folder)
     png_path, npz_path = folder / f"{stem}.png", folder / f"{stem}.npz"
+    png, npz = _read_checked(png_path, entry, "png_sha256"), _read_checked(npz_path, entry, "npz_sha256")
     try:
-        with Image.open(png_path) as im:
+        with Image.open(io.BytesIO(png)) as im:
             image = np.asarray(im.convert("RGB"))
-    except FileNotFoundError:
-        raise DataFileError(png_path, "is missing; rerun `eqhand data synth` with the same arguments to repair") from None
     except Exception as exc:
         raise DataFileError(png_path, f"is not a readable PNG ({exc}); rerun `eqhand data synth` to repair") from None
     try:
-        with np.load(npz_path, allow_pickle=False) as z:
+        with np.load(io.BytesIO(npz), allow_pickle=False) as z:
             rec = {k: z[k] for k in NPZ_KEYS}
-    except FileNotFoundError:
-        raise DataFileError(npz_path, "is missing; rerun `eqhand data synth` with the same arguments to repair") from None
     except Exception as exc:
         raise DataFileError(npz_path, f"is not a readable NPZ with keys {NPZ_KEYS} ({exc})") from None
     rec["image"] = image
@@ -120,6 +121,20 @@ def read_sample(folder: str | os.PathLike, stem: str) -> dict:
     rec["index"] = int(rec["index"])
     rec["png_sha256"] = str(rec["png_sha256"])
     return rec
+
+
+def _read_checked(path: Path, entry: dict | None, key: str) -> bytes:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise DataFileError(path, "is missing; rerun `eqhand data synth` with the same arguments to repair") from None
+    except IsADirectoryError:
+        raise DataFileError(path, "is a folder, expected a sample file; rerun `eqhand data synth` with --clean") from None
+    if entry is not None and sha256(data) != entry.get(key):
+        raise DataFileError(path, f"is damaged: its SHA-256 differs from the one its split's manifest.json records "
+                                  f"(the file or the manifest changed after they were written); `eqhand data check` "
+                                  f"lists every such file; rerun `eqhand data synth` with the same arguments to repair")
+    return data
 
 
 # ---------------------------------------------------------------------- manifests

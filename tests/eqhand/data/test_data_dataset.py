@@ -119,3 +119,21 @@ def test_block_sums_need_no_int64_copy_of_the_image():
         tracemalloc.stop()
     assert out.dtype == np.int64 and np.array_equal(out, ref)
     assert peak < a.nbytes, f"block_sums allocated {peak} bytes for a {a.nbytes}-byte image"
+
+
+@pytest.mark.parametrize("ext", ["png", "npz"])
+def test_a_file_whose_bytes_changed_is_refused_not_decoded(tmp_path, synth_root, ext):
+    """Issue 21: one flipped bit in a sample (pixels or arrays) is refused by its manifest's SHA-256."""
+    import shutil
+
+    root = tmp_path / "copy"
+    shutil.copytree(synth_root, root)
+    path = root / "val" / f"00001.{ext}"
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0x04
+    path.write_bytes(bytes(raw))
+    ds = SynthDataset(root / "val")
+    assert ds[0]["index"] == 0  # the other samples still load
+    with pytest.raises(DataFileError, match=rf"00001.{ext} is damaged: its SHA-256 differs from the one its split's "
+                                            r"manifest.json records"):
+        ds[1]
