@@ -12,6 +12,7 @@ report, status 1; ``eqhand --debug ...`` (or ``EQHAND_DEBUG=1``) shows the trace
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -27,6 +28,7 @@ from eqhand.apps import parameters
 from eqhand.apps.terminal import ascii_fallback
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
+from eqhand.folder_lock import hold_folder
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
 from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES
 
@@ -187,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="write into -o even where it holds files eqhand predict did not write (they are kept "
                         "unless a prediction has the same name)")
+    p.add_argument("--allow-nonfinite", action="store_true",
+                   help="predict on images with NaN / infinite pixels (replaced, with a notice) or with one value "
+                        "in every pixel; by default they are refused")
     p.set_defaults(func=_cmd_predict)
 
     # params (eqhand.apps.parameters)
@@ -221,9 +226,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cfg = _train_config(args)
     out = args.out or Path("runs") / args.preset / args.model
     ctx = init_from_env()
-    try:
-        res = train(cfg, out_dir=out, data=args.data, resume=args.resume, overwrite=args.overwrite,
-                    progress=not args.no_progress, ctx=ctx, train_split=args.split, init_checkpoint=args.init)
+    try:  # rank 0 holds OUT for the whole run: a second writer is refused, a refusal leaves no folder
+        with hold_folder(out, option="--out") if ctx.is_main else contextlib.nullcontext():
+            res = train(cfg, out_dir=out, data=args.data, resume=args.resume, overwrite=args.overwrite,
+                        progress=not args.no_progress, ctx=ctx, train_split=args.split, init_checkpoint=args.init)
     finally:
         shutdown(ctx)
     if res.history:
@@ -274,9 +280,10 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     _at_least(args.batch_size, 1, "--batch-size")
     _at_least(args.max_pixels, 1, "--max-pixels")
     device = parse_device(args.device) if args.device else None
-    predict_files(args.checkpoint, args.images, args.out, formats=args.formats, with_overlay=not args.no_overlay,
-                  device=device, max_pixels=args.max_pixels, batch_size=args.batch_size, force=args.force,
-                  hand=args.hand)
+    with hold_folder(args.out, option="-o"):  # one writer; a refused predict leaves no folder or record
+        predict_files(args.checkpoint, args.images, args.out, formats=args.formats, with_overlay=not args.no_overlay,
+                      device=device, max_pixels=args.max_pixels, batch_size=args.batch_size, force=args.force,
+                      hand=args.hand, allow_nonfinite=args.allow_nonfinite)
     return 0
 
 

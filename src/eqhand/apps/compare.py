@@ -16,7 +16,8 @@ model is then evaluated on every validation split available (``val``, ``val_rot9
 
 Written atomically to ``OUT/tables-<preset>.md``, ``OUT/table{1,2,3}-<preset>.csv`` and
 ``OUT/tables-<preset>.json``. Evaluation results are cached per checkpoint in the run directory
-(``eval.json``), so a rerun only does what is missing.
+(``eval.json``), so a rerun only does what is missing. ``OUT`` and each run directory are held
+(:mod:`eqhand.folder_lock`) while they are used: a second writer of either is refused.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from eqcheck.util.atomic import atomic_write_text
 from eqhand.blueprint import Blueprint, resolve
 from eqhand.errors import UsageError
 from eqhand.run_log import read_log
+from eqhand.folder_lock import hold_folder
 from eqhand.evaluate import SPLITS, evaluate_splits, summarise, write_json
 from eqhand.presets import TrainConfig, get_preset
 from eqhand.registry import MODEL_NAMES
@@ -359,14 +361,17 @@ def compare(preset: str = "cpu", *, data: str | os.PathLike = "data/synth", out:
     blueprint = resolve(blueprint)
     splits = list(splits)
     results: dict[str, Any] = {}
-    for name in models:
-        cfg = get_preset(preset, name, **dict(overrides or {}))
-        results[name] = _run_model(name, cfg, data=data, run_dir=Path(runs_dir) / preset / name, splits=splits,
-                                   train_missing=train_missing, progress=progress, blueprint=blueprint,
-                                   eval_limit=eval_limit)
-    tables = build_tables(results)
-    meta = {"preset": preset, "data": str(data), "machine": _machine(), "models": models,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "splits": splits,
-            "notes": list(notes)}
-    paths = write_tables(tables, meta, out, results)
+    with hold_folder(out, option="--out"):  # one writer of the tables; each run folder is held while it is used
+        for name in models:
+            cfg = get_preset(preset, name, **dict(overrides or {}))
+            run_dir = Path(runs_dir) / preset / name
+            with hold_folder(run_dir, option="--runs"):
+                results[name] = _run_model(name, cfg, data=data, run_dir=run_dir, splits=splits,
+                                           train_missing=train_missing, progress=progress, blueprint=blueprint,
+                                           eval_limit=eval_limit)
+        tables = build_tables(results)
+        meta = {"preset": preset, "data": str(data), "machine": _machine(), "models": models,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "splits": splits,
+                "notes": list(notes)}
+        paths = write_tables(tables, meta, out, results)
     return {"tables": tables, "runs": results, "paths": paths, "meta": meta, "curves": training_curves(results)}

@@ -44,6 +44,7 @@ from eqhand.errors import EqhandError, ResourceLimitError, UsageError
 from eqhand.hand.skeleton import BONES, JOINT_NAMES
 from eqhand.inference import FixedHand, Handedness, load_predictor
 from eqhand.outputs import OutputFolder
+from eqhand.pixels import check_finite, check_not_constant
 from eqhand.render.overlay import DEFAULT_CAMERA, MAX_OVERLAY_PX, overlay_image, overlay_size
 
 __all__ = ["NotAnImage", "DEFAULT_MAX_PIXELS", "check_image_header", "read_square", "load_image", "overlay", "draw_joints", "export_mesh", "predict_files", "MESH_FORMATS"]
@@ -59,18 +60,19 @@ class NotAnImage(EqhandError, ValueError):
 DEFAULT_MAX_PIXELS = 40_000_000
 
 
-def load_image(path: str | os.PathLike, size: int,
-               max_pixels: int | None = None) -> tuple[torch.Tensor, Any, list[str]]:
+def load_image(path: str | os.PathLike, size: int, max_pixels: int | None = None,
+               allow_nonfinite: bool = False) -> tuple[torch.Tensor, Any, list[str]]:
     """Read ``path`` as RGB, centre-crop to a square, resize to ``size``.
 
     Returns ``(tensor (3, size, size) float32 in [0, 1], the square RGB PIL image, reduced to at most
     :data:`eqhand.render.overlay.MAX_OVERLAY_PX` a side, notices)``; raises :class:`NotAnImage` for a
     file that is not an image and :class:`eqhand.errors.ResourceLimitError` for one with more than
-    ``max_pixels`` (default :data:`DEFAULT_MAX_PIXELS`) pixels, before decoding it.
+    ``max_pixels`` (default :data:`DEFAULT_MAX_PIXELS`) pixels, before decoding it, and
+    :class:`eqhand.pixels.BadPixels` for non-finite or one-valued pixels unless ``allow_nonfinite``.
     """
     from PIL import Image
 
-    img, notices = read_square(path, max_pixels)
+    img, notices = read_square(path, max_pixels, allow_nonfinite)
     square = img if img.size[0] <= MAX_OVERLAY_PX else img.resize((MAX_OVERLAY_PX, MAX_OVERLAY_PX),
                                                                    Image.Resampling.BOX)
     n = img.size[0]
@@ -113,7 +115,8 @@ def check_image_header(path: str | os.PathLike, max_pixels: int | None = None) -
     return w, h
 
 
-def read_square(path: str | os.PathLike, max_pixels: int | None = None) -> tuple[Any, list[str]]:
+def read_square(path: str | os.PathLike, max_pixels: int | None = None,
+                allow_nonfinite: bool = False) -> tuple[Any, list[str]]:
     """``path`` as a square RGB PIL image at its own resolution (EXIF orientation applied, converted,
     centre-cropped) and the notices of those changes; see :func:`load_image` for the errors."""
     from PIL import Image, ImageOps, UnidentifiedImageError
@@ -145,24 +148,26 @@ def read_square(path: str | os.PathLike, max_pixels: int | None = None) -> tuple
     if orientation not in (None, 1):
         img = ImageOps.exif_transpose(img)
         notices.append(f"applied the EXIF orientation (tag {orientation})")
-    img = _to_rgb(img, notices)
+    img = _to_rgb(img, notices, path, allow_nonfinite)
     w, h = img.size
     if w != h:
         s = min(w, h)
         left, top = (w - s) // 2, (h - s) // 2
         img = img.crop((left, top, left + s, top + s))
         notices.append(f"{w}x{h} is not square: centre-cropped to {s}x{s}")
+    notices.extend(check_not_constant(np.asarray(img), path, allow=allow_nonfinite))
     return img, notices
 
 
-def _to_rgb(img: Any, notices: list[str]) -> Any:
+def _to_rgb(img: Any, notices: list[str], path: Any = "the image", allow_nonfinite: bool = False) -> Any:
     from PIL import Image
 
     mode = img.mode
     if mode == "RGB":
         return img
     if mode in ("I", "I;16", "I;16B", "I;16L", "F"):
-        a = np.asarray(img, dtype=np.float64)
+        a, replaced = check_finite(np.asarray(img, dtype=np.float64), path, allow=allow_nonfinite)
+        notices.extend(replaced)
         hi = a.max() if a.size and a.max() > 0 else 1.0
         a8 = np.clip(a / hi * 255.0 + 0.5, 0, 255).astype(np.uint8)
         notices.append(f"{mode} (high bit depth greyscale) image: scaled by its maximum and converted to RGB")
@@ -253,7 +258,7 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
                   formats: Iterable[str] = MESH_FORMATS, with_overlay: bool = True, device: str | None = None,
                   blueprint: Blueprint | None = None, log: Callable[[str], None] = print,
                   max_pixels: int | None = None, batch_size: int = 8, force: bool = False,
-                  hand: str | Handedness = "right") -> list[dict[str, Any]]:
+                  hand: str | Handedness = "right", allow_nonfinite: bool = False) -> list[dict[str, Any]]:
     """Predict a mesh for each image; returns one record per image (paths written, notices).
 
     All images are checked first (decoded once, then kept at the model's size and, for the overlay,
@@ -274,7 +279,8 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
                  + [f"{st}_joints.json" for st in stems]
                  + ([f"{st}_overlay.png" for st in stems] if with_overlay else []))
     predictor = load_predictor(checkpoint, device=device, blueprint=blueprint, hand=handedness)
-    loaded = [(Path(p), *_checked_image(p, predictor.image_size, max_pixels, with_overlay)) for p in images]
+    loaded = [(Path(p), *_checked_image(p, predictor.image_size, max_pixels, with_overlay, allow_nonfinite))
+              for p in images]
     if predictor.regressor is None:
         log(f"note: no joints written ({predictor.regressor_note})")
     writer = _Writer(folder.path, formats, predictor.mesh.faces, predictor.camera, with_overlay, log)
@@ -306,9 +312,9 @@ def _check_arguments(images: Sequence[Any], formats: Iterable[str], batch_size: 
     return formats
 
 
-def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None,
-                   with_overlay: bool) -> tuple[torch.Tensor, Any, list[str]]:
-    tensor, square, notices = load_image(path, size, max_pixels=max_pixels)
+def _checked_image(path: str | os.PathLike, size: int, max_pixels: int | None, with_overlay: bool,
+                   allow_nonfinite: bool = False) -> tuple[torch.Tensor, Any, list[str]]:
+    tensor, square, notices = load_image(path, size, max_pixels=max_pixels, allow_nonfinite=allow_nonfinite)
     return tensor, (square if with_overlay else None), notices
 
 

@@ -23,7 +23,9 @@ SHA-256: a sample counts as present only when its NPZ loads and that hash matche
 loaders read only samples listed in a split manifest, and a manifest exists only once its split is
 complete, so an interrupted run leaves nothing a loader would take. Rerunning the same command
 resumes (present samples are kept, the rest regenerated; the generator is deterministic, so the
-result is byte-identical to an uninterrupted run); ``clean=True`` starts over.
+result is byte-identical to an uninterrupted run); ``clean=True`` starts over. One writer at a
+time: the run holds ``DIR`` (:mod:`eqhand.folder_lock`), so a second run, or a ``--clean``, while
+the first is alive is refused before it deletes or writes anything.
 
 **Deterministic bytes.** PNG (Pillow, no metadata) and NPZ (a zip with fixed timestamps) bytes
 depend only on the arrays; the manifests hold no times or paths. The same seed and settings give
@@ -32,21 +34,22 @@ the same bytes, whatever the number of workers.
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import io
 import json
 import os
 import re
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..folder_lock import LOCK_NAME, hold_folder
 from ..hand import template
 from .errors import DataError, DataFileError, IncompleteDatasetError
+from .parallel import ordered_bounded, progress_bar, spawn_pool
 from .files import ManifestWriter, atomic_write_bytes, atomic_write_json, file_sha256, npz_bytes, png_bytes, sha256
 from .synthetic import GENERATOR_VERSION, VAL_SPLITS, SynthConfig, generate_sample, generate_val_family
 
@@ -131,9 +134,9 @@ def _read_checked(path: Path, entry: dict | None, key: str) -> bytes:
     except IsADirectoryError:
         raise DataFileError(path, "is a folder, expected a sample file; rerun `eqhand data synth` with --clean") from None
     if entry is not None and sha256(data) != entry.get(key):
-        raise DataFileError(path, f"is damaged: its SHA-256 differs from the one its split's manifest.json records "
-                                  f"(the file or the manifest changed after they were written); `eqhand data check` "
-                                  f"lists every such file; rerun `eqhand data synth` with the same arguments to repair")
+        raise DataFileError(path, "is damaged: its SHA-256 differs from the one its split's manifest.json records "
+                                  "(the file or the manifest changed after they were written); `eqhand data check` "
+                                  "lists every such file; rerun `eqhand data synth` with the same arguments to repair")
     return data
 
 
@@ -307,7 +310,7 @@ def _clean(out: Path, force: bool) -> None:
     temporaries = _temporaries(out)
     split_dirs = {out / s for s in SPLITS}
     foreign = sorted(p for p in out.rglob("*") if p not in owned and p not in temporaries and p not in split_dirs
-                     and not (p.is_dir() and any(q.is_relative_to(p) for q in split_dirs)))
+                     and p != out / LOCK_NAME and not (p.is_dir() and any(q.is_relative_to(p) for q in split_dirs)))
     if foreign and not force:
         shown = ", ".join(str(p.relative_to(out)) for p in foreign[:5]) + (" ..." if len(foreign) > 5 else "")
         raise DataError(f"--clean refused: {out} holds {len(foreign)} file(s) the generator did not write ({shown})",
@@ -362,18 +365,6 @@ def task_stream(out: Path, spec_dict: dict, n_train: int, n_val: int) -> Iterato
             yield (str(out), spec_dict, "val", i)
 
 
-def _ordered_bounded(pool, fn, tasks: Iterable, window: int) -> Iterator:
-    """``map(fn, tasks)`` on ``pool``, in order, with at most ``window`` tasks in flight (``Pool.imap``
-    would read the whole task iterator ahead)."""
-    pending: collections.deque = collections.deque()
-    for t in tasks:
-        pending.append(pool.apply_async(fn, (t,)))
-        if len(pending) >= window:
-            yield pending.popleft().get()
-    while pending:
-        yield pending.popleft().get()
-
-
 def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83, seed: int = 0,
                      config: SynthConfig | None = None, workers: int | None = None, progress: bool = True,
                      clean: bool = False, force: bool = False) -> dict:
@@ -389,7 +380,13 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
         raise DataError(f"n_train and n_val must be >= 0, got {n_train}, {n_val}",
                         fix="pass --n-train / --n-val of 0 or more")
     spec = RunSpec(int(seed), int(n_train), int(n_val), config)
-    out = Path(out)
+    with hold_folder(out, option="--out"):  # one writer: a second synth (or --clean) is refused, not interleaved
+        return _generate(Path(out), spec, workers, progress, clean, force)
+
+
+def _generate(out: Path, spec: RunSpec, workers: int | None, progress: bool, clean: bool, force: bool) -> dict:
+    config = spec.config
+    n_train, n_val = spec.n_train, spec.n_val
     t0 = time.perf_counter()
     _prepare(out, spec, clean, force)
     spec_dict = spec.to_dict()
@@ -400,7 +397,7 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
         "topology_hash": topo, "size": config.size, "n_vertices": config.n_vertices}) for split in SPLITS}
     workers = max(1, int(workers if workers is not None else (os.cpu_count() or 1)))
     total = n_train + n_val
-    bar = _progress(total, progress)
+    bar = progress_bar(total, progress, desc="eqhand data synth", unit="hand")
     complete = False
     try:
         tasks = task_stream(out, spec_dict, n_train, n_val)
@@ -408,8 +405,8 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
             results = map(_task, tasks)
             pool = contextlib.nullcontext()
         else:
-            pool = _pool(workers)
-            results = _ordered_bounded(pool, _task, tasks, window=4 * workers)
+            pool = spawn_pool(workers)
+            results = ordered_bounded(pool, _task, tasks, window=4 * workers)
         with pool:
             for entries in results:
                 for split, e in entries:
@@ -429,37 +426,3 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
     root = dict(root)
     root["elapsed_s"] = time.perf_counter() - t0
     return root
-
-
-def _pool(workers: int):
-    import multiprocessing as mp
-
-    ctx = mp.get_context("spawn")
-    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-    try:
-        for k in saved:
-            os.environ[k] = "1"
-        return ctx.Pool(workers)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    # disable=None: no bar when stderr is not a terminal (CI logs), one bar otherwise
-    return tqdm(total=total, unit="hand", desc="eqhand data synth", disable=None, mininterval=0.5)

@@ -122,7 +122,7 @@ def test_predict_from_the_command_line(standins, tmp_path, capsys):
     run = tmp_path / "run"
     main(["train", "--model", "emlp", "--data", str(standins), "--out", str(run), "--max-steps", "1", *TINY])
     img = tmp_path / "grey.png"
-    Image.new("L", (40, 30), 128).save(img)
+    Image.frombytes("L", (40, 30), bytes(range(200)) * 6).save(img)  # not one value: predict refuses those
     capsys.readouterr()
     assert main(["predict", str(img), "-o", str(tmp_path / "pred"), "--checkpoint", str(run), "--formats", "obj"]) == 0
     out = capsys.readouterr().out

@@ -23,6 +23,11 @@ def checkpoint(tmp_path_factory):
     return out / "latest.pt"
 
 
+def varied(w, h=None, seed=0):
+    """A noise image (predict refuses an image whose pixels all have one value)."""
+    return Image.fromarray(np.random.default_rng(seed).integers(0, 256, (h or w, w, 3), dtype=np.uint8))
+
+
 def predict(ckpt, images, out, **kw):
     logs = []
     recs = predict_files(ckpt, images, out, blueprint=blueprint(),
@@ -99,7 +104,7 @@ def test_non_images_are_refused_before_anything_is_written(checkpoint, tmp_path)
 def test_duplicate_names_do_not_overwrite(checkpoint, tmp_path):
     for d in ("a", "b"):
         (tmp_path / d).mkdir()
-        Image.new("RGB", (16, 16)).save(tmp_path / d / "hand.png")
+        varied(16).save(tmp_path / d / "hand.png")
     predict(checkpoint, [tmp_path / "a" / "hand.png", tmp_path / "b" / "hand.png"], tmp_path / "out", formats=["ply"],
             with_overlay=False)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [".eqhand-predict.json", "hand.ply", "hand_2.ply"]
@@ -135,7 +140,7 @@ def test_integer_downsizing_matches_the_data_loader(tmp_path):
 
 def test_output_folder_rules(checkpoint, tmp_path):
     img = tmp_path / "hand.png"
-    Image.new("RGB", (16, 16), (90, 60, 30)).save(img)
+    varied(16, seed=1).save(img)
     out = tmp_path / "out"
     predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)
     predict(checkpoint, [img], out, formats=["ply"], with_overlay=False)  # its own file: replaced again
@@ -143,7 +148,7 @@ def test_output_folder_rules(checkpoint, tmp_path):
     (out / ".hand.ply.k1ll3d.tmp").write_bytes(b"")  # a killed write of predict's own file
     (out / ".notes.ply.x.tmp").write_text("a user's hidden file")
     other = tmp_path / "notes.png"
-    Image.new("RGB", (16, 16)).save(other)
+    varied(16, seed=2).save(other)
     with pytest.raises(FileExistsError, match="did not write and would replace.*notes.ply.*--force"):
         predict(checkpoint, [other], out, formats=["ply"], with_overlay=False)
     assert (out / "notes.ply").read_text() == "the user's"
@@ -156,7 +161,7 @@ def test_big_images_refused_from_the_header_unless_allowed(checkpoint, tmp_path)
     from eqhand.errors import ResourceLimitError
 
     img = tmp_path / "wide.png"
-    Image.new("RGB", (300, 200)).save(img)
+    varied(300, 200).save(img)
     with pytest.raises(ResourceLimitError, match=r"300x200 .*--max-pixels 60000"):
         predict(checkpoint, [img], tmp_path / "o", max_pixels=59_999)
     recs, _ = predict(checkpoint, [img], tmp_path / "o", max_pixels=60_000)
