@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from eqcheck.errors import EqcheckError
+from eqcheck.util.json_digest import digest_problem
 
 __all__ = [
     "SCHEMA_ID",
@@ -328,6 +329,9 @@ def load_results(path: str | Path) -> dict:
         )
     results = read_json(path, "a results JSON", "pass the file the eqcheck pytest plugin wrote "
                         "(`make verify` writes reports/results.json)")
+    damaged = digest_problem(results)
+    if damaged:
+        raise ResultsSchemaError(f"{path}: {damaged}; rerun the tests (`make verify`) to regenerate it")
     return validate_results(results, source=str(path))
 
 

@@ -35,6 +35,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from eqcheck.util.json_digest import with_digest
 from eqcheck.util.atomic import atomic_write_text
 
 __all__ = [
@@ -301,7 +302,9 @@ def environment(seed: int | None = None, cwd: str | os.PathLike[str] | None = No
 
 
 def write_results(path: str | os.PathLike[str], payload: dict[str, Any]) -> Path:
-    """Write ``payload`` as JSON to ``path`` atomically (temp file in the same folder + os.replace)."""
+    """Write ``payload`` as JSON to ``path`` atomically (temp file in the same folder + os.replace), with
+    its checksum (``"sha256"``, :func:`eqcheck.util.json_digest.with_digest`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write_text(path, json.dumps(payload, indent=1, allow_nan=False) + "\n")
+    # the file carries its own SHA-256 (eqcheck.util.json_digest): a reader refuses a damaged one
+    return atomic_write_text(path, json.dumps(with_digest(payload), indent=1, allow_nan=False) + "\n")
