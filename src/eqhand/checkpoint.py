@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import os
 import pickle
-import random
 import sys
 import warnings
 import zipfile
@@ -38,11 +37,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
-from eqcheck.util.atomic import atomic_open, temp_file
+from eqcheck.util.atomic import atomic_open, atomic_write_bytes, temp_file
 from eqhand.checksum import DIGEST_KEY, damaged_keys, digest_of, digest_problem
+from eqhand.rng_states import rng_state, set_rng_state
 from eqhand.errors import EqhandError
 
 __all__ = [
@@ -123,38 +122,6 @@ def clean_temporaries(folder: str | os.PathLike, names: tuple[str, ...] = (LATES
     for p in stale:
         p.unlink(missing_ok=True)
     return stale
-
-
-# ---------------------------------------------------------------------------------------------
-# random-number generator states, stored as tensors / ints only
-
-def rng_state() -> dict[str, Any]:
-    """The states of torch (CPU and every CUDA device), numpy's global and python's ``random``."""
-    kind, keys, pos, has_gauss, gauss = np.random.get_state()
-    version, internal, gauss_next = random.getstate()
-    state: dict[str, Any] = {
-        "torch": torch.get_rng_state(),
-        "numpy": {"kind": str(kind), "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)),
-                  "pos": int(pos), "has_gauss": int(has_gauss), "gauss": float(gauss)},
-        "python": {"version": int(version), "internal": list(internal),
-                   "gauss_next": None if gauss_next is None else float(gauss_next)},
-    }
-    if torch.cuda.is_available():
-        state["cuda"] = list(torch.cuda.get_rng_state_all())
-    return state
-
-
-def set_rng_state(state: Mapping[str, Any]) -> None:
-    """Restore what :func:`rng_state` returned."""
-    torch.set_rng_state(state["torch"])
-    n = state["numpy"]
-    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
-    p = state["python"]
-    random.setstate((p["version"], tuple(p["internal"]), p["gauss_next"]))
-    if "cuda" in state and torch.cuda.is_available():
-        cuda = state["cuda"]
-        if len(cuda) == torch.cuda.device_count():
-            torch.cuda.set_rng_state_all(cuda)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -412,13 +379,15 @@ def restore(ckpt: Mapping[str, Any], model: torch.nn.Module, optimizer: torch.op
 
 
 def resume_checkpoint(folder: str | os.PathLike, map_location: str | torch.device = "cpu", *,
-                      notice: Any = None) -> dict[str, Any] | None:
+                      notice: Any = None, repair: bool = False) -> dict[str, Any] | None:
     """The checkpoint ``eqhand train --resume`` continues from: ``folder/latest.pt``, or ``None`` when
     there is none.
 
     When ``latest.pt`` is damaged or unreadable (a :class:`CheckpointError` other than a mismatch),
     ``best.pt`` is taken instead only if it verifies (it carries a checksum and that matches), and
-    ``notice`` (default: stderr) says so; otherwise the error names both files.
+    ``notice`` (default: stderr) says so; otherwise the error names both files. ``repair``: then
+    also replace the damaged ``latest.pt`` by a copy of ``best.pt`` (atomically), so that a run with
+    nothing left to train is consistent too.
     """
     folder = Path(folder)
     latest, best = folder / LATEST, folder / BEST
@@ -439,6 +408,9 @@ def resume_checkpoint(folder: str | os.PathLike, map_location: str | torch.devic
             raise CheckpointError(f"{best} has no checksum, so it cannot be verified")
     except CheckpointError as exc2:
         raise CheckpointError(f"cannot resume from {latest}: {reason}; nor from {best}: {exc2}") from None
+    if repair:
+        atomic_write_bytes(latest, best.read_bytes(), fsync=True)
     say(f"{latest} is damaged or unreadable ({reason.split(';')[0]}); resuming from {best} (epoch {ck['epoch']}), "
-        f"which verifies: the epochs after it are trained again and {LATEST} is rewritten")
+        f"which verifies" + (f"; {LATEST} is replaced by a copy of it" if repair else "")
+        + "; the epochs after it are trained again")
     return ck

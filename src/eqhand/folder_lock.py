@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from eqcheck.util.full_disk import storage_error
 from eqhand.errors import OutputError
 
 __all__ = ["LOCK_NAME", "FolderBusy", "hold_folder", "holder_of", "command_line"]
@@ -85,6 +86,13 @@ def _describe(info: dict[str, Any] | None) -> str:
     return f"pid {info.get('pid', '?')}{host} (`{info.get('command', '?')}`{when})"
 
 
+def _raise_storage_error(exc: OSError, path: Path) -> None:
+    """A full disk or a read-only file system: its own one-line message (:mod:`eqcheck.util.full_disk`)."""
+    full = storage_error(exc, path)
+    if full is not None:
+        raise full from None
+
+
 def _make_folder(folder: Path, option: str) -> Path | None:
     """Create ``folder`` (and missing parents); the topmost folder created, or ``None`` if it existed."""
     if folder.exists() and not folder.is_dir():
@@ -98,6 +106,7 @@ def _make_folder(folder: Path, option: str) -> Path | None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        _raise_storage_error(exc, folder)
         raise OutputError(f"{option} {folder}: cannot write there ({exc.strerror or exc})",
                           expected="a folder this user can create files in",
                           fix=f"choose another {option} (or fix its permissions / attributes)") from None
@@ -110,6 +119,7 @@ def _open_locked(path: Path, folder: Path, option: str) -> int | None:
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         except OSError as exc:
+            _raise_storage_error(exc, path)
             raise OutputError(f"{option} {folder}: cannot write there ({exc.strerror or exc})",
                               expected="a folder this user can create files in",
                               fix=f"choose another {option} (or fix its permissions / attributes)") from None

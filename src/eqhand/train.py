@@ -317,7 +317,8 @@ def _set_up(cfg: TrainConfig, out: Path, ctx: DistContext, bp: Blueprint, train_
 
 def _resume(run: _Run) -> None:
     """Model, optimiser, schedule, RNG states, epoch, step, best record and history from ``OUT/latest.pt``."""
-    ck = ckpt_io.load_checkpoint(run.latest, map_location=run.ctx.device)
+    # a damaged latest.pt falls back to a best.pt that verifies (and is replaced by its copy), with a notice
+    ck = ckpt_io.resume_checkpoint(run.out, map_location=run.ctx.device, repair=run.ctx.is_main)
     run.start_epoch = ckpt_io.restore(ck, run.model, run.optimizer, run.scheduler, model_config=run.model_config,
                                       topology_hash=run.mesh_hash)
     run.global_step, run.best = int(ck["global_step"]), dict(ck["best"])

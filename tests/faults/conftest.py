@@ -105,6 +105,30 @@ class Server:
         self.proc.stdout.close()
 
 
+_TABLE: list[dict] = []
+
+
+@pytest.fixture
+def record(request):
+    """``record(rc, message, checked)``: one row of the fault table (written to ``EQHAND_FAULTS_TABLE``,
+    a Markdown file, at the end of the session when that variable names one)."""
+    def add(rc: int, message: str, checked: str) -> None:
+        _TABLE.append({"case": request.node.name.removeprefix("test_"), "rc": rc, "message": message,
+                       "checked": checked})
+    return add
+
+
+def pytest_sessionfinish(session, exitstatus):
+    target = os.environ.get("EQHAND_FAULTS_TABLE")
+    if not target or not _TABLE:
+        return
+    rows = ["| case | exit | message (first line of stderr) | what was checked |", "|---|---|---|---|"]
+    for r in _TABLE:
+        msg = r["message"].replace("|", "\\|")
+        rows.append(f"| {r['case']} | {r['rc']} | {msg} | {r['checked']} |")
+    Path(target).write_text("\n".join(rows) + "\n", encoding="utf-8")
+
+
 @pytest.fixture(scope="session")
 def server():
     s = Server()

@@ -21,7 +21,7 @@ CASES = [(kind, k) for kind in KINDS for k in range(POINTS)]
 
 
 @pytest.mark.parametrize("kind, k", CASES, ids=[f"{kind}-{k}" for kind, k in CASES])
-def test_killed_then_rerun_equals_an_uninterrupted_run(server, world, tmp_path, kind, k):
+def test_killed_then_rerun_equals_an_uninterrupted_run(server, world, tmp_path, kind, k, record):
     if kind == "report":
         reference_report(server, world)
     share = random.Random(f"{SEED}-{kind}-{k}").uniform(0.02, 0.98)
@@ -36,3 +36,8 @@ def test_killed_then_rerun_equals_an_uninterrupted_run(server, world, tmp_path, 
         for name in ("latest.pt", "best.pt"):
             assert same_weights(out / name, world.run / name), f"{name} differs from the uninterrupted run's"
     assert temporaries(out) == [] and not (out / ".eqhand-lock").exists()
+    note = next((line for line in again.lines() if "took over the lock" in line), "")
+    record(f"{killed.rc} then {again.rc}", note or "(no error)",
+           f"killed at {share:.0%} of the reference run; the rerun's output equals an uninterrupted run's"
+           + (" (tensors bit for bit, log)" if kind == "train" else " (every file's bytes)" if kind != "compare"
+              else " (tables, timestamps aside)") + "; no temporary, no lock left")

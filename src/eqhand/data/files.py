@@ -82,24 +82,26 @@ class ManifestWriter:
         self.empty = json.dumps({**header, "samples": []}, indent=2, sort_keys=True) + "\n"
         self._target = atomic.atomic_open(path, "w", encoding="utf-8", fsync=True)
         self.fh = self._target.__enter__()
-        self.fh.write(self.head)
+        self.size = 0  # bytes written so far (a full disk's message says how many the manifest needs)
+        self._write(self.head)
 
-    def add(self, entry: dict) -> None:
-        text = (",\n    " if self.n else "") + json.dumps(entry, indent=2, sort_keys=True).replace("\n", "\n    ")
+    def _write(self, text: str, final: bool = False) -> None:
+        size = len(text.encode("utf-8"))
         try:
             self.fh.write(text)
-        except OSError as exc:  # a full disk while streaming: the one-line StorageError naming the manifest
-            full = storage_error(exc, self.path, written=self._written())
+            if final:
+                self._target.__exit__(None, None, None)
+        except OSError as exc:  # a full disk while streaming: one line naming the manifest and its size
+            full = storage_error(exc.__cause__ or exc, self.path, **({"needed": self.size + size} if final else
+                                                                      {"written": self.size + size}))
             if full is None:
                 raise
             raise full from exc
-        self.n += 1
+        self.size += size
 
-    def _written(self) -> int | None:
-        try:
-            return os.fstat(self.fh.fileno()).st_size
-        except (OSError, ValueError):
-            return None
+    def add(self, entry: dict) -> None:
+        self._write((",\n    " if self.n else "") + json.dumps(entry, indent=2, sort_keys=True).replace("\n", "\n    "))
+        self.n += 1
 
     def close(self, keep: bool) -> None:
         """Move the manifest into place (``keep``), or drop it: an incomplete split has no manifest."""
@@ -109,7 +111,7 @@ class ManifestWriter:
         if self.n == 0:
             self.fh.seek(0)
             self.fh.truncate()
-            self.fh.write(self.empty)
+            self.size = 0
+            self._write(self.empty, final=True)
         else:
-            self.fh.write(self.tail)
-        self._target.__exit__(None, None, None)
+            self._write(self.tail, final=True)

@@ -384,6 +384,20 @@ def generate_dataset(out: str | os.PathLike, n_train: int = 500, n_val: int = 83
         return _generate(Path(out), spec, workers, progress, clean, force)
 
 
+def _close_all(writers, keep: bool) -> None:
+    """Close every manifest writer, even when one fails (a full disk): the rest are dropped then, so
+    no temporary file stays behind; the first failure is raised. Dropping (``keep`` false: another
+    error is on its way) raises nothing, so that error is the one reported."""
+    error = None
+    for w in writers:
+        try:
+            w.close(keep=keep and error is None)
+        except Exception as exc:  # noqa: BLE001 - re-raised below, after the others are closed
+            error = error or exc
+    if error is not None and keep:
+        raise error
+
+
 def _generate(out: Path, spec: RunSpec, workers: int | None, progress: bool, clean: bool, force: bool) -> dict:
     config = spec.config
     n_train, n_val = spec.n_train, spec.n_val
@@ -418,8 +432,7 @@ def _generate(out: Path, spec: RunSpec, workers: int | None, progress: bool, cle
         complete = True
     finally:
         bar.close()
-        for w in writers.values():
-            w.close(keep=complete)
+        _close_all(writers.values(), complete)
     root = dict(spec_dict)
     root["splits"] = {s: {"n": sizes[s], "dir": s} for s in SPLITS}
     atomic_write_json(out / "dataset.json", root)

@@ -56,6 +56,26 @@ def _root_manifest_problem(meta) -> str | None:
     return None
 
 
+def _run_record_problems(root: Path, meta: dict) -> list[str]:
+    """``dataset.json`` repeats ``run.json`` (the run's identity) and adds the splits: where the two
+    disagree, one of them changed after it was written."""
+    run_path = root / "run.json"
+    try:
+        run = json.loads(run_path.read_text())
+    except FileNotFoundError:
+        return []  # a dataset from before run.json existed
+    except (OSError, ValueError) as exc:
+        return [f"{run_path} is not valid JSON ({exc}); it is damaged: rerun `eqhand data synth` with the same "
+                f"arguments and --clean"]
+    if not isinstance(run, dict):
+        return [f"{run_path} holds a JSON {type(run).__name__}, expected an object; it is damaged"]
+    differ = sorted(k for k in set(run) | (set(meta) - {"splits"}) if run.get(k) != meta.get(k))
+    if not differ:
+        return []
+    return [f"{root / 'dataset.json'} and {run_path} disagree on {', '.join(differ)}: one of them is damaged; rerun "
+            f"`eqhand data synth` with the same arguments to rewrite dataset.json (or with --clean to start over)"]
+
+
 def verify_dataset(root: str | os.PathLike, check_rotations: bool = True) -> tuple[list[str], dict]:
     """Check a dataset written by :func:`generate_dataset`; returns ``(problems, summary)``.
 
@@ -81,6 +101,7 @@ def verify_dataset(root: str | os.PathLike, check_rotations: bool = True) -> tup
                 f"arguments to rewrite it"], summary
     if meta.get("format") != FORMAT:
         problems.append(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    problems.extend(_run_record_problems(root, meta))
     if meta.get("generator_version") != GENERATOR_VERSION:
         problems.append(f"{path}: generator version {meta.get('generator_version')} differs from this "
                         f"code's {GENERATOR_VERSION}: regenerate with --clean for identical bytes")
