@@ -6,6 +6,7 @@
 #   make verify  the whole test suite (unit tests + equivariance property suites + browser test)
 #   make bench   pytest-benchmark suites (speed ratios, side by side)
 #   make report  render reports/index.html from the latest results JSON
+#   make faults  the fault suite, thorough: two writers, kill -9, a full disk, flipped bits, bad pixels
 #   make mutants every equivariance mutant of every stage against the property suites, float32 and
 #                float64 (eqcheck mutate; score + survivors printed, reports/mutants.json, resumable)
 PYTHON ?= python3
@@ -15,7 +16,7 @@ STAMP  := $(VENV)/.stack-installed
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PYTHONHASHSEED := 0
 
-.PHONY: setup verify test properties demo bench report clean fuzz mutants
+.PHONY: setup verify test properties demo bench report clean fuzz mutants faults
 
 $(STAMP): requirements/stack.txt pyproject.toml packages/eqcheck/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -45,6 +46,12 @@ demo: setup
 # The loaders' fuzz tests at the thorough profile (make verify runs them at the fast one).
 fuzz: setup
 	EQHAND_FUZZ=thorough $(BIN)/python -m pytest -p no:cacheprovider --eqcheck-no-report tests/fuzz
+
+# The fault suite at its thorough form (several random kill points and flipped bits per case; make
+# verify runs its fast form): two writers, kill -9 then the same command, a full 2 MB tmpfs (root),
+# flipped bits in every file kind, non-finite images. FAULTS_TABLE=FILE also writes the case table.
+faults: setup
+	EQHAND_FAULTS=thorough EQHAND_FAULTS_TABLE=$(FAULTS_TABLE) $(BIN)/python -m pytest -p no:cacheprovider --eqcheck-no-report tests/faults
 
 # One run, one record: reports/bench.json + reports/bench.md (docs/PERFORMANCE.md); the ratio
 # assertions live in benchmarks/ (never collected by verify). Threads: EQHAND_BENCH_THREADS (default 1).

@@ -410,7 +410,9 @@ def resume_checkpoint(folder: str | os.PathLike, map_location: str | torch.devic
         raise CheckpointError(f"cannot resume from {latest}: {reason}; nor from {best}: {exc2}") from None
     if repair:
         atomic_write_bytes(latest, best.read_bytes(), fsync=True)
-    say(f"{latest} is damaged or unreadable ({reason.split(';')[0]}); resuming from {best} (epoch {ck['epoch']}), "
+    first = reason.split(";")[0]
+    why = first.removeprefix(f"{latest} ") if first.startswith(f"{latest} ") else f"cannot be used ({first})"
+    say(f"{latest} {why}; resuming from {best} (epoch {ck['epoch']}), "
         f"which verifies" + (f"; {LATEST} is replaced by a copy of it" if repair else "")
         + "; the epochs after it are trained again")
     return ck
