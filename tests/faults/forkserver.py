@@ -70,7 +70,7 @@ def _warm_up(tmp: str) -> None:
     import eqcheck.report  # noqa: F401
     import trimesh  # noqa: F401
 
-    from eqhand.joints import default_regressor
+    from eqhand.hand.joints import default_regressor
     from eqhand.run_log import plot_curves
 
     default_regressor(954)
