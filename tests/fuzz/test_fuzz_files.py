@@ -160,13 +160,14 @@ def test_images(f, size):
 
 def test_a_16_bit_rgb_png_gets_a_notice(tmp_path):
     p = tmp_path / "deep.png"
-    p.write_bytes(_png16(np.full((8, 8, 3), 40000, np.uint16), alpha=False))
+    deep = (40000 + 64 * np.arange(8 * 8 * 3)).reshape(8, 8, 3).astype(np.uint16)  # not one value: predict refuses those
+    p.write_bytes(_png16(deep, alpha=False))
     _, _, notices = load_image(p, 8)
     assert any("16 bits per channel" in n for n in notices), notices
     p8 = tmp_path / "flat.png"
     from PIL import Image
 
-    Image.new("RGB", (8, 8)).save(p8)
+    Image.fromarray(np.arange(8 * 8 * 3, dtype=np.uint8).reshape(8, 8, 3)).save(p8)
     assert not any("16 bits" in n for n in load_image(p8, 8)[2])  # the negative control
 
 
