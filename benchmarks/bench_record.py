@@ -26,23 +26,26 @@ from typing import Any
 
 __all__ = ["SCHEMA", "SECTIONS", "BenchRecord", "Timing", "machine_info", "side_by_side", "to_markdown", "write_atomic"]
 
-SCHEMA = "eqhand.bench/1"
+SCHEMA = "eqhand.bench/2"
 #: The sections a full ``make bench`` run fills (docs/PERFORMANCE.md describes their keys).
-SECTIONS = ("ceiling", "emlp_vs_reference", "encoder_export", "training_steps")
+SECTIONS = ("ceiling", "bandwidth", "emlp_vs_reference", "encoder_export", "training_steps")
+#: CPU flags recorded in ``machine.flags`` (vector width, FMA, the low-precision dot products).
+FLAGS_OF_INTEREST = ("sse4_2", "avx", "avx2", "fma", "f16c", "avx512f", "avx512bw", "avx512vl", "avx512_vnni",
+                     "avx512_bf16", "avx512_fp16", "amx_tile", "amx_bf16", "amx_int8")
 
 
 def machine_info() -> dict[str, Any]:
-    """CPU model, core count, torch version and thread setting, load average (shared machine)."""
+    """CPU model and flags, core count, torch version and thread setting, load average (shared machine)."""
     import torch
 
     cpu = platform.processor() or platform.machine()
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
     except OSError:
-        pass
+        lines = []
+    cpu = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), cpu)
+    have = next((set(ln.split(":", 1)[1].split()) for ln in lines if ln.startswith("flags")), set())
+    flags = [f for f in FLAGS_OF_INTEREST if f in have]
     try:
         load = [round(x, 2) for x in os.getloadavg()]
     except OSError:
@@ -55,6 +58,10 @@ def machine_info() -> dict[str, Any]:
         "torch_threads_default": torch.get_num_threads(),
         "cuda": torch.cuda.is_available(),
         "load_average": load,
+        "flags": sorted(have),
+        "flags_of_interest": flags,
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "bf16_native": bool({"avx512_bf16", "amx_bf16"} & set(flags)),
     }
 
 
@@ -134,6 +141,21 @@ class BenchRecord:
         self.sections.setdefault(section, {})[key] = entry
         return entry
 
+    def roofline(self, flops: float | None, min_bytes: float | None, seconds: float, *,
+                 bf16: bool = False) -> dict[str, Any]:
+        """``flops``, ``min_bytes``, ``roofline_s``, ``roofline_fraction``, ``bound`` of a kernel timed at
+        ``seconds`` against this session's ``ceiling`` and ``bandwidth`` (:func:`roofline.roofline`).
+
+        ``bf16``: the peak is the larger of the float32 peak and the bf16 matmul rate.
+        """
+        from roofline import roofline
+
+        ceiling, bw = self.sections.get("ceiling", {}), self.sections.get("bandwidth", {})
+        peak = ceiling.get("gflops")
+        if bf16 and peak is not None:
+            peak = max(peak, (ceiling.get("bf16") or {}).get("gflops") or 0.0)
+        return {"flops": flops, "min_bytes": min_bytes, **roofline(flops, min_bytes, seconds, peak, bw.get("gbs"))}
+
     def target(self, name: str, value: float, target: float, *, unit: str = "x", higher_is_better: bool = True) -> bool:
         """Record a goal (``value`` against ``target``) and return whether it was met."""
         met = bool(value >= target) if higher_is_better else bool(value <= target)
@@ -191,6 +213,10 @@ def _num(x: Any, fmt: str = ".1f") -> str:
     return "-" if x is None else format(x, fmt)
 
 
+def _pct(x: Any) -> str:
+    return "-" if x is None else f"{100 * x:.0f}%"
+
+
 def to_markdown(rec: dict[str, Any]) -> str:
     """A short Markdown summary of a record (the tables of docs/PERFORMANCE.md)."""
     m = rec.get("machine", {})
@@ -198,39 +224,53 @@ def to_markdown(rec: dict[str, Any]) -> str:
              f"{m.get('cpu')}, {m.get('cores')} cores, torch {m.get('torch')}, {rec.get('threads')} thread(s) per "
              f"side; load average {m.get('load_average')} at the start, {m.get('load_average_end')} at the end "
              f"(a shared machine: timings are noisy, ratios are measured side by side).", ""]
-    c = rec.get("ceiling")
+    c, bw = rec.get("ceiling"), rec.get("bandwidth")
     if c:
-        lines += [f"Machine ceiling: float32 matmul {c['n']}x{c['n']}: {c['gflops']:.1f} GFLOP/s on the best CPU-time "
-                  f"round ({_num(c.get('gflops_wall'))} on the wall clock; {c['threads']} thread(s), best of {c['rounds']}).", ""]
+        lines += [f"Compute peak: {c['gflops']:.1f} GFLOP/s ({c.get('best_kernel')}, best CPU-time round, "
+                  f"{c.get('threads')} thread(s)); nominal {_num((c.get('nominal') or {}).get('gflops'))} GFLOP/s "
+                  f"(MHz x lanes x 2 x 2 pipes assumed, not used); bf16 matmul "
+                  f"{_num((c.get('bf16') or {}).get('gflops'))} GFLOP/s (native: {(c.get('bf16') or {}).get('native')}).", "",
+                  "| peak kernel | GFLOP/s |", "|---|---|"]
+        lines += [f"| {v['kind']} | {v['gflops']:.1f} |" for v in (c.get("kernels") or {}).values()]
+        lines.append("")
+    if bw:
+        lines += [f"Memory bandwidth: {bw['gbs']:.1f} GB/s ({bw['kind']}, {bw['array_bytes'] / 2**20:.0f} MiB arrays; "
+                  f"read-only sum {_num(bw.get('read_gbs'))} GB/s).", ""]
     e = rec.get("emlp_vs_reference")
     if e:
         lines += ["Times are the best round's process CPU time (wall clock in brackets); the same rounds and "
                   "warm-ups on both sides.", "",
-                  "| EMLP layers vs emlp.nn.pytorch | eqhand (ms) | emlp.nn.pytorch (ms) | speed-up | speed-up, wall | rounds |",
-                  "|---|---|---|---|---|---|"]
+                  "| EMLP layers vs emlp.nn.pytorch | eqhand (ms) | emlp.nn.pytorch (ms) | speed-up | speed-up, wall | "
+                  "of roofline | bound | rounds |",
+                  "|---|---|---|---|---|---|---|---|"]
         for k, v in e.items():
             lines.append(f"| {k} | {_ms(v.get('eqhand_cpu_min_s'))} ({_ms(v.get('eqhand_min_s'))}) | "
                          f"{_ms(v.get('emlp_cpu_min_s'))} ({_ms(v.get('emlp_min_s'))}) | {_num(v.get('speedup'), '.0f')}x | "
-                         f"{_num(v.get('speedup_wall'), '.0f')}x | {v.get('rounds')} + {v.get('warmup_rounds')} |")
+                         f"{_num(v.get('speedup_wall'), '.0f')}x | {_pct(v.get('roofline_fraction'))} | {v.get('bound')} | "
+                         f"{v.get('rounds')} + {v.get('warmup_rounds')} |")
         lines.append("")
     x = rec.get("encoder_export")
     if x:
-        lines += ["| encoder inference | live (ms) | exported (ms) | escnn's plain export (ms) | speed-up | max rel. error |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["| encoder inference | live (ms) | exported (ms) | escnn's plain export (ms) | speed-up | "
+                  "live of roofline | exported of roofline | max rel. error |",
+                  "|---|---|---|---|---|---|---|---|"]
         for k, v in x.items():
             lines.append(f"| {k} | {_ms(v.get('live_cpu_min_s'))} | {_ms(v.get('exported_cpu_min_s'))} | "
                          f"{_ms(v.get('plain_export_cpu_min_s'))} | {_num(v.get('speedup'), '.2f')}x | "
+                         f"{_pct(v.get('live_roofline_fraction'))} | {_pct(v.get('roofline_fraction'))} | "
                          f"{_num(v.get('max_rel_error'), '.1e')} |")
         lines.append("")
     t = rec.get("training_steps")
     if t:
-        lines += ["| training step | batch | CPU min (ms) | wall min (ms) | GFLOP per step | GFLOP/s | of ceiling |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["| training step | batch | fp32 CPU min (ms) | bf16 CPU min (ms) | bf16 speed-up | GFLOP per step | "
+                  "fp32 GFLOP/s | fp32 of roofline | bf16 of roofline |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for k, v in t.items():
-            frac = v.get("ceiling_fraction")
-            lines.append(f"| {k} | {v.get('batch')} | {_ms(v.get('step_cpu_min_s'))} | {_ms(v.get('step_min_s'))} | "
+            b = v.get("bf16") or {}
+            lines.append(f"| {k} | {v.get('batch')} | {_ms(v.get('step_cpu_min_s'))} | {_ms(b.get('step_cpu_min_s'))} | "
+                         f"{_num(b.get('speedup'), '.2f')}{'x' if b.get('speedup') else ''} | "
                          f"{_num((v.get('flops') or 0) / 1e9, '.3f')} | {_num(v.get('gflops'))} | "
-                         f"{'-' if frac is None else f'{100 * frac:.0f}%'} |")
+                         f"{_pct(v.get('roofline_fraction'))} | {_pct(b.get('roofline_fraction'))} |")
         lines.append("")
     if rec.get("targets"):
         lines += ["| target | measured | goal | met |", "|---|---|---|---|"]

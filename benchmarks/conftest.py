@@ -3,6 +3,10 @@
 * Every benchmark runs with ``EQHAND_BENCH_THREADS`` torch threads (default 1; ``0`` keeps torch's
   default), on both sides of every comparison. One thread by default: on the shared 2-core machine
   OpenMP's spin-waiting makes 2-thread timings meaningless when another process runs.
+* The ``roofline`` fixture measures the machine's compute peak and memory bandwidth once per
+  session, the first time a benchmark asks for it (:mod:`roofline`), into the record's ``ceiling``
+  and ``bandwidth`` sections; :meth:`bench_record.BenchRecord.roofline` then gives any kernel's
+  roofline fraction.
 * The ``bench_record`` fixture is the session's :class:`bench_record.BenchRecord`; at the end of the
   session it is written to ``$EQHAND_BENCH_OUT/bench.json`` and ``bench.md`` (default ``reports/``),
   atomically, together with every pytest-benchmark result of the session. Nothing is written when
@@ -51,6 +55,19 @@ def bench_threads():
 def bench_record() -> BenchRecord:
     """The session's benchmark record (docs/PERFORMANCE.md lists the sections and keys)."""
     return _record()
+
+
+@pytest.fixture(scope="session")
+def roofline(bench_record, bench_threads) -> BenchRecord:
+    """The record with its ``ceiling`` (compute peak) and ``bandwidth`` sections measured (once)."""
+    from roofline import bf16_peak, compute_peak, memory_bandwidth
+
+    if "ceiling" not in bench_record.sections:
+        peak = compute_peak(bench_threads)
+        peak["bf16"] = bf16_peak()
+        bench_record.sections["ceiling"] = peak
+        bench_record.sections["bandwidth"] = memory_bandwidth()
+    return bench_record
 
 
 def _pytest_benchmark_rows(session) -> list[dict]:

@@ -10,10 +10,14 @@ Measured: forward+backward at batch 8 in float32 (``loss = f(x).square().mean();
 eqhand in this process and emlp.nn.pytorch in a subprocess (``benchmarks/emlp_reference.py``: it
 cannot run after escnn has been imported), one after the other so that they never compete for
 the cores; and construction with a warm basis cache. Both sides get the same number of timed
-rounds and warm-up rounds (``EQHAND_BENCH_EMLP_STEPS``, default 10, and 2 warm-ups). Targets: each
-step at least 100x faster than emlp.nn.pytorch, comparing the best process-CPU time of each side
-(one thread each: the work done; on the shared machine the wall clock adds the wait for a core,
-so the wall-clock ratio is recorded beside it); construction under 5 s. ``make bench`` runs this
+rounds and warm-up rounds (``EQHAND_BENCH_EMLP_STEPS``, default 10, and 2 warm-ups). The speed-up
+over emlp.nn.pytorch is recorded (best process-CPU time of each side; one thread each: the work
+done; on the shared machine the wall clock adds the wait for a core, so the wall-clock ratio is
+recorded beside it). Targets: the decoders' step at 50 % of its roofline or better
+(:meth:`bench_record.BenchRecord.roofline`; the least bytes a step moves: every coefficient read
+once and its gradient written once, the input read and the output written: 8 bytes per parameter
+plus the activations at the ends), no step above its roofline, and construction under 5 s. (The
+former 100x target is retired: docs/PERFORMANCE.md.) ``make bench`` runs this
 file; the emlp side alone takes minutes (its build solves the constraints of the full reps: 50-75 s
 per model on an idle machine).
 Set ``EQHAND_BENCH_EMLP_STEPS`` to change the number of steps timed on each side (default 10), and
@@ -46,7 +50,8 @@ from eqhand.stages.projection import Projection3D
 
 HERE = Path(__file__).resolve().parent
 BATCH = 8
-MIN_SPEEDUP = 100.0
+ROOFLINE_GOAL = 0.50  # the decoders' step (issue 23)
+ROOFLINE_TARGETS = ("decoder2", "decoder3")
 STEPS = int(os.environ.get("EQHAND_BENCH_EMLP_STEPS", "10"))
 WARMUP = 2
 MAX_BUILD_S = 5.0
@@ -99,7 +104,8 @@ def _step(model: torch.nn.Module, x: torch.Tensor):
 
 
 @pytest.mark.parametrize("config", list(CONFIGS))
-def test_step_vs_emlp_nn_pytorch(config, emlp_reference, bench_record, capsys):
+def test_step_vs_emlp_nn_pytorch(config, emlp_reference, roofline, capsys):
+    bench_record = roofline
     make, shape = CONFIGS[config]
     torch.manual_seed(0)
     model = make()
@@ -115,30 +121,40 @@ def test_step_vs_emlp_nn_pytorch(config, emlp_reference, bench_record, capsys):
     speedup_wall = ref_wall / ours.min_s
     speedup_median = ref["step_s"] / ours.median_s
     flops = int(counter.get_total_flops())
-    bench_record.add("emlp_vs_reference", config, {
+    with torch.no_grad():
+        y = model(x)
+    min_bytes = 2 * 4 * sum(p.numel() for p in model.parameters()) + 4 * (x.numel() + y.numel())
+    roof = bench_record.roofline(flops, min_bytes, ours.cpu_min_s)
+    entry = bench_record.add("emlp_vs_reference", config, {
         "reps": list(ref["reps"]), "batch": BATCH,
         "eqhand_min_s": ours.min_s, "eqhand_median_s": ours.median_s, "eqhand_cpu_min_s": ours.cpu_min_s,
         "emlp_min_s": ref_wall, "emlp_median_s": ref["step_s"], "emlp_cpu_min_s": ref_cpu,
         "speedup": speedup, "speedup_wall": speedup_wall, "speedup_median": speedup_median,
         "rounds": STEPS, "warmup_rounds": WARMUP, "threads": torch.get_num_threads(),
         "emlp_threads": ref["torch_threads"], "emlp_build_s": ref["build_s"],
-        "eqhand_flops": flops, "eqhand_gflops": flops / ours.cpu_min_s / 1e9,
-        "target": MIN_SPEEDUP, "met": speedup >= MIN_SPEEDUP,
+        "eqhand_flops": flops, "eqhand_gflops": flops / ours.cpu_min_s / 1e9, **roof,
     })
-    met = bench_record.target(f"EMLP {config} vs emlp.nn.pytorch", speedup, MIN_SPEEDUP)
+    frac = entry["roofline_fraction"]
+    met = True
+    if config in ROOFLINE_TARGETS:
+        met = bench_record.target(f"EMLP {config} step: fraction of its roofline", frac or 0.0, ROOFLINE_GOAL, unit="")
+        entry.update(target=ROOFLINE_GOAL, met=met)
     message = (
         f"\n[{config}] forward+backward, batch 8, best of {STEPS} after {WARMUP} warm-ups on both sides: eqhand"
         f" {ours.cpu_min_s * 1e3:.2f} ms CPU ({ours.min_s * 1e3:.2f} ms wall) vs emlp.nn.pytorch {ref_cpu * 1e3:.0f} ms"
         f" CPU ({ref_wall * 1e3:.0f} ms wall): {speedup:.0f}x faster (wall {speedup_wall:.0f}x, medians"
-        f" {speedup_median:.0f}x; target >= {MIN_SPEEDUP:.0f}x; threads: eqhand {torch.get_num_threads()}, emlp"
-        f" {ref['torch_threads']}); eqhand {flops / 1e9:.3f} GFLOP per step, {flops / ours.cpu_min_s / 1e9:.1f} GFLOP/s\n"
+        f" {speedup_median:.0f}x; threads: eqhand {torch.get_num_threads()}, emlp"
+        f" {ref['torch_threads']}); eqhand {flops / 1e9:.3f} GFLOP and at least {min_bytes / 1e6:.1f} MB per step,"
+        f" {flops / ours.cpu_min_s / 1e9:.1f} GFLOP/s, {'-' if frac is None else f'{100 * frac:.0f}%'} of its roofline"
+        f" ({entry['bound']}-bound{'; target 50%' if config in ROOFLINE_TARGETS else ''})\n"
         f"[{config}] build: emlp.nn.pytorch {ref['build_s']:.1f} s (eqhand: see test_build_with_warm_cache)\n"
         f"[{config}] parameters: {count}; emlp.nn.pytorch stored {ref['stored_params'] / 1e6:.3f} M"
     )
     with capsys.disabled():
         print(message)
     assert ref["stored_params"] == count.dense_emlp, "dense-storage count disagrees with emlp.nn.pytorch"
-    assert met, f"{config}: {speedup:.1f}x faster than emlp.nn.pytorch, expected >= {MIN_SPEEDUP}x"
+    assert frac is None or frac <= 1.0, f"{config}: {100 * frac:.0f}% of the roofline: the measured peak is wrong"
+    assert met, f"{config}: {100 * (frac or 0):.0f}% of its roofline, expected >= {100 * ROOFLINE_GOAL:.0f}%"
 
 
 @pytest.mark.parametrize("config", list(CONFIGS))

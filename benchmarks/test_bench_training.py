@@ -1,17 +1,26 @@
-"""The machine's ceiling and each model's training step against it (``make bench``).
+"""Each model's training step, float32 against bfloat16 autocast, and its roofline fraction (``make bench``).
 
-* ``ceiling``: float32 matmul ``n x n @ n x n`` (n = 1024) GFLOP/s on the pinned threads.
-* ``training_steps``: one optimiser step of each model at the ``cpu`` preset (the ``small`` sizes,
-  64 x 64 images, batch 16, Adam, the paper's loss ``L_v + 10 L_l``): forward, loss, backward,
-  Adam. FLOPs are counted with ``torch.utils.flop_counter.FlopCounterMode`` over forward + loss +
-  backward (Adam's elementwise work is not counted), GFLOP/s = FLOPs / best step time, and the
-  fraction of the ceiling is printed. Per stage: forward and backward time of each stage run on
-  its own (the stage's input detached and requiring grad), the table of docs/PERFORMANCE.md.
-* ``emlp.decoder``: the small EMLP's decoder alone, forward + backward at batch 16.
+* ``training_steps``: one optimiser step of each model as the demo trains it (the ``cpu``
+  schedule: the ``small`` sizes with the schedule's model settings, 64 x 64 images, batch 16, Adam,
+  the paper's loss ``L_v + 10 L_l``): forward, loss, backward, Adam. Two sides, interleaved round
+  by round in this process (:func:`bench_record.side_by_side`): ``fp32``, and ``bf16`` (the forward
+  pass under ``torch.autocast("cpu", bfloat16)`` through :func:`eqhand.precision.autocast`, the
+  prediction cast to float32 before the loss, float32 weights and Adam state: what
+  ``eqhand train --precision bf16`` runs). FLOPs are counted with
+  ``torch.utils.flop_counter.FlopCounterMode`` over forward + loss + backward (Adam's elementwise
+  work is not counted: the count is a lower bound); the least bytes a step must move are each
+  parameter read by the forward pass, its gradient written, Adam's read of parameter, gradient and
+  both moments and its write of parameter and moments (9 x 4 bytes per parameter), plus the images
+  and target meshes read once. Roofline fraction: :meth:`bench_record.BenchRecord.roofline`.
+  No float32 step may exceed the roofline (a step above the measured peak means the peak is wrong).
+* Per stage: forward and backward time of each stage run on its own (the stage's input detached
+  and requiring grad), the table of docs/PERFORMANCE.md; the encoder's forward + backward also as a
+  roofline fraction (target: the EMLP's C8 encoder at 50 % or better).
+* ``emlp.decoder``: the small EMLP's decoder alone, forward + backward at batch 16 (recorded; the
+  paper-size decoders' target is in test_bench_emlp.py).
 
-Both sides of every ratio are measured in this one run with the same rounds and threads. Rates use
-the best process-CPU time of a round (one thread: the work done; on the shared machine the wall
-clock adds the wait for a core); the wall-clock times are recorded beside them.
+Rates use the best process-CPU time of a round (one thread: the work done; on the shared machine
+the wall clock adds the wait for a core); the wall-clock times are recorded beside them.
 """
 
 from __future__ import annotations
@@ -23,10 +32,12 @@ import torch
 from bench_record import side_by_side
 from torch.utils.flop_counter import FlopCounterMode
 
+from eqhand.precision import autocast
+
 BATCH, SIZE = 16, 64
-MATMUL_N = 1024
 ROUNDS, WARMUP = 10, 2
-CEILING_GOAL = 0.30  # of the matmul ceiling, for the EMLP decoder and the MLP (issue 13)
+ROOFLINE_GOAL = 0.50  # the EMLP encoder's training forward + backward (issue 23)
+BYTES_PER_PARAMETER_STEP = 9 * 4  # forward read, gradient write, Adam: read p, g, m, v; write p, m, v
 
 
 def _rounds(fn, rounds: int = ROUNDS, warmup: int = WARMUP) -> list[float]:
@@ -47,36 +58,18 @@ def _flops(fn) -> tuple[int, dict[str, int]]:
     return int(counter.get_total_flops()), per_module
 
 
-def test_matmul_ceiling(bench_record):
-    g = torch.Generator().manual_seed(0)
-    a = torch.randn(MATMUL_N, MATMUL_N, generator=g)
-    b = torch.randn(MATMUL_N, MATMUL_N, generator=g)
-    rounds, warmup = 20, 3
-    t = side_by_side({"mm": lambda: torch.mm(a, b)}, rounds=rounds, warmup=warmup)["mm"]
-    flop = 2 * MATMUL_N**3
-    gflops = flop / t.cpu_min_s / 1e9
-    bench_record.sections["ceiling"] = {
-        "kind": "float32 matmul", "n": MATMUL_N, "gflops": gflops, "gflops_wall": flop / t.min_s / 1e9,
-        "median_gflops": flop / t.cpu_median_s / 1e9, "min_s": t.min_s, "cpu_min_s": t.cpu_min_s,
-        "median_s": t.median_s, "rounds": rounds, "warmup_rounds": warmup, "threads": torch.get_num_threads(),
-    }
-    print(f"\nceiling: float32 matmul {MATMUL_N}^3 on {torch.get_num_threads()} thread(s): {gflops:.1f} GFLOP/s "
-          f"(best CPU time; wall {flop / t.min_s / 1e9:.1f})")
-    assert gflops > 0
-
-
-def _matmul_gflops(rounds: int = 10) -> float:
-    """Best float32 matmul GFLOP/s right now (measured beside each step: the load changes)."""
-    a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
-    t = side_by_side({"mm": lambda: torch.mm(a, b)}, rounds=rounds, warmup=2)["mm"]
-    return 2 * MATMUL_N**3 / t.cpu_min_s / 1e9
-
-
 def _model(name: str):
+    """The model the demo's ``cpu`` schedule trains (its size preset and model settings)."""
+    from eqhand.presets import get_preset
     from eqhand.registry import build_model
 
+    cfg = get_preset("cpu", name)
     torch.manual_seed(0)
-    return build_model(name, "small", image_size=SIZE).train()
+    return build_model(name, cfg.model_preset, image_size=SIZE, **dict(cfg.model_overrides)).train()
+
+
+def _parameters(module: torch.nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)
 
 
 def _stages(name: str, model) -> list[tuple[str, torch.nn.Module]]:
@@ -116,7 +109,8 @@ def _stage_profile(name: str, model, x: torch.Tensor) -> dict[str, dict[str, flo
             if i >= WARMUP:
                 fwd.append(t1 - t0)
                 bwd.append(t2 - t1)
-        out[sname] = {"forward_s": min(fwd), "backward_s": min(bwd)}
+        out[sname] = {"forward_s": min(fwd), "backward_s": min(bwd),
+                      "io_bytes": 4 * (_plain(inp).numel() + _plain(nxt).numel()), "parameters": _parameters(stage)}
         inp = nxt
     return out
 
@@ -129,28 +123,39 @@ def mesh_loss():
     return MeshLoss(template_mesh().neighbours, lambda_v=1.0, lambda_l=10.0)
 
 
+def _under_roofline(entry: dict, label: str) -> None:
+    frac = entry.get("roofline_fraction")
+    assert frac is None or frac <= 1.0, (
+        f"{label}: {100 * frac:.0f}% of the roofline: a kernel above the measured peak means the peak is "
+        f"wrong (expected <= 100%); see benchmarks/roofline.py")
+
+
 @pytest.mark.parametrize("name", ["emlp", "mlp", "gnn"])
-def test_training_step(bench_record, mesh_loss, name):
+def test_training_step(roofline, mesh_loss, name):
+    rec = roofline
     model = _model(name)
     g = torch.Generator().manual_seed(0)
     x = torch.rand(BATCH, 3, SIZE, SIZE, generator=g)
     target = 50.0 * torch.randn(BATCH, 954, 3, generator=g)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
 
-    def forward_backward() -> None:
-        loss = mesh_loss(model(x), target, laplacian_weight=10.0)["total"]
+    def forward_backward(precision: str = "fp32") -> None:
+        with autocast(precision):
+            pred = model(x)
+        loss = mesh_loss(pred.float(), target, laplacian_weight=10.0)["total"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
 
-    def step() -> None:
-        forward_backward()
+    def step(precision: str) -> None:
+        forward_backward(precision)
         opt.step()
 
     flops, per_module = _flops(forward_backward)
     opt.zero_grad(set_to_none=True)
-    local = _matmul_gflops()
-    t = side_by_side({"step": step}, rounds=ROUNDS, warmup=WARMUP)["step"]
-    best, median = t.cpu_min_s, t.cpu_median_s
+    t = side_by_side({"fp32": lambda: step("fp32"), "bf16": lambda: step("bf16")}, rounds=ROUNDS, warmup=WARMUP)
+    best, median = t["fp32"].cpu_min_s, t["fp32"].cpu_median_s
+    params = _parameters(model)
+    min_bytes = BYTES_PER_PARAMETER_STEP * params + 4 * (x.numel() + target.numel())
     stages = _stage_profile(name, model, x)
     with torch.no_grad():
         pred = model(x)
@@ -159,19 +164,30 @@ def test_training_step(bench_record, mesh_loss, name):
     lfb = _rounds(lambda: mesh_loss(leaf, target, laplacian_weight=10.0)["total"].backward(), rounds=5, warmup=1)
     stages["loss"] = {"forward_s": min(lf), "backward_s": max(0.0, min(lfb) - min(lf))}
     stages["adam"] = {"forward_s": min(_rounds(opt.step, rounds=5, warmup=1)), "backward_s": 0.0}
-    for sname in list(stages):
-        stages[sname]["flops"] = _stage_flops(per_module, model, name, sname)
-    entry = bench_record.add("training_steps", name, {
-        "preset": "cpu", "batch": BATCH, "image_size": SIZE, "step_min_s": t.min_s, "step_median_s": t.median_s,
-        "step_cpu_min_s": best, "step_cpu_median_s": median,
-        "rounds": ROUNDS, "warmup_rounds": WARMUP, "threads": torch.get_num_threads(), "flops": flops,
-        "gflops": flops / best / 1e9, "stages": stages,
-        "parameters": sum(p.numel() for p in model.parameters()), "ceiling_local_gflops": local,
-        "ceiling_fraction_local": flops / best / 1e9 / local,
+    for sname, st in stages.items():
+        st["flops"] = _stage_flops(per_module, model, name, sname)
+        if "parameters" in st:
+            st.update(rec.roofline(st["flops"], 2 * 4 * st["parameters"] + st["io_bytes"],
+                                   st["forward_s"] + st["backward_s"]))
+    b16 = t["bf16"]
+    entry = rec.add("training_steps", name, {
+        "preset": "cpu", "batch": BATCH, "image_size": SIZE, "step_min_s": t["fp32"].min_s,
+        "step_median_s": t["fp32"].median_s, "step_cpu_min_s": best, "step_cpu_median_s": median,
+        "rounds": ROUNDS, "warmup_rounds": WARMUP, "threads": torch.get_num_threads(),
+        "gflops": flops / best / 1e9, "stages": stages, "parameters": params,
+        **rec.roofline(flops, min_bytes, best),
+        "bf16": {"step_cpu_min_s": b16.cpu_min_s, "step_cpu_median_s": b16.cpu_median_s, "step_min_s": b16.min_s,
+                 "step_median_s": b16.median_s, "speedup": best / b16.cpu_min_s,
+                 "gflops": flops / b16.cpu_min_s / 1e9, **rec.roofline(flops, min_bytes, b16.cpu_min_s, bf16=True)},
     })
-    _ceiling_note(bench_record, entry, f"{name} training step")
-    if name == "mlp":
-        _ceiling_target(bench_record, entry, "mlp training step")
+    _note(rec, entry, f"{name} training step")
+    _under_roofline(entry, f"{name} training step")
+    enc = stages["encoder"]
+    if name == "emlp":
+        met = rec.target("EMLP encoder training forward + backward: fraction of its roofline",
+                         enc["roofline_fraction"] or 0.0, ROOFLINE_GOAL, unit="")
+        assert met, (f"EMLP encoder forward + backward at {100 * (enc['roofline_fraction'] or 0):.0f}% of its "
+                     f"roofline, goal {100 * ROOFLINE_GOAL:.0f}%")
 
 
 def _stage_flops(per_module: dict[str, int], model, name: str, stage: str) -> int | None:
@@ -180,8 +196,9 @@ def _stage_flops(per_module: dict[str, int], model, name: str, stage: str) -> in
     return per_module.get(f"{type(model).__name__}.{path}")
 
 
-def test_emlp_decoder_step(bench_record):
+def test_emlp_decoder_step(roofline):
     """The small EMLP's decoder stage alone: forward + backward at batch 16 (its points in)."""
+    rec = roofline
     model = _model("emlp")
     dec = model.decoder
     g = torch.Generator().manual_seed(0)
@@ -192,29 +209,23 @@ def test_emlp_decoder_step(bench_record):
         dec(pts).square().mean().backward()
 
     flops, _ = _flops(fb)
-    local = _matmul_gflops()
     t = side_by_side({"step": fb}, rounds=30, warmup=3)["step"]
     best = t.cpu_min_s
-    entry = bench_record.add("training_steps", "emlp.decoder", {
+    min_bytes = 2 * 4 * _parameters(dec) + 4 * (pts.numel() + BATCH * 954 * 3)
+    entry = rec.add("training_steps", "emlp.decoder", {
         "preset": "cpu (small decoder alone)", "batch": BATCH, "image_size": None, "step_min_s": t.min_s,
-        "step_median_s": t.median_s, "step_cpu_min_s": best, "step_cpu_median_s": t.cpu_median_s, "rounds": 30, "warmup_rounds": 3,
-        "threads": torch.get_num_threads(), "flops": flops, "gflops": flops / best / 1e9,
-        "ceiling_local_gflops": local, "ceiling_fraction_local": flops / best / 1e9 / local,
+        "step_median_s": t.median_s, "step_cpu_min_s": best, "step_cpu_median_s": t.cpu_median_s, "rounds": 30,
+        "warmup_rounds": 3, "threads": torch.get_num_threads(), "gflops": flops / best / 1e9,
+        **rec.roofline(flops, min_bytes, best),
     })
-    _ceiling_note(bench_record, entry, "small EMLP decoder")
-    _ceiling_target(bench_record, entry, "small EMLP decoder step")
+    _note(rec, entry, "small EMLP decoder")
+    _under_roofline(entry, "small EMLP decoder")
 
 
-def _ceiling_note(rec, entry: dict, label: str) -> None:
-    ceiling = rec.sections.get("ceiling", {}).get("gflops")
-    entry["ceiling_fraction"] = entry["gflops"] / ceiling if ceiling else None
-    frac = "" if not ceiling else f", {100 * entry['gflops'] / ceiling:.0f}% of the {ceiling:.0f} GFLOP/s ceiling"
+def _note(rec, entry: dict, label: str) -> None:
+    frac = entry.get("roofline_fraction")
+    b = entry.get("bf16") or {}
+    bf = (f"; bf16 autocast {b['step_cpu_min_s'] * 1e3:.1f} ms ({b['speedup']:.2f}x)" if b else "")
     print(f"\n{label}: best {entry['step_cpu_min_s'] * 1e3:.1f} ms CPU ({entry['step_min_s'] * 1e3:.1f} ms wall), "
-          f"{entry['flops'] / 1e9:.3f} GFLOP, {entry['gflops']:.1f} GFLOP/s{frac}")
-
-
-def _ceiling_target(rec, entry: dict, label: str) -> None:
-    if entry.get("ceiling_fraction") is None:
-        pytest.skip("no ceiling measured in this session (run test_matmul_ceiling first)")
-    met = rec.target(f"{label}: fraction of the matmul ceiling", entry["ceiling_fraction"], CEILING_GOAL, unit="")
-    assert met, f"{label}: {100 * entry['ceiling_fraction']:.0f}% of the matmul ceiling, goal {100 * CEILING_GOAL:.0f}%"
+          f"{(entry['flops'] or 0) / 1e9:.3f} GFLOP, {entry['gflops']:.1f} GFLOP/s, "
+          f"{'-' if frac is None else f'{100 * frac:.0f}%'} of its roofline ({entry.get('bound')}-bound){bf}")

@@ -65,10 +65,18 @@ def chebyshev_laplacian(faces: torch.Tensor | np.ndarray, num_vertices: int, *, 
 
 
 def _matmul(lap: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """``lap (N, N) @ x (B, N, F) -> (B, N, F)`` (sparse or dense ``lap``)."""
+    """``lap (N, N) @ x (B, N, F) -> (B, N, F)`` (sparse or dense ``lap``).
+
+    A sparse product runs outside autocast, in ``lap``'s dtype: under bf16 autocast torch casts the
+    dense factor of ``torch.sparse.mm`` to bf16 but its backward then fails on the float32 sparse one.
+    """
     b, n, f = x.shape
     flat = x.transpose(0, 1).reshape(n, b * f)
-    out = torch.sparse.mm(lap, flat) if lap.is_sparse else lap @ flat
+    if lap.is_sparse:
+        with torch.autocast(x.device.type, enabled=False):
+            out = torch.sparse.mm(lap, flat.to(lap.dtype))
+    else:
+        out = lap @ flat
     return out.reshape(n, b, f).transpose(0, 1)
 
 
@@ -93,6 +101,8 @@ class ChebConv(nn.Module):
             raise ValueError(
                 f"expected node features (B, {laplacian.shape[0]}, {self.in_channels}), got {tuple(x.shape)}"
             )
+        if torch.is_autocast_enabled(x.device.type) and x.dtype != laplacian.dtype:
+            x = x.to(laplacian.dtype)  # the recurrence stays in L's dtype (see _matmul)
         lap = laplacian.to(x.dtype)
         terms = [x]  # T_0 x, T_1 x, ... by the three-term recurrence
         if self.K > 1:

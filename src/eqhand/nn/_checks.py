@@ -1,4 +1,9 @@
-"""Input validation shared by the EMLP layers and stages: say what was expected and how to fix it."""
+"""Input validation shared by the EMLP layers and stages: say what was expected and how to fix it.
+
+The identity checked: an input has the dtype and device of the module's parameters, or, inside a
+``torch.autocast`` region of the input's device type, the region's lower-precision dtype (autocast
+casts the parameters of each matmul to that dtype itself; the layers then compute in it).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +12,21 @@ import torch
 __all__ = ["check_features", "check_points"]
 
 
+def _autocast_dtype(x: torch.Tensor) -> torch.dtype | None:
+    """The dtype of the autocast region enabled for ``x``'s device type, else None."""
+    kind = x.device.type
+    try:
+        if torch.is_autocast_enabled(kind):
+            return torch.get_autocast_dtype(kind)
+    except (RuntimeError, TypeError):  # a device type autocast does not know
+        return None
+    return None
+
+
 def _check_dtype(x: torch.Tensor, ref: torch.Tensor, name: str) -> None:
     if not torch.is_floating_point(x):
         raise TypeError(f"{name} expected a floating-point tensor, got dtype {x.dtype}; convert with x.float()")
-    if x.dtype != ref.dtype:
+    if x.dtype != ref.dtype and x.dtype != _autocast_dtype(x):
         raise TypeError(
             f"{name} expected dtype {ref.dtype} (its parameters' dtype), got {x.dtype}; convert the input "
             f"with x.to({ref.dtype}) or the module with copy.deepcopy(module).to({x.dtype})"
