@@ -121,21 +121,37 @@ def f_score(pred: torch.Tensor, target: torch.Tensor, threshold_mm: float, align
     p, t = _check(pred, target, "f_score")
     if align:
         p = procrustes_align(p, t)
+    return _f_from_nearest(*_nearest(p, t), threshold_mm)
+
+
+def _nearest(p: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each predicted vertex's distance to the nearest true one ``(B, Np)``, and the reverse ``(B, Nt)``."""
     dist = torch.cdist(p, t)                          # (B, Np, Nt)
-    precision = (dist.min(dim=2).values < threshold_mm).to(torch.float64).mean(-1)
-    recall = (dist.min(dim=1).values < threshold_mm).to(torch.float64).mean(-1)
+    return dist.min(dim=2).values, dist.min(dim=1).values
+
+
+def _f_from_nearest(to_target: torch.Tensor, to_pred: torch.Tensor, threshold_mm: float) -> torch.Tensor:
+    precision = (to_target < threshold_mm).to(torch.float64).mean(-1)
+    recall = (to_pred < threshold_mm).to(torch.float64).mean(-1)
     denom = precision + recall
     return torch.where(denom > 0, 2 * precision * recall / denom.clamp_min(1e-300), torch.zeros_like(denom))
 
 
 def mesh_metrics(pred: torch.Tensor, target: torch.Tensor,
                  thresholds_mm: Iterable[float] = F_THRESHOLDS_MM) -> dict[str, torch.Tensor]:
-    """All metrics per sample: ``mpvpe``, ``pa_mpvpe`` and ``f@<d>mm`` for each threshold, each ``(B,)``."""
+    """All metrics per sample: ``mpvpe``, ``pa_mpvpe`` and ``f@<d>mm`` for each threshold, each ``(B,)``.
+
+    The nearest-vertex distances are computed once for every threshold (the same values as
+    :func:`f_score` per threshold, at half the validation's cost: the all-pairs distances dominate it).
+    """
     p, t = _check(pred, target, "mesh_metrics")
     aligned = procrustes_align(p, t)
     out = {"mpvpe": mpvpe(p, t), "pa_mpvpe": mpvpe(aligned, t)}
+    nearest = _nearest(aligned, t)
     for d in thresholds_mm:
-        out[f"f@{d:g}mm"] = f_score(aligned, t, d, align=False)
+        if not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
+            raise ValueError(f"mesh_metrics: thresholds must be positive numbers of millimetres, got {d!r}")
+        out[f"f@{d:g}mm"] = _f_from_nearest(*nearest, d)
     return out
 
 

@@ -16,17 +16,17 @@ after a step, ``loss.dtype == float32``; only the operations autocast lists run 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import torch
 
 from eqhand.errors import UsageError
+from eqhand.presets import PRECISIONS
 
-__all__ = ["PRECISIONS", "BF16_FLAGS", "cpu_bf16", "resolve_precision", "autocast", "describe"]
-
-#: The ``--precision`` choices.
-PRECISIONS = ("auto", "bf16", "fp32")
+__all__ = ["PRECISIONS", "BF16_FLAGS", "cpu_bf16", "resolve_precision", "precision_record", "resumed_precision",
+           "autocast", "describe"]
 #: ``/proc/cpuinfo`` flags that mean native bf16 arithmetic on an x86-64 CPU.
 BF16_FLAGS = ("avx512_bf16", "amx_bf16")
 
@@ -68,6 +68,22 @@ def resolve_precision(precision: str, device: torch.device | str = "cpu",
     return ("bf16" if native else "fp32"), why
 
 
+def precision_record(precision: str, device: torch.device | str = "cpu") -> dict[str, str]:
+    """``{"asked", "used", "reason"}``: what a run records in its checkpoint (``extra["precision"]``)."""
+    used, why = resolve_precision(precision, device)
+    return {"asked": precision, "used": used, "reason": why}
+
+
+def resumed_precision(saved: Mapping[str, Any] | None) -> dict[str, str]:
+    """The record a resumed run keeps: the checkpoint's, or float32 for a run from before the option."""
+    if saved is None:
+        return {"asked": "fp32", "used": "fp32", "reason": "a run from before the precision option (float32)"}
+    if saved.get("used") not in ("bf16", "fp32"):
+        raise UsageError(f"checkpoint precision record: expected used = bf16 or fp32, found {saved.get('used')!r}",
+                         fix="the checkpoint was not written by eqhand train; start the run again (--overwrite)")
+    return {k: str(v) for k, v in saved.items()}
+
+
 @contextlib.contextmanager
 def autocast(precision: str, device: torch.device | str = "cpu") -> Iterator[None]:
     """``torch.autocast(device, bfloat16)`` for ``"bf16"``, nothing for ``"fp32"``."""
@@ -80,8 +96,8 @@ def autocast(precision: str, device: torch.device | str = "cpu") -> Iterator[Non
         yield
 
 
-def describe(precision: str, resolved: str, reason: str) -> str:
-    """One line for a log: what ``precision`` became and why."""
-    if precision == "auto":
-        return f"precision auto -> {resolved} ({reason})"
-    return f"precision {resolved}"
+def describe(record: Mapping[str, Any]) -> str:
+    """One line for a log: what the asked precision became and why (a :func:`precision_record`)."""
+    if record["asked"] == "auto":
+        return f"precision auto -> {record['used']} ({record['reason']})"
+    return f"precision {record['used']}"

@@ -28,7 +28,10 @@ from typing import Any
 from eqhand.errors import UsageError
 from eqhand.sizes import replace_fields, unknown_name
 
-__all__ = ["TrainConfig", "SCHEDULES", "SCHEDULE_NAMES", "AUTHORS_CODE", "get_preset", "preset_names",
+#: ``TrainConfig.precision``'s values (``eqhand train --precision``; :mod:`eqhand.precision`).
+PRECISIONS = ("auto", "bf16", "fp32")
+
+__all__ = ["TrainConfig", "PRECISIONS", "SCHEDULES", "SCHEDULE_NAMES", "AUTHORS_CODE", "get_preset", "preset_names",
            "apply_overrides"]
 
 
@@ -54,6 +57,9 @@ class TrainConfig:
     - ``max_train_samples``: use only the first n training samples; ``None`` = all.
     - ``val_split``: the split evaluated after each ``val_every`` epochs to choose the best checkpoint.
     - ``weight_decay``, ``grad_clip`` (max global norm or ``None``).
+    - ``precision``: ``fp32``, ``bf16`` (the forward pass under bfloat16 autocast; weights, Adam, the
+      loss and evaluation in float32) or ``auto`` (bf16 where the CPU or GPU has it natively, else
+      fp32): :mod:`eqhand.precision`. The checkpoint records what it resolved to; resume keeps that.
     - ``preset``: the name of the schedule these settings came from (a name of :data:`SCHEDULES`,
       or a free label such as ``"custom"``).
     """
@@ -81,6 +87,7 @@ class TrainConfig:
     val_batch_size: int = 32
     weight_decay: float = 0.0
     grad_clip: float | None = None
+    precision: str = "fp32"
     preset: str = "custom"
 
     def to_dict(self) -> dict[str, Any]:
@@ -107,6 +114,9 @@ class TrainConfig:
             positive(n)
         for n in ("max_steps", "max_train_samples", "grad_clip"):
             positive(n, allow_none=True)
+        if self.precision not in PRECISIONS:
+            raise UsageError(f"TrainConfig.precision: expected one of {', '.join(PRECISIONS)}, found {self.precision!r}",
+                             fix="pass --precision auto, bf16 or fp32")
         if self.laplacian_from_epoch < 0 or self.num_workers < 0 or self.lambda_v < 0 or self.lambda_l < 0:
             raise UsageError("TrainConfig: laplacian_from_epoch, num_workers, lambda_v and lambda_l must be >= 0, got "
                              f"{self.laplacian_from_epoch}, {self.num_workers}, {self.lambda_v}, {self.lambda_l}")

@@ -19,6 +19,10 @@ Runs on CUDA when present; under ``torchrun`` it trains data-parallel (:mod:`eqh
 :mod:`eqhand.reproducible`; model, loss, Adam and schedule, resume: ``_set_up``), then per epoch
 ``_train_epoch`` (``_step`` per batch), ``_validate`` and ``_save`` (log, ``best.pt``,
 ``latest.pt``, plot, progress line); the state they share is one ``_Run``.
+
+``cfg.precision`` (:mod:`eqhand.precision`): bf16 autocast around each forward pass only; recorded
+in ``extra["precision"]``, kept on resume. ``TrainResult.timing`` (:mod:`eqhand.part_clock`): seconds
+of set_up, data, step, validate, save, plot; each log line has its ``step_s``, ``data_s``, ``val_s``.
 """
 
 from __future__ import annotations
@@ -36,26 +40,25 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
-from torch.utils.data import DataLoader, Dataset, Subset
+from torch.utils.data import DataLoader, Dataset
 
 from eqhand import checkpoint as ckpt_io
 from eqhand.run_log import LOG_NAME, PLOT_NAME, plot_curves, read_log, write_log
 from eqhand.errors import EqhandError, UsageError
 from eqhand.distributed import (DistContext, all_reduce_sum, barrier, init_from_env, local_batch_size,
                                 make_sampler, wrap_model)
-from eqhand.data.verification import check_dataset_root
 from eqhand.blueprint import Blueprint, resolve
 from eqhand.data.batches import collate
 from eqhand.data.resize import resize_images
-from eqhand.data.splits import open_split
 from eqhand.evaluate import evaluate_model
 from eqhand.hand.handedness import batch_to_right_hand
-from eqhand.hand.joints import JointRegressor, default_regressor
-from eqhand.hand.template import template
 from eqhand.losses import HandLoss
+from eqhand.part_clock import PartClock
+from eqhand.precision import autocast, describe, precision_record, resumed_precision
 from eqhand.presets import TrainConfig
 from eqhand.registry import MODELS
 from eqhand.reproducible import deterministic, seed_everything, seed_worker
+from eqhand.train_inputs import camera_stats, joint_regressor_and_rest, open_sets
 from eqhand.run_folder import claim_run_folder, note_config_changes, refuse_other_run, repair_best, unclaim_new_folder
 
 __all__ = [
@@ -67,11 +70,14 @@ __all__ = [
     "plot_curves",
     "LOG_NAME",
     "PLOT_NAME",
+    "TIME_KEYS",
 ]
 
 #: The curves are redrawn after an epoch when this many seconds passed since the last drawing, and
 #: always after the last epoch (drawing takes a fraction of a second; tiny runs would be dominated by it).
 PLOT_EVERY_S = 20.0
+#: The log line's keys that are measured seconds (they differ run to run; everything else is reproducible).
+TIME_KEYS = ("time_s", "step_s", "data_s", "val_s")
 
 class TrainingDiverged(EqhandError, FloatingPointError):
     """The training loss became NaN or infinite: the settings (learning rate, clipping) are the user's to change."""
@@ -89,6 +95,8 @@ class TrainResult:
     model: nn.Module
     config: TrainConfig
     global_step: int
+    precision: str = "fp32"
+    timing: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -107,56 +115,7 @@ def model_config_of(cfg: TrainConfig) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
-# the log and the plot
-
-def _camera_stats(dataset: Dataset, n: int = 64) -> dict[str, float]:
-    """Mean focal length (as a fraction of the image width) and hand-centroid depth, for predict's overlay."""
-    fx, depth = [], []
-    for i in range(min(n, len(dataset))):  # type: ignore[arg-type]
-        s = dataset[i]
-        if "K" in s and "vertices_cam" in s and "image" in s:
-            fx.append(float(torch.as_tensor(s["K"])[0, 0]) / float(torch.as_tensor(s["image"]).shape[-1]))
-            depth.append(float(torch.as_tensor(s["vertices_cam"])[:, 2].mean()))
-    if not fx:
-        return {}
-    return {"fx_over_width": float(np.mean(fx)), "centroid_depth_mm": float(np.mean(depth))}
-
-
-# ---------------------------------------------------------------------------------------------
 # the loop
-
-def _open_sets(cfg: TrainConfig, data: str | os.PathLike | None, train_set: Dataset | None,
-               val_set: Dataset | None, train_split: str = "train") -> tuple[Dataset, Dataset | None]:
-    if train_set is None:
-        if data is None:
-            raise UsageError("train: no training data given", expected="a data directory (data=..., --data) or a "
-                             "train_set", fix="generate one with eqhand data synth")
-        check_dataset_root(data, command="train")
-        train_set = open_split(data, train_split, size=cfg.image_size)
-        if val_set is None and cfg.val_split:
-            try:
-                val_set = open_split(data, cfg.val_split, size=cfg.image_size)
-            except FileNotFoundError:
-                val_set = None
-    if cfg.max_train_samples is not None and cfg.max_train_samples < len(train_set):  # type: ignore[arg-type]
-        train_set = Subset(train_set, range(cfg.max_train_samples))
-    if len(train_set) == 0:  # type: ignore[arg-type]
-        raise UsageError("train: the training set is empty", fix="generate samples (eqhand data synth --n-train N) "
-                         "or raise --max-train-samples")
-    return train_set, val_set
-
-
-def _joint_regressor_and_rest(n_vertices: int) -> tuple[JointRegressor | None, np.ndarray]:
-    """The joint regressor and the rest mesh (mm, wrist at the origin) of the ``n_vertices`` template.
-
-    For a mesh without a template of that size (test meshes) there is neither: joints-only data
-    cannot be trained then (:class:`eqhand.losses.HandLoss` has an all-zero regressor).
-    """
-    try:
-        return default_regressor(n_vertices), template(n_vertices).rest_vertices()
-    except ValueError:
-        return None, np.zeros((n_vertices, 3))
-
 
 def _is_better(value: float, best: Mapping[str, Any]) -> bool:
     return "value" not in best or value < best["value"]
@@ -179,6 +138,8 @@ class _Run:
     val_set: Dataset | None
     extra: dict[str, Any]
     progress: bool
+    precision: str = "fp32"
+    clock: PartClock = dataclasses.field(default_factory=PartClock)
     start_epoch: int = 0
     global_step: int = 0
     history: list[dict[str, Any]] = dataclasses.field(default_factory=list)
@@ -232,9 +193,12 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
     bp = resolve(blueprint)
     train_set, val_set, created = _prepare_folder(cfg, out, ctx, data=data, train_set=train_set, val_set=val_set,
                                                   train_split=train_split, resume=resume, overwrite=overwrite)
+    clock = PartClock()
     with deterministic(cfg.deterministic):
-        run = _set_up(cfg, out, ctx, bp, train_set, val_set, created=created, resume=resume, progress=progress,
-                      init_checkpoint=init_checkpoint)
+        with clock.part("set_up"):
+            run = _set_up(cfg, out, ctx, bp, train_set, val_set, created=created, resume=resume, progress=progress,
+                          init_checkpoint=init_checkpoint)
+        run.clock = clock
         ddp_model = wrap_model(run.model, ctx)
         sampler = make_sampler(train_set, ctx, seed=cfg.seed)
         last_epoch = cfg.epochs if stop_after_epochs is None else min(cfg.epochs, stop_after_epochs)
@@ -248,7 +212,8 @@ def train(cfg: TrainConfig, *, out_dir: str | os.PathLike, data: str | os.PathLi
                 _save(run, record, final)
             barrier(ctx)
     return TrainResult(out_dir=out, history=run.history, best=run.best, latest_path=run.latest,
-                       best_path=run.best_path, model=run.model, config=cfg, global_step=run.global_step)
+                       best_path=run.best_path, model=run.model, config=cfg, global_step=run.global_step,
+                       precision=run.precision, timing=clock.as_dict())
 
 
 def _steps_done(run: _Run) -> bool:
@@ -262,7 +227,7 @@ def _prepare_folder(cfg: TrainConfig, out: Path, ctx: DistContext, *, data: str 
     nothing), claim the folder (:mod:`eqhand.run_folder`); returns the sets and whether OUT is new."""
     if ctx.is_main:
         refuse_other_run(out, resume=resume, overwrite=overwrite)
-    train_set, val_set = _open_sets(cfg, data, train_set, val_set, train_split)
+    train_set, val_set = open_sets(cfg, data, train_set, val_set, train_split)
     created = not out.exists()
     if ctx.is_main:
         claim_run_folder(out, resume=resume, overwrite=overwrite)
@@ -292,17 +257,18 @@ def _set_up(cfg: TrainConfig, out: Path, ctx: DistContext, bp: Blueprint, train_
     seed_everything(cfg.seed)
     model = _build_model(cfg, mcfg, bp, out, ctx, created).to(ctx.device)
     neighbours, topology_hash = bp.mesh.neighbours, bp.mesh.topology_hash
-    regressor, rest = _joint_regressor_and_rest(len(neighbours))
+    regressor, rest = joint_regressor_and_rest(len(neighbours))
     loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
                        rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l, unit_mm=cfg.loss_unit_mm).to(ctx.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
-    extra = {"camera": _camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
+    extra = {"camera": camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
     if regressor is not None and regressor.topology_hash == topology_hash:
         extra["joint_regressor"] = regressor.to_dict()
+    extra["precision"] = precision_record(cfg.precision, ctx.device)
     run = _Run(cfg=cfg, ctx=ctx, out=out, mesh_hash=topology_hash, model_config=mcfg, model=model, loss_fn=loss_fn,
                optimizer=optimizer, scheduler=scheduler, train_set=train_set, val_set=val_set, extra=extra,
-               progress=progress)
+               progress=progress, precision=extra["precision"]["used"])
     resuming = resume and run.latest.exists()
     if init_checkpoint is not None and not resuming:
         init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
@@ -312,6 +278,8 @@ def _set_up(cfg: TrainConfig, out: Path, ctx: DistContext, bp: Blueprint, train_
         _resume(run)
     elif resume and ctx.is_main and progress:
         print(f"eqhand train: no checkpoint in {out}, starting from epoch 0", file=sys.stderr)
+    if ctx.is_main and progress:
+        print(f"eqhand train: {describe(run.extra['precision'])}", file=sys.stderr)
     return run
 
 
@@ -323,6 +291,11 @@ def _resume(run: _Run) -> None:
                                       topology_hash=run.mesh_hash)
     run.global_step, run.best = int(ck["global_step"]), dict(ck["best"])
     run.history = [r for r in read_log(run.out) if r["epoch"] <= run.start_epoch]
+    saved = resumed_precision(ck.get("extra", {}).get("precision"))
+    if saved["used"] != run.precision and run.ctx.is_main:
+        print(f"eqhand train: resuming in {saved['used']}, as the run was trained (asked: {run.cfg.precision})",
+              file=sys.stderr)
+    run.precision, run.extra["precision"] = saved["used"], saved
     if run.ctx.is_main:
         note_config_changes(ck["train_config"], run.cfg.to_dict())
         repair_best(ck, run.latest, run.best_path)
@@ -341,11 +314,18 @@ def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> d
     lr = run.optimizer.param_groups[0]["lr"]
     ddp_model.train()
     sums = torch.zeros(4, dtype=torch.float64, device=ctx.device)  # n, total, vertex, laplacian
-    t0 = time.perf_counter()
+    t0, clock = time.perf_counter(), run.clock
+    step0, data0 = clock.wall("step"), clock.wall("data")
     steps = 0
     bar = _progress(loader, f"{cfg.model} {epoch + 1}/{cfg.epochs}", run.progress and ctx.is_main)
-    for batch in bar:
-        sums += _step(run, ddp_model, batch, w_l, epoch, lr)
+    batches = iter(bar)
+    while True:
+        with clock.part("data"):
+            batch = next(batches, None)
+        if batch is None:
+            break
+        with clock.part("step"):
+            sums += _step(run, ddp_model, batch, w_l, epoch, lr)
         steps += 1
         run.global_step += 1
         if hasattr(bar, "set_postfix"):
@@ -358,7 +338,8 @@ def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> d
     return {"epoch": epoch + 1, "lr": lr, "laplacian_weight": w_l,
             "loss": float(tot[1] / tot[0]), "vertex": float(tot[2] / tot[0]), "laplacian": float(tot[3] / tot[0]),
             "steps": steps, "global_step": run.global_step, "samples": int(tot[0]),
-            "time_s": round(time.perf_counter() - t0, 3)}
+            "time_s": round(time.perf_counter() - t0, 3), "step_s": round(clock.wall("step") - step0, 3),
+            "data_s": round(clock.wall("data") - data0, 3)}
 
 
 def _step(run: _Run, ddp_model: nn.Module, batch: Mapping[str, Any], w_l: float, epoch: int,
@@ -368,8 +349,9 @@ def _step(run: _Run, ddp_model: nn.Module, batch: Mapping[str, Any], w_l: float,
     batch = batch_to_right_hand(batch)  # left hands as mirrored right hands (same tensors if none)
     images = resize_images(batch["image"].to(dev, non_blocking=True), cfg.image_size)
     target = batch["vertices"].to(dev, non_blocking=True)
-    pred = ddp_model(images)
-    losses = run.loss_fn(pred, target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
+    with autocast(run.precision, dev):
+        pred = ddp_model(images)
+    losses = run.loss_fn(pred.float(), target, joints=batch.get("joints3d"), has_mesh=batch.get("has_mesh"),
                          laplacian_weight=w_l)
     if not torch.isfinite(losses["total"]):
         raise TrainingDiverged(
@@ -389,8 +371,11 @@ def _validate(run: _Run, record: dict[str, Any], final: bool) -> None:
     """Add ``record["val"]`` (the validation metrics) every ``val_every`` epochs and after the last."""
     cfg = run.cfg
     if run.val_set is not None and (record["epoch"] % cfg.val_every == 0 or final):
-        record["val"] = evaluate_model(run.model, run.val_set, image_size=cfg.image_size,
-                                       batch_size=cfg.val_batch_size)
+        before = run.clock.wall("validate")
+        with run.clock.part("validate"):
+            record["val"] = evaluate_model(run.model, run.val_set, image_size=cfg.image_size,
+                                           batch_size=cfg.val_batch_size)
+        record["val_s"] = round(run.clock.wall("validate") - before, 3)
 
 
 def _save(run: _Run, record: dict[str, Any], final: bool) -> None:
@@ -404,6 +389,21 @@ def _save(run: _Run, record: dict[str, Any], final: bool) -> None:
     if improved:
         run.best = {"epoch": record["epoch"], "metric": f"val_{vkey}" if "val" in record else "train_loss",
                     "value": score}
+    with run.clock.part("save"):
+        _write_run(run, record, improved)
+    if final or time.perf_counter() - run.last_plot >= PLOT_EVERY_S:
+        with run.clock.part("plot"):
+            plot_curves(run.history, run.out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
+        run.last_plot = time.perf_counter()
+    if run.progress:
+        v = f", val {vkey.upper()} {record['val'][vkey]:.2f} mm" if "val" in record else ""
+        print(f"[{cfg.model}] epoch {record['epoch']}/{cfg.epochs}: loss {record['loss']:.4g} "
+              f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {record['lr']:.2g}{v}", flush=True)
+
+
+def _write_run(run: _Run, record: dict[str, Any], improved: bool) -> None:
+    """The log, then ``best.pt`` (when improved), then ``latest.pt``."""
+    cfg = run.cfg
     # the log first: after a crash between the two, resume drops log lines past the checkpoint
     write_log(run.out, run.history)
     payload = ckpt_io.make_checkpoint(model=run.model, model_config=run.model_config, topology_hash=run.mesh_hash,
@@ -415,13 +415,6 @@ def _save(run: _Run, record: dict[str, Any], final: bool) -> None:
     if improved:
         ckpt_io.atomic_torch_save(payload, run.best_path)
     ckpt_io.atomic_torch_save(payload, run.latest)
-    if final or time.perf_counter() - run.last_plot >= PLOT_EVERY_S:
-        plot_curves(run.history, run.out / PLOT_NAME, title=f"{cfg.model} ({cfg.preset} preset)")
-        run.last_plot = time.perf_counter()
-    if run.progress:
-        v = f", val {vkey.upper()} {record['val'][vkey]:.2f} mm" if "val" in record else ""
-        print(f"[{cfg.model}] epoch {record['epoch']}/{cfg.epochs}: loss {record['loss']:.4g} "
-              f"(Lv {record['vertex']:.4g}, Ll {record['laplacian']:.4g}), lr {record['lr']:.2g}{v}", flush=True)
 
 
 def _progress(loader: DataLoader, desc: str, enabled: bool) -> Any:

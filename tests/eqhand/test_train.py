@@ -15,7 +15,7 @@ from eqhand.data.dataset import make_synthetic
 from eqhand.evaluate import Rotated90, evaluate_model, rz_camera
 from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
 from eqhand.inference import model_from_checkpoint
-from eqhand.train import PLOT_NAME, read_log, train
+from eqhand.train import PLOT_NAME, TIME_KEYS, read_log, train
 from training_standins import BarData, blueprint
 
 #: The smoke test's claim: the last epoch's mean training loss is at most this fraction of the first's.
@@ -41,7 +41,7 @@ def run(cfg, out, hands, **kw):
 
 
 def strip(history):
-    return [{k: v for k, v in r.items() if k != "time_s"} for r in history]
+    return [{k: v for k, v in r.items() if k not in TIME_KEYS} for r in history]
 
 
 def end_to_end_check(model, x):

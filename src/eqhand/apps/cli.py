@@ -29,7 +29,7 @@ from eqhand.apps.terminal import ascii_fallback
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
 from eqhand.folder_lock import hold_folder
-from eqhand.presets import AUTHORS_CODE, TrainConfig, get_preset
+from eqhand.presets import AUTHORS_CODE, PRECISIONS, TrainConfig, get_preset
 from eqhand.registry import MODEL_NAMES, SCHEDULE_NAMES, SIZE_NAMES
 
 __all__ = ["main", "build_parser"]
@@ -48,7 +48,7 @@ def _parse_value(text: str) -> Any:
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     o: dict[str, Any] = {}
     for opt in ("epochs", "lr", "batch_size", "image_size", "seed", "laplacian_from_epoch", "max_steps",
-                "max_train_samples", "num_workers", "model_preset", "val_every"):
+                "max_train_samples", "num_workers", "model_preset", "val_every", "precision"):
         v = getattr(args, opt, None)
         if v is not None:
             o[opt] = v
@@ -98,6 +98,10 @@ def _add_schedule_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-train-samples", type=int, help="train on the first N training samples only")
     g.add_argument("--num-workers", type=int, help="DataLoader worker processes (seeded)")
     g.add_argument("--val-every", type=int, help="evaluate on the validation split every N epochs")
+    g.add_argument("--precision", choices=PRECISIONS,
+                   help="fp32 (default), bf16 (forward passes under bfloat16 autocast; weights, Adam, loss and "
+                        "evaluation in float32) or auto (bf16 where the CPU has avx512_bf16 or amx_bf16, else fp32); "
+                        "a resumed run keeps its precision")
     g.add_argument("--model-preset", choices=SIZE_NAMES, help="the model's size (default: the preset's)")
     g.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="any other TrainConfig field (JSON value), e.g. --set lr_gamma=0.7; repeatable")

@@ -126,6 +126,25 @@ def _changed_settings(saved: Mapping[str, Any], cfg: TrainConfig) -> list[str]:
     return [f"{k}: run {saved.get(k)!r}, now {v!r}" for k, v in now.items()
             if k not in _MAY_DIFFER and k in saved and saved[k] != v]
 
+#: Where compare keeps the last training call's time per part (:attr:`eqhand.train.TrainResult.timing`).
+TIMING_NAME = "timing.json"
+
+
+def _read_timing(run_dir: Path) -> dict[str, Any] | None:
+    path = run_dir / TIMING_NAME
+    try:
+        return json.loads(path.read_text()) if path.is_file() else None
+    except json.JSONDecodeError:
+        return None
+
+
+def _eval_seconds(cache: Path) -> float | None:
+    try:
+        return json.loads(cache.read_text()).get("seconds") if cache.is_file() else None
+    except json.JSONDecodeError:
+        return None
+
+
 def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits: Iterable[str], train_missing: bool,
                progress: bool, blueprint: Blueprint, eval_limit: int | None) -> dict[str, Any]:
     from eqhand.train import train
@@ -146,8 +165,10 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
         if not train_missing:
             raise FileNotFoundError(f"{run_dir} holds no finished {cfg.preset} run of {name}; run without --no-train "
                                     f"(or `eqhand train --model {name} --preset {cfg.preset} --out {run_dir}`)")
-        train(cfg, out_dir=run_dir, data=data, resume=True, blueprint=blueprint, progress=progress)
+        res = train(cfg, out_dir=run_dir, data=data, resume=True, blueprint=blueprint, progress=progress)
         trained_now = True
+        write_json({"precision": res.precision, "parts": res.timing, "wall_s": time.perf_counter() - t0},
+                   run_dir / TIMING_NAME)
     train_time = time.perf_counter() - t0
     ck = ckpt_io.load_checkpoint(latest)
     model, ck = inference.model_from_checkpoint(ck, blueprint=blueprint)
@@ -173,6 +194,7 @@ def _run_model(name: str, cfg: TrainConfig, *, data: Path, run_dir: Path, splits
         "global_step": ck["global_step"], "train_config": ck["train_config"], "model_config": ck["model_config"],
         "final_train": {k: last.get(k) for k in ("loss", "vertex", "laplacian")},
         "train_seconds_total": float(sum(r.get("time_s", 0.0) for r in history)),
+        "train_timing": _read_timing(run_dir), "eval_seconds": _eval_seconds(cache),
         "trained_now": trained_now, "wall_seconds_this_call": train_time,
         "parameters": count_parameters(model), "evaluation": evals, "summary": summarise(evals),
         "history": history,

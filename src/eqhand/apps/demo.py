@@ -36,6 +36,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from eqhand.apps.demo_timing import format_breakdown, lane_breakdown
 from eqhand.registry import MODEL_NAMES
 from eqhand.errors import UsageError
 
@@ -241,22 +242,25 @@ def split_lanes(models: Sequence[str], jobs: int) -> list[list[str]]:
 
 def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, threads: int, overrides: dict | None,
                  poll_s: float = 15.0) -> dict[str, float]:
-    """Train (and evaluate) each lane in its own process; returns each lane's wall time (s)."""
+    """Train (and evaluate) each lane in its own process; returns each lane's wall time (s).
+
+    A finished lane is noticed within a second (the progress line is printed every ``poll_s``).
+    """
     from eqhand.run_log import read_log
 
     procs = []
     for k, lane in enumerate(lanes):
         argv = [sys.executable, "-m", "eqhand.apps.demo", "--worker", "--threads", str(threads), "--data", str(data_dir),
                 "--runs", str(runs_dir), "--out", str(runs_dir / f".lane{k}-reports"), "--models", *lane]
-        if overrides and overrides.get("epochs"):
-            argv += ["--epochs", str(overrides["epochs"])]
+        for opt in ("epochs", "precision"):
+            argv += [f"--{opt}", str(overrides[opt])] if (overrides or {}).get(opt) else []
         env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
         procs.append((lane, subprocess.Popen(argv, env=env), time.perf_counter()))
         _log(f"2/4 lane {k + 1}/{len(lanes)}: {', '.join(lane)} ({threads} thread(s))")
     seconds: dict[str, float] = {}
-    said = ""
+    said, last_line = "", time.perf_counter()
     while len(seconds) < len(procs):
-        time.sleep(poll_s)
+        time.sleep(1.0)
         for lane, proc, start in procs:
             key = "+".join(lane)
             if key in seconds or proc.poll() is None:
@@ -269,6 +273,9 @@ def _train_lanes(lanes: list[list[str]], *, data_dir: Path, runs_dir: Path, thre
                 raise RuntimeError(f"the training lane {key} failed with status {proc.returncode} (its output is above); "
                                    f"run it alone with `python -m eqhand.apps.demo --jobs 1 --models {' '.join(lane)}`")
             _log(f"lane {key} done in {seconds[key]:.0f} s")
+        if time.perf_counter() - last_line < poll_s:
+            continue
+        last_line = time.perf_counter()
         progress = []
         for lane, proc, _ in procs:
             for name in lane:
@@ -286,6 +293,14 @@ def _epochs_of(overrides: dict | None) -> int:
     from eqhand.presets import get_preset
 
     return int((overrides or {}).get("epochs") or get_preset("cpu", "emlp").epochs)
+
+
+def _precision_line(precision: str) -> str:
+    """One line: the training precision, and what ``--precision auto`` would pick on this CPU and why."""
+    from eqhand.precision import resolve_precision
+
+    auto, why = resolve_precision("auto", "cpu")
+    return f"training precision {precision} (--precision); auto would be {auto} here: {why}"
 
 
 def _worker(models: Sequence[str], *, data_dir: Path, runs_dir: Path, out: Path, threads: int,
@@ -316,17 +331,22 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
 
     wanted = list(models) if models else list(MODEL_NAMES)
     jobs = default_jobs() if jobs is None else jobs
+    _log(_precision_line((overrides or {}).get("precision") or "fp32"))
     done: dict[str, Any] = {}
     result: dict[str, Any] = {}
+    lane_rows: list[dict[str, Any]] = []
     if jobs > 1 and len(wanted) > 1:
         lanes = split_lanes(wanted, jobs)
         threads = max(1, (os.cpu_count() or 1) // len(lanes))
         t1 = time.perf_counter()
-        timings.update({f"lane_{k}_s": v for k, v in _train_lanes(
-            lanes, data_dir=data_dir, runs_dir=runs_dir, threads=threads, overrides=overrides).items()})
+        lane_s = _train_lanes(lanes, data_dir=data_dir, runs_dir=runs_dir, threads=threads, overrides=overrides)
+        timings.update({f"lane_{k}_s": v for k, v in lane_s.items()})
         timings["training_wall_s"] = time.perf_counter() - t1
         result = compare("cpu", data=data_dir, out=out, runs_dir=runs_dir, models=wanted, overrides=overrides,
                          progress=progress)  # every run finished and evaluated: loads them, writes the tables
+        lane_rows = lane_breakdown(lanes, lane_s, result["runs"])
+        _log("lanes, wall seconds per part (outside steps: lane wall / sum of steps - 1):\n"
+             + format_breakdown(lane_rows))
         for name, r in result["runs"].items():
             timings[f"{name}_train_s"] = r["train_seconds_total"]
             cache = Path(r["run_dir"]) / "eval.json"
@@ -374,7 +394,7 @@ def run_demo(*, data_dir: Path = Path("data/synth"), runs_dir: Path = Path("runs
 
     html = render(results, out)
     timings["total_s"] = time.perf_counter() - t0
-    summary = {"timings": timings, "tables": result["tables"], "html": str(html) if html else None,
+    summary = {"timings": timings, "lanes": lane_rows, "tables": result["tables"], "html": str(html) if html else None,
                "paths": {k: str(v) for k, v in result["paths"].items()}}
     write_json(summary, out / "demo.json")
     print(Path(result["paths"]["markdown"]).read_text())
@@ -403,6 +423,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--models", nargs="+", choices=MODEL_NAMES,
                    help="models to train (default emlp, mlp, and gnn if the budget allows)")
     p.add_argument("--epochs", type=int, help="override the cpu preset's epochs")
+    p.add_argument("--precision", choices=("auto", "bf16", "fp32"), default="fp32",
+                   help="training precision (default fp32; auto = bf16 where the CPU has native bf16)")
     p.add_argument("--n-train", type=int, help="training samples to generate (default: the data command's)")
     p.add_argument("--n-val", type=int, help="validation samples to generate (default: the data command's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -412,7 +434,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--threads", type=int, default=1, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
-    overrides = {"epochs": a.epochs} if a.epochs else None
+    overrides = {k: v for k, v in (("epochs", a.epochs), ("precision", a.precision)) if v}
     if a.jobs is not None and a.jobs < 1:
         p.error(f"--jobs must be >= 1, got {a.jobs}")
     if a.worker:
