@@ -28,11 +28,14 @@ $(STAMP): requirements/stack.txt pyproject.toml packages/eqcheck/pyproject.toml
 setup: $(STAMP)
 
 # Two sessions: the suite (its plugin writes reports/results.json and reports/index.html at the
-# end), then the browser tests, which open the report just written in headless Chromium.
-verify: setup
-	bash scripts/ensure-chromium.sh
-	$(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser"
-	EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser --eqcheck-no-report tests/eqcheck/report
+# end), then the browser tests, which open the report just written in headless Chromium. The time
+# of each phase (set-up, chromium, unit tests, browser tests) is printed at the end (scripts/timed-phases.sh).
+verify:
+	@bash scripts/timed-phases.sh "set-up" $(MAKE) --no-print-directory setup -- \
+	  "chromium" bash scripts/ensure-chromium.sh -- \
+	  "unit tests" $(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser" -- \
+	  "browser tests" env EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser \
+	    --eqcheck-no-report tests/eqcheck/report
 
 test: setup
 	$(BIN)/python -m pytest tests

@@ -152,8 +152,10 @@ def test_training_step(roofline, mesh_loss, name):
 
     flops, per_module = _flops(forward_backward)
     opt.zero_grad(set_to_none=True)
-    t = side_by_side({"fp32": lambda: step("fp32"), "bf16": lambda: step("bf16")}, rounds=ROUNDS, warmup=WARMUP)
+    t = side_by_side({"fp32": lambda: step("fp32")}, rounds=ROUNDS, warmup=WARMUP)
     best, median = t["fp32"].cpu_min_s, t["fp32"].cpu_median_s
+    pair = side_by_side({"fp32": lambda: step("fp32"), "bf16": lambda: step("bf16")}, rounds=_bf16_rounds(),
+                        warmup=1)
     params = _parameters(model)
     min_bytes = BYTES_PER_PARAMETER_STEP * params + 4 * (x.numel() + target.numel())
     stages = _stage_profile(name, model, x)
@@ -169,7 +171,7 @@ def test_training_step(roofline, mesh_loss, name):
         if "parameters" in st:
             st.update(rec.roofline(st["flops"], 2 * 4 * st["parameters"] + st["io_bytes"],
                                    st["forward_s"] + st["backward_s"]))
-    b16 = t["bf16"]
+    b16, f32 = pair["bf16"], pair["fp32"]
     entry = rec.add("training_steps", name, {
         "preset": "cpu", "batch": BATCH, "image_size": SIZE, "step_min_s": t["fp32"].min_s,
         "step_median_s": t["fp32"].median_s, "step_cpu_min_s": best, "step_cpu_median_s": median,
@@ -177,7 +179,8 @@ def test_training_step(roofline, mesh_loss, name):
         "gflops": flops / best / 1e9, "stages": stages, "parameters": params,
         **rec.roofline(flops, min_bytes, best),
         "bf16": {"step_cpu_min_s": b16.cpu_min_s, "step_cpu_median_s": b16.cpu_median_s, "step_min_s": b16.min_s,
-                 "step_median_s": b16.median_s, "speedup": best / b16.cpu_min_s,
+                 "step_median_s": b16.median_s, "fp32_step_cpu_min_s": f32.cpu_min_s, "rounds": _bf16_rounds(),
+                 "native": _bf16_native(), "speedup": f32.cpu_min_s / b16.cpu_min_s,
                  "gflops": flops / b16.cpu_min_s / 1e9, **rec.roofline(flops, min_bytes, b16.cpu_min_s, bf16=True)},
     })
     _note(rec, entry, f"{name} training step")
@@ -188,6 +191,18 @@ def test_training_step(roofline, mesh_loss, name):
                          enc["roofline_fraction"] or 0.0, ROOFLINE_GOAL, unit="")
         assert met, (f"EMLP encoder forward + backward at {100 * (enc['roofline_fraction'] or 0):.0f}% of its "
                      f"roofline, goal {100 * ROOFLINE_GOAL:.0f}%")
+
+
+def _bf16_native() -> bool:
+    from eqhand.precision import cpu_bf16
+
+    return cpu_bf16()[0]
+
+
+def _bf16_rounds() -> int:
+    """Rounds of the interleaved fp32 / bf16 pair: ROUNDS, or 3 where bf16 is emulated (measured on an
+    AMD EPYC with AVX2: the EMLP's bf16 step takes about a minute, 33x its float32 step)."""
+    return ROUNDS if _bf16_native() else 3
 
 
 def _stage_flops(per_module: dict[str, int], model, name: str, stage: str) -> int | None:

@@ -13,7 +13,7 @@ from PIL import Image
 
 import eqhand.evaluate as evaluate_mod
 import eqhand.blueprint as blueprint_mod
-import eqhand.train as train_mod
+import eqhand.train_inputs as train_inputs_mod
 from eqhand.apps.cli import build_parser, main
 from eqhand.apps.compare import compare, count_parameters
 from eqhand.blueprint import Blueprint
@@ -41,7 +41,7 @@ def standins(monkeypatch, tmp_path):
 
     standin = Blueprint(build=build, mesh=mesh())
     monkeypatch.setattr(blueprint_mod, "default_blueprint", lambda: standin)  # train, eval, compare and predict
-    monkeypatch.setattr(train_mod, "open_split", open_split)
+    monkeypatch.setattr(train_inputs_mod, "open_split", open_split)
     monkeypatch.setattr(evaluate_mod, "open_split", open_split)
     data = tmp_path / "data"
     for s in ("train", "val"):
