@@ -94,8 +94,8 @@ class Lean(Blur):
 @settings(max_examples=6, derandomize=True, database=None)
 @example(k=0)
 @given(k=st.integers(0, 3))
-def test_quarter_turns(model, k):
-    assert_equivariant(model, torch.arange(25.0).reshape(1, 1, 5, 5), ROT, ROT, elements=[k])
+def test_quarter_turns(model, k):  # k=0, the identity alone, is degenerate: untested, allowed here
+    assert_equivariant(model, torch.arange(25.0).reshape(1, 1, 5, 5), ROT, ROT, elements=[k], allow_untested=True)
 
 
 @pytest.mark.parametrize("model", ["emlp", "mlp"])

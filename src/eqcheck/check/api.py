@@ -156,16 +156,20 @@ def assert_equivariant(
     dtype: Any = None,
     *,
     diagnose: bool = True,
+    allow_untested: bool = False,
     settings: CheckSettings | None = None,
     **options: Any,
 ) -> CheckResult:
     """:func:`check_equivariance` (same arguments) that raises ``AssertionError`` with
-    :func:`format_result`'s message unless the status is ``"passed"`` (``"untested"`` raises too:
-    an unmade check is not a pass). With ``diagnose`` (default) a failed check also runs the
-    float32-vs-float64 comparison, so the message says rounding or structural. Returns the result."""
+    :func:`format_result`'s message unless the status is ``"passed"``. ``"untested"`` raises too
+    (an unmade check is not a pass: the identity only, an invariant input, dropout, ...) unless the
+    caller opts in with ``allow_untested=True``, which returns the untested result instead (for a
+    test that means to record a check it knows cannot be made). With ``diagnose`` (default) a failed
+    check also runs the float32-vs-float64 comparison, so the message says rounding or structural.
+    Returns the result."""
     __tracebackhide__ = True
     result = check_equivariance(fn, inputs, in_action, out_action, elements, dtype, settings=settings, **options)
-    if result.status == "passed":
+    if result.status == "passed" or (allow_untested and result.status == "untested"):
         return result
     if diagnose and result.status == "failed" and result.precision is None:
         s = CheckSettings.build(settings, **options).replace(seed=result.seed)

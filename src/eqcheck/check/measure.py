@@ -31,7 +31,7 @@ from eqcheck.results.figures import Figures
 from eqcheck.check.tolerance import Tolerance, machine_epsilon
 from eqcheck.util.trees import named_parts, parts
 
-__all__ = ["measure_error", "all_zero", "round_trip", "ratio_of", "unravel"]
+__all__ = ["measure_error", "all_zero", "round_trip", "ratio_of", "unravel", "movement"]
 
 
 def unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
@@ -115,6 +115,26 @@ def all_zero(a: Any, b: Any) -> bool:
     """True when every entry of ``a`` and ``b`` (trees with at least one entry) is exactly zero."""
     leaves = [t for _, t in named_parts(a) + named_parts(b) if t.numel()]
     return bool(leaves) and all(not bool(t.detach().ne(0).any()) for t in leaves)
+
+
+def movement(x: Any, gx: Any) -> float:
+    """``||g.x - x|| / ||x||``: how far an element moved the input ``x`` (``gx = action(g, x)``), the
+    largest over the tensor leaves, each in float64 from the check's dtype (a leaf that is exactly
+    zero moves nowhere; leaves whose shapes differ moved "infinitely": never degenerate)."""
+    pa, pb = named_parts(x), named_parts(gx)
+    if [p for p, _ in pa] != [p for p, _ in pb]:
+        return math.inf
+    worst = 0.0
+    for (_, a), (_, b) in zip(pa, pb):
+        if a.shape != b.shape:
+            return math.inf
+        da, db = a.detach().to(torch.float64), b.detach().to(torch.float64)
+        den = float(torch.linalg.vector_norm(da))
+        if den > 0:
+            worst = max(worst, float(torch.linalg.vector_norm(db - da)) / den)
+        elif bool(db.ne(0).any()):
+            return math.inf
+    return worst
 
 
 def round_trip(action: Any, g: Any, z: Any, gz: Any) -> float:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from eqcheck.results.checks import CheckResult, ElementError
+from eqcheck.results.checks import CheckResult, ElementRecord
 
 __all__ = ["format_result", "hint"]
 
@@ -23,13 +23,28 @@ def _fmt(v: float | None) -> str:
     return f"{v:.3g}"
 
 
-def _element_line(e: ElementError) -> str:
+def _element_line(e: ElementRecord) -> str:
     if e.status == "error":
         return f"    {e.label:<24} ERROR  {e.reason}"
+    moved = "" if e.moved is None else (f"; DEGENERATE: moves x by {_fmt(e.moved)}, no evidence" if e.degenerate
+                                        else f"; moves x by {_fmt(e.moved)}")
     return (
         f"    {e.label:<24} {e.status:<6} rel_max {_fmt(e.rel_max)} ({_fmt(e.eps_units)} eps), "
-        f"rel_norm {_fmt(e.rel_norm)}, abs_max {_fmt(e.abs_max)}, {_fmt(e.ratio)}x allowed"
+        f"rel_norm {_fmt(e.rel_norm)}, abs_max {_fmt(e.abs_max)}, {_fmt(e.ratio)}x allowed{moved}"
     )
+
+
+def _coverage_lines(result: CheckResult) -> list[str]:
+    degenerate = sum(1 for e in result.elements if e.degenerate)
+    lines = [f"  evidence: {result.informative} informative element(s) of {len(result.elements)}"
+             + (f"; {degenerate} degenerate (leave the input unchanged: counted only if they fail)" if degenerate else "")]
+    c = result.coverage
+    if c:
+        gens = ", ".join(f"{g['label']} {'yes' if g['covered'] else 'NO'}" for g in c.get("generators") or [])
+        sub = (f"; the informative elements generate {c['generated']} of its {c.get('order')} elements"
+               if c.get("generated") is not None else "")
+        lines.append(f"  coverage: group {c['group']} checked ({c['elements']}); covered: {gens or 'n/a'}{sub}")
+    return lines
 
 
 def format_result(result: CheckResult, max_elements: int = 12) -> str:
@@ -43,6 +58,8 @@ def format_result(result: CheckResult, max_elements: int = 12) -> str:
     ]
     if result.reason:
         lines.append(f"  reason: {result.reason}")
+    if result.elements:
+        lines.extend(_coverage_lines(result))
     w = result.worst
     if w is not None and w.status != "error" and w.tolerance is not None:
         judged = "rel_max" if w.tolerance.metric == "max" else "rel_norm"

@@ -32,9 +32,10 @@ from eqcheck.errors import EqcheckError, InvalidArgument
 from eqcheck.results import recorder as collect
 from eqcheck.results.checks import CheckResult
 from eqcheck.util.runtime import module_device, module_dtype, safe_deepcopy
-from eqcheck.util.trees import cast, first_float_dtype, named_parts, unwrap
+from eqcheck.util.trees import cast, first_float_dtype, map_tensors, named_parts, unwrap
 
-__all__ = ["Plan", "prepare", "entry_settings", "resolve_dtype", "conclude", "record", "REFUSALS"]
+__all__ = ["Plan", "prepare", "entry_settings", "resolve_dtype", "conclude", "record", "guarded", "InputChanged",
+           "REFUSALS", "DEGENERATE_REASON", "IN_PLACE_REASON"]
 
 #: What each entry point says when its inputs have no entries.
 REFUSALS = {
@@ -47,6 +48,48 @@ REFUSALS = {
     "rendered": ("the rendered input has no entries (an empty batch or zero-size tensors): a check on "
                  "nothing measures nothing and cannot pass; render at least one sample"),
 }
+
+
+#: The words of a check whose every judged element left the input unchanged (issue 18).
+DEGENERATE_REASON = ("every checked element leaves the input unchanged ({which}): a broken model cannot be told "
+                     "from a correct one; pass non-trivial elements or a generic input (eqcheck.strategies)")
+
+#: The words of a model that wrote into its input.
+IN_PLACE_REASON = ("the model changed its input in place: eqcheck ran it on a copy, so your tensor is untouched, "
+                   "but f(x) and f(g.x) would each see a different x; make the forward pure (clone before "
+                   "writing, no in-place ops such as x.add_() or x[...] = on the input)")
+
+
+class InputChanged(EqcheckError):
+    """The callable under test wrote into its input (:func:`guarded` found the copy changed)."""
+
+
+def _same(a: torch.Tensor, b: torch.Tensor) -> bool:
+    """Exact equality of a copy with its source (bitwise by construction; NaN equals NaN)."""
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    diff = a != b
+    if a.is_floating_point() or a.is_complex():
+        diff &= ~(torch.isnan(a) & torch.isnan(b))
+    return not bool(diff.any())
+
+
+def guarded(call: Any) -> Any:
+    """``call`` run on a copy of its input, so the caller's tensors are never handed to the model;
+    raises :class:`InputChanged` when the model changed that copy in place."""
+
+    def run(inp: Any) -> Any:
+        mine = map_tensors(lambda t: t.clone(), inp)
+        out = call(mine)
+        try:
+            before, after = named_parts(inp), named_parts(mine)
+        except EqcheckError:
+            return out
+        if any(not _same(a, b) for (_, a), (_, b) in zip(before, after)):
+            raise InputChanged(IN_PLACE_REASON)
+        return out
+
+    return run
 
 
 @dataclasses.dataclass
@@ -167,9 +210,10 @@ def prepare(fn: Any, inputs: Any, settings: CheckSettings, *, in_action: Any = N
 
 def conclude(res: CheckResult, zeros: list[bool] | None = None) -> CheckResult:
     """``res.status`` from its elements: any ``error`` -> ``error`` (the reason names the first),
-    any ``failed`` -> ``failed``, every element exactly zero on both sides (``zeros``) ->
-    ``untested``, else ``passed``. Elements measured but not judged (status ``untested``) count
-    for nothing."""
+    any ``failed`` -> ``failed`` (a degenerate element that fails fails the check), every element
+    exactly zero on both sides (``zeros``) -> ``untested``, no informative element (every judged
+    one degenerate: it left the input unchanged; or none judged) -> ``untested`` with the reason,
+    else ``passed``. Elements measured but not judged (status ``untested``) count for nothing."""
     statuses = {e.status for e in res.elements}
     if "error" in statuses:
         errs = [e for e in res.elements if e.status == "error"]
@@ -182,9 +226,25 @@ def conclude(res: CheckResult, zeros: list[bool] | None = None) -> CheckResult:
         res.status, res.reason = "untested", (
             "f(x) and f(g.x) are exactly zero at every element: every linear action maps 0 to 0, so the "
             "comparison measured nothing; check on inputs that give a non-zero output")
+    elif not any(e.informative for e in res.elements):
+        res.status, res.reason = "untested", _no_evidence(res)
     else:
         res.status = "passed"
     return res
+
+
+def _no_evidence(res: CheckResult) -> str:
+    judged = [e for e in res.elements if e.status == "passed"]
+    if not judged:
+        return ("no element was judged (every element measured only): the figures are recorded, but nothing "
+                "was compared against a bound, so nothing is proven")
+    if res.group_elements:
+        identity = all(g.is_identity for g, e in zip(res.group_elements, res.elements) if e.status == "passed")
+    else:  # read back from JSON
+        identity = all(e.radians == 0.0 and (e.moved or 0.0) == 0.0 for e in judged)
+    which = "the identity only" if identity else "an invariant input"
+    moved = max((e.moved for e in judged if e.moved is not None), default=0.0)
+    return DEGENERATE_REASON.format(which=which) + f" [{len(judged)} element(s), moved at most {moved:.2g} of ||x||]"
 
 
 def record(result: Any, settings: CheckSettings) -> Any:

@@ -8,7 +8,16 @@ and the other elements are still measured. It never passes on nothing either:
 * empty inputs are refused (:class:`~eqcheck.errors.InvalidArgument`);
 * an output with no entries, train-mode dropout (unless reseeded), batch statistics on a batch
   that is not a group orbit, and outputs that are exactly zero on both sides at every element
-  give ``"untested"``, with the reason.
+  give ``"untested"``, with the reason;
+* an element that leaves the input unchanged (``||g.x - x|| / ||x||`` within the dtype's rounding
+  tolerance: the identity, an invariant input) is **degenerate**: it counts toward ``passed``
+  only by failing; a check with no other element is ``"untested"``;
+* with default elements, when the two actions' groups differ (SO(3) in, O(3) out) the check runs
+  on the larger group if both actions can act with its elements, and is ``"untested"`` with the
+  reason otherwise: it never narrows silently. ``result.coverage`` records the group checked and
+  which of its generators the informative elements cover;
+* the model runs on a copy of each input: one that writes into its input is ``"error"``, "the
+  model changed its input in place", and the caller's tensor is untouched.
 """
 
 from __future__ import annotations
@@ -19,11 +28,11 @@ from typing import Any
 import torch
 
 from eqcheck.check.declarations import as_action, exactness
-from eqcheck.check.elements import choose_elements
-from eqcheck.check.measure import all_zero, measure_error, round_trip
-from eqcheck.check.plan import Plan, conclude, prepare
+from eqcheck.check.elements import choose_elements, coverage, describe_elements
+from eqcheck.check.measure import all_zero, measure_error, movement, round_trip
+from eqcheck.check.plan import InputChanged, Plan, conclude, guarded, prepare
 from eqcheck.check.settings import CheckSettings
-from eqcheck.check.tolerance import tolerance_for
+from eqcheck.check.tolerance import degenerate_bound, tolerance_for
 from eqcheck.errors import EqcheckError
 from eqcheck.results.checks import CheckResult, ElementRecord
 from eqcheck.results.figures import verdict
@@ -113,6 +122,8 @@ def _element(plan: Plan, res: CheckResult, forward: Any, y: Any, g: Any) -> tupl
     try:
         a = out_action.mask(forward(xg))
         a_parts = named_parts(a)
+    except InputChanged as exc:
+        return failed(str(exc), tol)
     except Exception as exc:  # noqa: BLE001
         return failed(f"f(g.x) raised {exception_text(exc)}", tol)
     bad = nonfinite(a_parts)
@@ -122,20 +133,57 @@ def _element(plan: Plan, res: CheckResult, forward: Any, y: Any, g: Any) -> tupl
         figs = measure_error(a, b, res.dtype, tol)
     except EqcheckError as exc:
         return failed(str(exc), tol)
-    return ElementRecord.measured(g.label, g.radians, exact, figs, verdict(figs.ratio), tol), all_zero(a, b)
+    e = ElementRecord.measured(g.label, g.radians, exact, figs, verdict(figs.ratio), tol)
+    e.moved = movement(plan.x, xg)
+    e.degenerate = e.moved <= degenerate_bound(res.dtype)
+    return e, all_zero(a, b)
+
+
+def _checked_group(plan: Plan, elements: Any) -> tuple[Any, str]:
+    """The group the check runs on and, when there is none it may run on, the reason. Given
+    elements are the caller's choice (the input's group); default ones come from the larger of the
+    two actions' groups when both actions act with its elements, and otherwise from neither."""
+    gi = plan.in_action.group
+    go = getattr(plan.out_action, "group", gi)
+    if elements is not None or go is None or gi == go:
+        return gi, ""
+    larger = go if gi.embeds_into(go) else gi if go.embeds_into(gi) else None
+    if larger is None:
+        return gi, ""
+    if larger.embeds_into(gi) and larger.embeds_into(go):
+        return larger, ""
+    smaller, side = (gi, "in_action") if larger is go else (go, "out_action")
+    return None, (
+        f"in_action acts on {gi.name} but out_action on {go.name}: {side} cannot act with every element of "
+        f"{larger.name}, and checking only {smaller.name} would claim less than the declarations say "
+        f"(never narrowed silently); declare both actions on {larger.name}, or pass elements= of "
+        f"{smaller.name} to check {smaller.name} on purpose"
+    )
+
+
+def _coverage(res: CheckResult, group: Any, elements: Any, chosen: list[Any], n_samples: int) -> None:
+    informative = [g for g, e in zip(res.group_elements, res.elements) if e.informative]
+    gens, generated = coverage(group, informative)
+    res.coverage = {"group": group.name, "order": group.order if group.is_finite else None,
+                    "elements": describe_elements(group, elements, n_samples, chosen),
+                    "generators": gens, "generated": generated}
 
 
 def run_check(fn: Any, inputs: Any, in_action: Any, out_action: Any, elements: Any,
               settings: CheckSettings) -> CheckResult:
     """One check, as :func:`eqcheck.check_equivariance` describes (no precision, no recording)."""
     plan = prepare(fn, inputs, settings, in_action=in_action, out_action=out_action)
-    els = choose_elements(plan.in_action.group, elements, settings.n_samples, plan.seed)
     res = new_result(fn, plan)
+    group, refused = _checked_group(plan, elements)
+    if refused:
+        return _untested(res, refused)
+    els = choose_elements(group, elements, settings.n_samples, plan.seed)
+    res.group = group.name
     with module_mode(plan.run, settings.mode):
         reseed, why = _gate(plan, res)
         if why:
             return _untested(res, why)
-        call = caller(plan.run)
+        call = guarded(caller(plan.run))
 
         def forward(inp: Any) -> Any:
             with torch.no_grad(), seeded(reseed):
@@ -144,6 +192,9 @@ def run_check(fn: Any, inputs: Any, in_action: Any, out_action: Any, elements: A
         try:
             y = forward(plan.x)
             y_parts = named_parts(y)
+        except InputChanged as e:
+            res.status, res.reason = "error", str(e)
+            return res
         except Exception as e:  # noqa: BLE001 - any failure of fn is a result, not a crash
             res.status, res.reason = "error", f"f(x) raised {exception_text(e)}"
             return res
@@ -173,4 +224,5 @@ def run_check(fn: Any, inputs: Any, in_action: Any, out_action: Any, elements: A
             res.elements.append(e)
             res.group_elements.append(g)
             zeros.append(zero)
+    _coverage(res, group, elements, els, settings.n_samples)
     return conclude(res, zeros)

@@ -52,6 +52,7 @@ __all__ = [
     "EXACT",
     "APPROXIMATE",
     "INTERPOLATION_FACTOR",
+    "degenerate_bound",
     "machine_epsilon",
     "tolerance_for",
     "dtype_name",
@@ -82,6 +83,19 @@ APPROXIMATE: dict[str, tuple[float, float]] = {
 
 #: Approximate elements may err by this multiple of the actions' round-trip interpolation error.
 INTERPOLATION_FACTOR = 1.5
+
+
+def degenerate_bound(dtype: Any) -> float:
+    """The largest relative movement ``||g.x - x|| / ||x||`` of an input that counts as "unchanged":
+    the rounding tolerance of exact elements in ``dtype`` (:data:`EXACT`: 1e-4 in float32, 1e-10 in
+    float64). Below it even a broken model's response to ``g`` stays within what the check forgives
+    as rounding, so such an element (the identity, an element that leaves the input invariant) is
+    **degenerate**: no evidence of equivariance.
+
+    >>> degenerate_bound("float32"), degenerate_bound("float64")
+    (0.0001, 1e-10)
+    """
+    return EXACT[dtype_name(dtype)][1]
 
 
 def tolerance_for(

@@ -31,7 +31,7 @@ import torch
 
 from eqcheck.errors import EqcheckError, InvalidArgument
 
-__all__ = ["Group", "Element", "as_generator", "format_degrees"]
+__all__ = ["Group", "Element", "as_generator", "format_degrees", "balanced_parities", "off_quarter_turns", "on_cube"]
 
 
 def format_degrees(radians: float) -> str:
@@ -40,6 +40,30 @@ def format_degrees(radians: float) -> str:
     if abs(deg - round(deg)) < 1e-9:
         return f"{int(round(deg))}°"
     return f"{deg:.6g}°"
+
+
+def balanced_parities(n: int, generator: Any = None) -> list[int]:
+    """``n`` parities, ``n // 2`` of them ``-1`` (and one more with probability 1/2 when ``n`` is
+    odd), in a random order: each entry is still a fair coin, but a sample of two or more always
+    meets both cosets of a group with reflections or the inversion."""
+    gen = as_generator(generator)
+    signs = [-1] * (n // 2) + [1] * (n // 2)
+    if n % 2:
+        signs.append(-1 if int(torch.randint(0, 2, (1,), generator=gen)) else 1)
+    order = torch.randperm(n, generator=gen).tolist()
+    return [signs[i] for i in order]
+
+
+def off_quarter_turns(theta: float, atol: float = 1e-9) -> bool:
+    """True when the angle ``theta`` is not a multiple of 90 degrees (within ``atol`` radians)."""
+    k = theta / (math.pi / 2)
+    return abs(k - round(k)) * (math.pi / 2) > atol
+
+
+def on_cube(matrix: torch.Tensor, atol: float = 1e-9) -> bool:
+    """True when an orthogonal 3x3 ``matrix`` is one of the cube's 48 symmetries (entries 0 or +-1)."""
+    m = matrix.abs()
+    return bool(((m < atol) | ((m - 1).abs() < atol)).all())
 
 
 def as_generator(generator: Any) -> torch.Generator | None:
@@ -196,6 +220,41 @@ class Group(ABC):
     def special_elements(self) -> list[Element]:
         """Elements worth checking first: the identity and the rotations by multiples of 90 degrees."""
         return [self.identity()]
+
+    def generated(self, elements: list[Element], limit: int) -> set[Any] | None:
+        """The keys of the subgroup ``elements`` generate (finite groups), or None past ``limit``
+        elements: breadth first from the identity, multiplying by each element on the right."""
+        gens = [self._own(g, "generated").key for g in elements]
+        ident = self.identity().key
+        seen = {ident}
+        frontier = [ident]
+        while frontier:
+            nxt = []
+            for a in frontier:
+                for g in gens:
+                    b = self._compose_keys(a, g)
+                    if b not in seen:
+                        seen.add(b)
+                        nxt.append(b)
+                        if len(seen) > limit:
+                            return None
+            frontier = nxt
+        return seen
+
+    def generators(self) -> list[Element]:
+        """A generating set (finite groups): every element is a product of these. The default
+        elements of a check include them, and a check's coverage says which of them the checked
+        elements generate. Continuous groups return ``[]``: their coverage is :meth:`coverage_kinds`."""
+        if not self.is_finite:
+            return []
+        from eqcheck.groups.generators import greedy_generators
+
+        return greedy_generators(self)
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """The kinds of element a check of a continuous group must include to cover it, each
+        ``(words, predicate(element) -> bool)`` (e.g. O(3): a rotation, an improper element)."""
+        return [("an element other than the identity", lambda g: not g.is_identity)]
 
     # --- membership and embeddings ---------------------------------------------------------
     def __contains__(self, g: object) -> bool:

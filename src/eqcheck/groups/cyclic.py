@@ -100,6 +100,10 @@ class CyclicGroup(Group):
             )
         return k % self.N
 
+    def generators(self) -> list[Element]:
+        """``C_N[1]`` (the rotation by 360/N degrees) generates C_N."""
+        return [Element(self, 1)] if self.N > 1 else []
+
     def special_elements(self) -> list[Element]:
         """The identity and every element whose angle is a multiple of 90 degrees."""
         return [g for g in self.elements() if (4 * g.key) % self.N == 0]

@@ -31,7 +31,15 @@ from typing import Any
 import torch
 
 from eqcheck.errors import InvalidArgument, check_int, check_positive_int
-from eqcheck.groups.base import Element, Group, as_generator, format_degrees, one_parametrisation, rotation_matrix_2d
+from eqcheck.groups.base import (
+    Element,
+    Group,
+    as_generator,
+    balanced_parities,
+    format_degrees,
+    one_parametrisation,
+    rotation_matrix_2d,
+)
 
 __all__ = ["DihedralGroup", "D", "REFLECTION_2D", "planar_matrix", "planar_key_from_matrix"]
 
@@ -91,10 +99,13 @@ class DihedralGroup(Group):
         return [Element(self, (k, f)) for f in (0, 1) for k in range(self.N)]
 
     def sample(self, n: int, generator: Any = None) -> list[Element]:
-        """``n`` elements drawn uniformly (Haar), with replacement."""
+        """``n`` elements drawn uniformly (Haar), with replacement, half of them reflections
+        (:func:`~eqcheck.groups.base.balanced_parities`): a sample always meets both cosets."""
         n = self._check_n(n)
-        idx = torch.randint(0, 2 * self.N, (n,), generator=as_generator(generator))
-        return [Element(self, (int(i) % self.N, int(i) // self.N)) for i in idx]
+        gen = as_generator(generator)
+        idx = torch.randint(0, self.N, (n,), generator=gen)
+        flips = balanced_parities(n, gen)
+        return [Element(self, (int(i), 1 if f < 0 else 0)) for i, f in zip(idx, flips)]
 
     def element(self, *, index: Any = None, matrix: Any = None, degrees: Any = None, radians: Any = None,
                 flip: bool = False, **unknown: Any) -> Element:
@@ -121,6 +132,10 @@ class DihedralGroup(Group):
                 f"{self.name}: {math.degrees(theta):.6g} degrees is not a multiple of 360/{self.N} degrees; "
                 f"use O2() for arbitrary angles")
         return k % self.N
+
+    def generators(self) -> list[Element]:
+        """The rotation by 360/N degrees and a reflection generate D_N."""
+        return ([Element(self, (1, 0))] if self.N > 1 else []) + [Element(self, (0, 1))]
 
     def special_elements(self) -> list[Element]:
         """The rotations by multiples of 90 degrees, with and without the reflection."""

@@ -116,6 +116,17 @@ class EuclideanGroup(Group):
         """The element ``r`` of :attr:`rotations` in ``g = (r, t)`` (the homomorphism E(n) -> O(n))."""
         return Element(self.rotations, self._own(g, "rotation_part").key[0])
 
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """A pure translation, a motion that rotates, and the rotation group's own kinds (on the
+        rotation part: e.g. a reflection for E(n))."""
+        kinds = [("a pure translation", lambda g: self.rotation_part(g).is_identity
+                  and max(abs(v) for v in g.key[1]) > TRANSLATION_ATOL),
+                 ("a motion that rotates (its linear part is not the identity)",
+                  lambda g: not self.rotation_part(g).is_identity)]
+        for words, pred in self.rotations.coverage_kinds():
+            kinds.append((f"{words} (rotation part)", lambda g, pred=pred: pred(self.rotation_part(g))))
+        return kinds
+
     def special_elements(self) -> list[Element]:
         """The rotations' special elements (no translation), then ``box`` along each axis, then both."""
         out = [Element(self, (r.key, (0.0,) * self.n)) for r in self.rotations.special_elements()]

@@ -21,7 +21,16 @@ from typing import Any
 import torch
 
 from eqcheck.errors import check_finite_float
-from eqcheck.groups.base import Element, Group, as_generator, format_degrees, normalise_angle, one_parametrisation
+from eqcheck.groups.base import (
+    Element,
+    Group,
+    as_generator,
+    balanced_parities,
+    format_degrees,
+    normalise_angle,
+    off_quarter_turns,
+    one_parametrisation,
+)
 from eqcheck.groups.dihedral import DihedralGroup, planar_key_from_matrix, planar_label, planar_matrix
 
 __all__ = ["O2Group", "O2"]
@@ -51,12 +60,18 @@ class O2Group(Group):
         return a if a[1] else (normalise_angle(-a[0]), 0)
 
     def sample(self, n: int, generator: Any = None) -> list[Element]:
-        """``n`` Haar elements: uniform angles, reflection with probability 1/2."""
+        """``n`` Haar elements: uniform angles, half of them after the reflection
+        (:func:`~eqcheck.groups.base.balanced_parities`): a sample always meets both cosets."""
         n = self._check_n(n)
         gen = as_generator(generator)
         u = torch.rand(n, generator=gen, dtype=torch.float64)
-        f = torch.randint(0, 2, (n,), generator=gen)
-        return [Element(self, (normalise_angle(2 * math.pi * float(t)), int(b))) for t, b in zip(u, f)]
+        f = balanced_parities(n, gen)
+        return [Element(self, (normalise_angle(2 * math.pi * float(t)), 1 if b < 0 else 0)) for t, b in zip(u, f)]
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """A rotation off the quarter turns (they generate only C4) and a reflection."""
+        return [("a rotation off the quarter turns", lambda g: g.parity > 0 and off_quarter_turns(g.key[0])),
+                ("a reflection", lambda g: g.parity < 0)]
 
     def element(self, *, radians: Any = None, degrees: Any = None, matrix: Any = None, flip: bool = False,
                 **unknown: Any) -> Element:

@@ -26,7 +26,7 @@ from typing import Any
 import torch
 
 from eqcheck.errors import InvalidArgument
-from eqcheck.groups.base import Element, Group, as_generator
+from eqcheck.groups.base import Element, Group, as_generator, balanced_parities, on_cube
 from eqcheck.groups.dihedral import DihedralGroup
 from eqcheck.groups.o2 import O2Group
 from eqcheck.groups.so3 import SO3, Quaternion, SO3Group, matrix_to_quaternion
@@ -63,12 +63,22 @@ class O3Group(Group):
         return (SO3().inverse(Element(SO3(), a[0])).key, a[1])
 
     def sample(self, n: int, generator: Any = None) -> list[Element]:
-        """``n`` Haar elements: Haar rotations, each inverted with probability 1/2."""
+        """``n`` Haar elements: Haar rotations, half of them times the inversion
+        (:func:`~eqcheck.groups.base.balanced_parities`; one more at random when ``n`` is odd), so a
+        sample always meets both cosets: an error only under parity (a pseudo-vector declared a
+        vector) cannot hide from ``sample(2)``."""
         n = self._check_n(n)
         gen = as_generator(generator)
         rots = SO3().sample(n, generator=gen)
-        signs = torch.randint(0, 2, (n,), generator=gen)
-        return [Element(self, (r.key, -1 if int(b) else 1)) for r, b in zip(rots, signs)]
+        signs = balanced_parities(n, gen)
+        return [Element(self, (r.key, s)) for r, s in zip(rots, signs)]
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """A proper rotation, an improper element (the inversion's coset) and a rotation part
+        outside the cube's symmetries (the quarter turns generate only those 48)."""
+        return [("a rotation (parity +1) other than the identity", lambda g: g.parity > 0 and not g.is_identity),
+                ("an improper element (parity -1, the inversion's coset)", lambda g: g.parity < 0),
+                ("an element outside the cube's 48 symmetries", lambda g: not on_cube(g.matrix))]
 
     def element(self, *, matrix: Any = None, parity: int = 1, **rotation: Any) -> Element:
         """The element of a 3x3 orthogonal ``matrix=`` (det -1: a rotoreflection), or the rotation

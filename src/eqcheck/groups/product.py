@@ -106,6 +106,23 @@ class DirectProductGroup(Group):
         """The ``i``-th factor of ``g`` (the projection homomorphism onto ``factors[i]``)."""
         return Element(self.factors[i], self._own(g, "factor").key[i])
 
+    def generators(self) -> list[Element]:
+        """Each factor's generators, with the identity in the other factors."""
+        ident = self.identity().key
+        return [Element(self, ident[:i] + (g.key,) + ident[i + 1:])
+                for i, f in enumerate(self.factors) for g in f.generators()]
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """Each factor's kinds, read on that factor of an element (finite factors: a non-identity
+        element there)."""
+        kinds = []
+        for i, f in enumerate(self.factors):
+            own = f.coverage_kinds() if not f.is_finite else [("an element other than the identity",
+                                                                 lambda h: not h.is_identity)]
+            for words, pred in own:
+                kinds.append((f"{f.name}: {words}", lambda g, i=i, pred=pred: pred(self.factor(g, i))))
+        return kinds
+
     def special_elements(self) -> list[Element]:
         """Each factor's special elements with the identity elsewhere (the identity once)."""
         out, seen = [], set()

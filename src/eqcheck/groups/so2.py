@@ -28,6 +28,7 @@ from eqcheck.groups.base import (
     as_generator,
     format_degrees,
     normalise_angle,
+    off_quarter_turns,
     one_parametrisation,
     rotation_matrix_2d,
 )
@@ -81,6 +82,10 @@ class SO2Group(Group):
     def from_planar(self, g: Element) -> Element:
         """The canonical embedding ``C_N -> SO(2)``: the SO(2) element of the same angle."""
         return self.coerce(g)
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """A rotation off the quarter turns: the quarter turns generate only C4."""
+        return [("a rotation off the quarter turns", lambda g: off_quarter_turns(g.key))]
 
     def special_elements(self) -> list[Element]:
         """The identity and the rotations by 90, 180 and 270 degrees."""

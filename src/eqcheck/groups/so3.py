@@ -26,7 +26,7 @@ from typing import Any
 import torch
 
 from eqcheck.errors import InvalidArgument, check_finite_float
-from eqcheck.groups.base import Element, Group, as_generator, format_degrees, one_parametrisation
+from eqcheck.groups.base import Element, Group, as_generator, format_degrees, on_cube, one_parametrisation
 
 __all__ = ["SO3Group", "SO3", "quaternion_to_matrix", "matrix_to_quaternion", "canonical_quaternion"]
 
@@ -186,6 +186,10 @@ class SO3Group(Group):
     def from_planar(self, g: Element) -> Element:
         """The canonical embedding ``C_N -> SO(2) -> SO(3)``: ``theta -> Rz(theta)``."""
         return self.coerce(g)
+
+    def coverage_kinds(self) -> list[tuple[str, Any]]:
+        """A rotation outside the cube's 24: the quarter turns about the axes generate only those."""
+        return [("a rotation outside the cube's 24 rotations", lambda g: not on_cube(g.matrix))]
 
     def special_elements(self) -> list[Element]:
         """The identity and the rotations by 90, 180 and 270 degrees about x, y and z."""

@@ -52,7 +52,7 @@ class SymmetricGroup(Group):
         return Element(self, tuple(range(self.n)))
 
     def _compose_keys(self, a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, ...]:
-        return tuple(a[i] for i in b)
+        return tuple(map(a.__getitem__, b))
 
     def _inverse_key(self, a: tuple[int, ...]) -> tuple[int, ...]:
         inv = [0] * self.n
@@ -100,6 +100,14 @@ class SymmetricGroup(Group):
             raise InvalidArgument(
                 f"{self.name}.element(perm={value!r}) is not a permutation of 0..{self.n - 1}; give each index once")
         return Element(self, p)
+
+    def generators(self) -> list[Element]:
+        """The transposition (0 1) and the n-cycle (0 1 ... n-1) generate S_n."""
+        if self.n < 2:
+            return []
+        if self.n == 2:
+            return [self.element(cycles=[(0, 1)])]
+        return [self.element(cycles=[(0, 1)]), self.element(cycles=[tuple(range(self.n))])]
 
     def special_elements(self) -> list[Element]:
         """The identity, the transposition (0 1), the n-cycle and the reversal."""

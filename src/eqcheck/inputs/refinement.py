@@ -204,7 +204,11 @@ def check_refined(
     notes = []
     hs = [levels[i] for i in order]
     for j, e_fine in enumerate(finest.elements):
-        e, note = _judged([runs[i].elements[j] for i in order], hs, min_slope, finest.dtype)
+        per_level = [runs[i].elements[j] for i in order]
+        e, note = _judged(per_level, hs, min_slope, finest.dtype)
+        moved = [x.moved for x in per_level if x.moved is not None]
+        e.moved = max(moved) if moved else None  # evidence when g moved the input at some level
+        e.degenerate = bool(moved) and all(x.degenerate for x in per_level)
         if note:
             notes.append(note)
         res.elements.append(e)

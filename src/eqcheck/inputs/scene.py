@@ -36,10 +36,10 @@ from typing import Any
 import torch
 
 from eqcheck.actions.image import quarter_turns
-from eqcheck.check.measure import measure_error
-from eqcheck.check.plan import Plan, conclude, entry_settings, prepare, record
+from eqcheck.check.measure import all_zero, measure_error, movement
+from eqcheck.check.plan import InputChanged, Plan, conclude, entry_settings, guarded, prepare, record
 from eqcheck.check.settings import CheckSettings
-from eqcheck.check.tolerance import Tolerance, tolerance_for
+from eqcheck.check.tolerance import Tolerance, degenerate_bound, tolerance_for
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import Element, Group
 from eqcheck.inputs.summaries import angular_moment, expected_moment
@@ -172,25 +172,36 @@ def check_rendered(
     )
     act = summary.act if summary is not None else out_action
     view = summary if summary is not None else (lambda y: y)
-    call = caller(plan.run)
+    call = guarded(caller(plan.run))
 
     def outcome(x: Any) -> tuple[Any, str]:
-        """``(view(f(x)), "")``, or ``(None, why)`` when ``f`` raises or returns NaN / Inf."""
+        """``(view(f(x)), "")``, or ``(None, why)`` when ``f`` raises, returns NaN / Inf or writes
+        into its input (it runs on a copy)."""
         try:
             y = call(x)
+        except InputChanged as exc:
+            return None, str(exc)
         except Exception as exc:  # noqa: BLE001 - the module's failure is the check's result
             return None, f"the module raised {exception_text(exc)}"
         bad = nonfinite(named_parts(y))
         return (None, f"the output is not finite: {bad}") if bad else (view(y), "")
 
+    zeros = []
     with module_mode(plan.run, s.mode), torch.no_grad():
         y0, why0 = outcome(plan.x)
         for g in els:
             tol = _tolerance(g, plan, bound, measured_only, summary)
-            a, why = (None, why0) if why0 else outcome(plan.cast(render(g)))
-            res.elements.append(_element(g, a, None if why else act(g, y0), why, tol, plan.dname, measured_only))
+            xg = plan.cast(render(g))
+            a, why = (None, why0) if why0 else outcome(xg)
+            b = None if why else act(g, y0)
+            e = _element(g, a, b, why, tol, plan.dname, measured_only)
+            if not why:  # how far g moved the input: a rendered input unchanged by g is no evidence
+                e.moved = movement(plan.x, xg)
+                e.degenerate = e.moved <= degenerate_bound(plan.dname)
+                zeros.append(all_zero(a, b))
+            res.elements.append(e)
             res.group_elements.append(g)
-    conclude(res)
+    conclude(res, zeros)
     off = [g for g in els if not _on_grid(g)]
     if measured_only and off:
         res.reason = f"{len(off)} off-grid element(s) measured only, not judged ({measured_only})"

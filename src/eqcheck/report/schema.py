@@ -129,6 +129,11 @@ class _Validator:
         for key in ("test", "model", "stage", "group", "in_action", "out_action", "dtype", "reason"):
             self.str(check.get(key), f"{path}.{key}")
         self.tolerance(check.get("tolerance"), path + ".tolerance")
+        for key in ("informative", "degenerate"):
+            value = check.get(key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+                self.fail(f"{path}.{key}", "a count (an integer >= 0) or null", value)
+        self.coverage(check.get("coverage"), path + ".coverage")
         elements = check.get("elements")
         if elements is not None:
             for j, el in enumerate(self.list(elements, path + ".elements")):
@@ -145,12 +150,26 @@ class _Validator:
                 self.num(prec.get(key), f"{path}.precision.{key}")
             self.str(prec.get("verdict"), path + ".precision.verdict")
 
+    def coverage(self, cov: Any, path: str) -> None:
+        if cov is None:
+            return
+        self.dict(cov, path)
+        for key in ("group", "elements"):
+            self.str(cov.get(key), f"{path}.{key}")
+        for k, gen in enumerate(self.list(cov.get("generators") or [], path + ".generators")):
+            self.dict(gen, f"{path}.generators[{k}]")
+            self.str(gen.get("label"), f"{path}.generators[{k}].label")
+            self.bool(gen.get("covered"), f"{path}.generators[{k}].covered")
+        self.num(cov.get("generated"), path + ".generated")
+        self.num(cov.get("order"), path + ".order")
+
     def element(self, el: Any, path: str) -> None:
         self.dict(el, path)
         self.str(self.required(el, "label", path), path + ".label", optional=False)
-        for key in ("radians", "abs_max", "abs_mean", "rel_max", "rel_mean", "eps_units"):
+        for key in ("radians", "abs_max", "abs_mean", "rel_max", "rel_mean", "eps_units", "moved"):
             self.num(el.get(key), f"{path}.{key}")
         self.bool(el.get("exact"), path + ".exact")
+        self.bool(el.get("degenerate"), path + ".degenerate")
         self.bool(el.get("passed"), path + ".passed")
         idx = el.get("worst_index")
         if idx is not None:

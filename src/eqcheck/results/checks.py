@@ -72,7 +72,13 @@ class ElementRecord:
     - ``eps_units = rel_max / eps(dtype)``: the error in units of the dtype's machine epsilon;
     - ``ratio``: the judged error over the largest error the tolerance allows (> 1 fails);
     - ``worst_index``: the index of the worst entry in the output (prefixed with the part number
-      when the output is a tuple).
+      when the output is a tuple);
+    - ``moved = ||rho_in(g) x - x|| / ||x||`` (the largest over the input's tensors, in the check's
+      dtype): how far ``g`` moves the input; ``degenerate``: ``moved`` is at rounding level
+      (:func:`eqcheck.check.tolerance.degenerate_bound`: the identity, a repeated identity, any
+      element on an input it leaves invariant). A degenerate element can confirm only that ``f(x)``
+      is a fixed point, not equivariance: when it passes it is no evidence, and does not count
+      toward ``passed``; when it fails, the check fails.
 
     When the output is a tuple, dict, named tuple or dataclass (e.g. an image and a mesh; positions,
     energy and forces), each figure is the maximum of the figures of its fields, each field
@@ -97,6 +103,8 @@ class ElementRecord:
     reason: str = ""
     fields: dict[str, FieldRecord] | None = None
     worst_field: str | None = None
+    moved: float | None = None
+    degenerate: bool = False
 
     @classmethod
     def measured(cls, label: str, radians: float | None, exact: bool, figures: Figures, status: str,
@@ -109,6 +117,11 @@ class ElementRecord:
     @property
     def passed(self) -> bool:
         return self.status == "passed"
+
+    @property
+    def informative(self) -> bool:
+        """Measured, judged and not degenerate: evidence either way."""
+        return self.status in ("passed", "failed") and not self.degenerate
 
     @property
     def measure(self) -> float | None:
@@ -136,6 +149,8 @@ class ElementRecord:
             "reason": self.reason,
             "fields": fields_to_json(self.fields),
             "worst_field": self.worst_field,
+            "moved": _num(self.moved),
+            "degenerate": self.degenerate,
         }
 
     @classmethod
@@ -158,6 +173,8 @@ class ElementRecord:
             reason=d.get("reason", ""),
             fields=fields_from_json(d.get("fields")),
             worst_field=d.get("worst_field"),
+            moved=_unnum(d.get("moved")),
+            degenerate=bool(d.get("degenerate", False)),
         )
 
 
@@ -217,6 +234,16 @@ class CheckResult:
     elements are in :attr:`exact_elements` and :attr:`approximate_elements`, with separate
     summaries in the JSON form. ``expected``: the status the caller expects, when it says (e.g.
     ``"failed"`` for a negative control), so a report can tell an intended failure from a bug.
+
+    ``informative``: how many elements were evidence (judged and not degenerate; a check with none
+    is never ``passed``). ``coverage``: what the check covered of its group (None when not
+    recorded, e.g. read from an older file): ``{"group"`` (the group actually checked), ``"order"``
+    (its order, None for a continuous group),
+    ``"elements"`` (which elements, in words, with their count), ``"generators"`` (a list of
+    ``{"label", "covered"}``: a finite group's generators, covered when the informative elements
+    generate them; a continuous group's kinds of element, e.g. O(3)'s improper coset),
+    ``"generated"`` (the order of the subgroup the informative elements generate, finite groups;
+    else None)``}``.
     """
 
     name: str
@@ -234,6 +261,7 @@ class CheckResult:
     mode: str = "eval"
     seed: int | None = None
     expected: str | None = None
+    coverage: dict[str, Any] | None = None
     #: The group elements checked, in the order of ``elements`` (not part of the JSON form).
     group_elements: list[Any] = dataclasses.field(default_factory=list, repr=False, compare=False)
 
@@ -244,6 +272,11 @@ class CheckResult:
     @property
     def passed(self) -> bool:
         return self.status == "passed"
+
+    @property
+    def informative(self) -> int:
+        """How many elements were evidence (judged and not degenerate)."""
+        return sum(1 for e in self.elements if e.informative)
 
     @property
     def exact_elements(self) -> list[ElementRecord]:
@@ -286,6 +319,7 @@ class CheckResult:
         w = self._worst_of([e for e in self.elements if e.exact == exact])
         return {
             "count": sum(1 for e in self.elements if e.exact == exact),
+            "informative": sum(1 for e in self.elements if e.exact == exact and e.informative),
             "failed": sum(1 for e in self.elements if e.exact == exact and e.status != "passed"),
             "rel_max": _num(mx("rel_max")),
             "rel_norm": _num(mx("rel_norm")),
@@ -330,6 +364,9 @@ class CheckResult:
             "expected": self.expected,
             "status": self.status,
             "reason": self.reason,
+            "informative": self.informative,
+            "degenerate": sum(1 for e in self.elements if e.degenerate),
+            "coverage": self.coverage,
             "tolerance": None if w is None or w.tolerance is None else w.tolerance.to_json(),
             "elements": [e.to_json() for e in self.elements],
             "worst": None
@@ -375,4 +412,5 @@ class CheckResult:
             mode=d.get("mode", "eval"),
             seed=d.get("seed"),
             expected=d.get("expected"),
+            coverage=d.get("coverage"),
         )

@@ -113,9 +113,12 @@ def generic_elements(group: Group) -> SearchStrategy[Element]:
 
 
 def special_examples(group: Group) -> list[Element]:
-    """The special elements of ``group`` (identity first), for ``@example`` decorators."""
+    """The special elements of ``group`` other than the identity, for ``@example`` decorators: the
+    identity leaves every input unchanged, so a check at it alone is degenerate (no evidence;
+    ``assert_equivariant`` raises on its ``untested``)."""
     check_type(group, Group, "group")
-    return list(group.special_elements()) if hasattr(group, "special_elements") else [group.identity()]
+    specials = list(group.special_elements()) if hasattr(group, "special_elements") else []
+    return [g for g in specials if not g.is_identity]
 
 
 def with_special_examples(group: Group, name: str = "g", **fixed: Any):
@@ -139,13 +142,14 @@ def with_special_examples(group: Group, name: str = "g", **fixed: Any):
 
 
 def exact_elements(action: Action) -> SearchStrategy[Element]:
-    """Elements that ``action`` applies exactly (``action.is_exact(g)``), shrinking toward the
-    identity: ``sampled_from(action.exact_elements())`` (identity first), or :func:`elements`
-    of the group when every element acts exactly on a continuous group."""
+    """Elements other than the identity that ``action`` applies exactly (``action.is_exact(g)``):
+    ``sampled_from`` the non-identity ``action.exact_elements()`` (the identity is degenerate: a
+    check at it alone is no evidence), or :func:`elements` of the group when every element acts
+    exactly on a continuous group."""
     check_type(action, Action, "action")
     if not action.group.is_finite and action.always_exact:
         return elements(action.group)
-    exact = action.exact_elements()
+    exact = [g for g in action.exact_elements() if not g.is_identity]
     if not exact:
         raise InvalidArgument(f"{action.name} has no exact element to draw")
     return st.sampled_from(exact)

@@ -108,6 +108,18 @@ def test_a_raising_or_nan_module_is_an_error_with_the_reason_not_a_traceback():
     n = check_rendered(nan, lambda g: field.render(g, 16), PointsRotation(G), [1, 2], rtol=0.5, record=False)
     assert n.status == "error" and all("not finite" in e.reason and "3 NaN" in e.reason for e in n.elements)
     # negative control: the same call on a finite, rotating output is judged, not an error
-    ok = check_rendered(lambda x: torch.zeros(x.shape[0], 1, 3, dtype=x.dtype), lambda g: field.render(g, 16),
-                        PointsRotation(G), [1, 2], rtol=0.5, record=False)
+    ok = check_rendered(_centre_of_mass, lambda g: field.render(g, 16), PointsRotation(G), [1, 2], rtol=0.5,
+                        record=False)
     assert ok.status == "passed", ok
+    # an output that is exactly zero everywhere measured nothing: untested, as in check_equivariance
+    zero = check_rendered(lambda x: torch.zeros(x.shape[0], 1, 3, dtype=x.dtype), lambda g: field.render(g, 16),
+                          PointsRotation(G), [1, 2], rtol=0.5, record=False)
+    assert zero.status == "untested" and "exactly zero" in zero.reason, zero
+
+
+def _centre_of_mass(x):
+    """image -> the point at its centre of mass, (x, y, mass): rotates exactly with the image."""
+    S = x.shape[-1]
+    t = torch.arange(S, dtype=x.dtype) - (S - 1) / 2
+    w = x.sum(1)
+    return torch.stack([(w * t).sum((-2, -1)), (w * -t[:, None]).sum((-2, -1)), w.sum((-2, -1))], -1)[:, None]

@@ -63,7 +63,7 @@ def test_exact_elements():
         assert a.index % 2 == 0 and b.degrees in (0, 90, 180, 270)
 
     check()
-    assert find(S.exact_elements(ImageRotation(C(8))), lambda g: True, settings=FIND).is_identity
+    assert find(S.exact_elements(ImageRotation(C(8))), lambda g: True, settings=FIND).index == 2  # no identity: degenerate
     # every element of SO(3) acts exactly on points: the whole group is drawn
     g = find(S.exact_elements(PointsRotation(SO3())), lambda g: g.radians is None, settings=FIND)
     assert g in SO3()
@@ -139,7 +139,7 @@ def test_generic_elements_are_generic_in_every_example_even_derandomised(G):
     draw()
     assert len(seen) == 8 and all(_generic(G, g) for g in seen)
     assert not any(_generic(G, g) for g in S.special_examples(G))
-    assert S.special_examples(G)[0].is_identity
+    assert not any(g.is_identity for g in S.special_examples(G))  # the identity is degenerate: no evidence
     with pytest.raises(Exception, match="finite group"):
         S.generic_elements(C(8))
 
