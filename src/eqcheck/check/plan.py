@@ -68,6 +68,8 @@ def _same(a: torch.Tensor, b: torch.Tensor) -> bool:
     """Exact equality of a copy with its source (bitwise by construction; NaN equals NaN)."""
     if a.shape != b.shape or a.dtype != b.dtype:
         return False
+    if torch.equal(a, b):
+        return True
     diff = a != b
     if a.is_floating_point() or a.is_complex():
         diff &= ~(torch.isnan(a) & torch.isnan(b))
