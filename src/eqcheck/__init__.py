@@ -30,6 +30,7 @@ _EXPORTS: dict[str, str] = {
     "CheckSettings": "eqcheck.check.settings",
     "Labels": "eqcheck.check.settings",
     "trace_equivariance": "eqcheck.diagnose.blame",
+    "declare": "eqcheck.check.declarations",
     "lie_derivative": "eqcheck.diagnose.lie",
     "lie_derivative_layers": "eqcheck.diagnose.lie",
     "compare_precision": "eqcheck.check.precision",

@@ -15,7 +15,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "eqcheck"
 LAYERS = [
     ["util/trees"], ["util/runtime"], ["results/jsonnum", "results/tolerance", "results/figures"],
     ["results/layers"], ["results/checks"], ["check/tolerance"],
-    ["check/declarations", "check/elements", "check/measure"], ["check/settings"], ["check/plan"], ["check/run"],
+    ["check/declarations", "check/draw", "check/elements", "check/measure"], ["check/settings"], ["check/plan"], ["check/run"],
     ["check/message", "check/precision"], ["check/api"], ["diagnose/blame", "diagnose/lie"],
     ["inputs/scene"], ["inputs/refinement"],
 ]

@@ -24,12 +24,16 @@ __all__ = ["Pair"]
 
 
 class Pair(Action):
-    """The componentwise action of two (or more) actions of one group on a tuple."""
+    """The componentwise action of two (or more) actions of one group on a tuple (a representation's
+    text, ``"O(3): 1o"``, stands for its :class:`~eqcheck.actions.RepAction`)."""
 
     def __init__(self, a: Action, b: Action, *more: Action):
-        actions = (a, b, *more)
+        from eqcheck.actions.reps import text_action  # reps builds Pairs itself
+
+        actions = tuple(text_action(act, f"Pair argument {i}") for i, act in enumerate((a, b, *more)))
         for i, act in enumerate(actions):
             check_type(act, Action, f"Pair argument {i}")
+        a = actions[0]
         group = a.group
         for act in actions[1:]:
             if act.group != group:

@@ -54,7 +54,7 @@ from eqcheck.interop.emlp import emlp_group_of, is_emlp_rep
 from eqcheck.interop.escnn import from_escnn, is_escnn_representation
 from eqcheck.representations import Representation, parse_rep
 
-__all__ = ["RepAction", "e3nn_actions", "is_emlp_rep", "emlp_group_of"]
+__all__ = ["RepAction", "e3nn_actions", "is_emlp_rep", "emlp_group_of", "text_action"]
 
 _CACHE_SIZE = 1024
 
@@ -167,8 +167,8 @@ class RepAction(Action):
     always_exact = True
 
     def __init__(self, rep: Any, shape: Any = None, group: Group | None = None):
-        if isinstance(rep, str):  # "O(3): 4x0e + 2x1o", "C8: regular" (eqcheck.representations.parse)
-            rep = parse_rep(rep)
+        if isinstance(rep, str):  # "O(3): 4x0e + 2x1o", "C8: regular"; a bare "4x0e + 2x1o" is of O(3)
+            rep = parse_rep(rep) if ":" in rep else from_e3nn(rep)
         elif type(rep).__module__.startswith("e3nn.") or type(rep).__module__.startswith("escnn."):
             rep = _foreign(rep)
         if isinstance(rep, Representation):
@@ -280,6 +280,21 @@ class RepAction(Action):
         lead = x.shape[: x.dim() - len(self.shape)]
         flat = x.reshape(*lead, self.dim)
         return (flat @ rho.T).reshape(x.shape)
+
+
+def text_action(act: Any, what: str = "action") -> Any:
+    """``act``, or the :class:`RepAction` of its text when it is a string (``"O(3): 1o"``): what
+    :class:`~eqcheck.actions.Pair` and :class:`~eqcheck.actions.Structured` accept in place of an
+    action. A string that names no representation is refused, saying both."""
+    if not isinstance(act, str):
+        return act
+    try:
+        return RepAction(act)
+    except EqcheckError as e:
+        raise InvalidArgument(
+            f"{what} must be an Action or a representation's text such as 'O(3): 1o', got {act!r}, which "
+            f"names no representation ({e})"
+        ) from None
 
 
 def e3nn_actions(module: Any, group: Group | None = None) -> tuple[Any, Any]:

@@ -75,6 +75,9 @@ class Structured(Action):
             acts[k] = v
         if not acts:
             raise InvalidArgument("Structured: expected at least one field, got none; e.g. Structured(x=Trivial(G))")
+        from eqcheck.actions.reps import text_action  # a representation's text stands for its RepAction
+
+        acts = {k: text_action(act, f"Structured field {k!r}") for k, act in acts.items()}
         for k, act in acts.items():
             check_type(act, Action, f"Structured field {k!r}")
         first = next(iter(acts.values()))

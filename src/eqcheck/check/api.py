@@ -36,7 +36,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from eqcheck.check.declarations import as_action, infer_actions, infer_declarations, is_declaration
+from eqcheck.check.declarations import as_action, blame_readiness, declare, infer_actions, infer_declarations, is_declaration
 from eqcheck.check.elements import default_elements
 from eqcheck.errors import EqcheckError
 from eqcheck.check.message import format_result, hint
@@ -59,6 +59,7 @@ __all__ = [
     "infer_declarations",
     "as_action",
     "is_declaration",
+    "declare",
     "module_mode",
     "CheckSettings",
     "Labels",
@@ -69,7 +70,7 @@ __all__ = [
 
 def check_equivariance(
     fn: Any,
-    inputs: Any,
+    inputs: Any = None,
     in_action: Any = None,
     out_action: Any = None,
     elements: Any = None,
@@ -141,6 +142,8 @@ def check_equivariance(
         options["dtype"] = dtype
     s = CheckSettings.build(settings, **options)
     result = run_check(fn, inputs, in_action, out_action, elements, s)
+    if result.status == "failed":
+        result.blame = blame_readiness(fn)
     if s.precision and result.status in ("passed", "failed"):
         result.precision = compare_precision(fn, inputs, in_action, out_action, elements=result.group_elements,
                                              settings=s.replace(seed=result.seed))
@@ -149,7 +152,7 @@ def check_equivariance(
 
 def assert_equivariant(
     fn: Any,
-    inputs: Any,
+    inputs: Any = None,
     in_action: Any = None,
     out_action: Any = None,
     elements: Any = None,

@@ -3,16 +3,23 @@
 The message says which identity was checked, the worst element, its output index (and field,
 for structured outputs), its error against the tolerance and the reason for that tolerance, exact
 and approximate elements separately, each field of a structured output, the float64 verdict when
-computed, and a hint on what to do next.
+computed, and a hint on what to do next. The hint sends the reader to
+:func:`eqcheck.trace_equivariance` only where a trace can blame a layer (``result.blame ==
+"ready"``: some submodule declares its actions); where none does, it says how to declare them.
+:func:`format_result` also formats a :class:`~eqcheck.results.layers.TraceResult`: the layers in
+the order they ran, the first that breaks.
 """
 
 from __future__ import annotations
 
 import math
 
-from eqcheck.results.checks import CheckResult, ElementRecord
+from typing import Any
 
-__all__ = ["format_result", "hint"]
+from eqcheck.results.checks import CheckResult, ElementRecord
+from eqcheck.results.layers import LayerRecord, TraceResult
+
+__all__ = ["format_result", "format_trace", "hint"]
 
 
 def _fmt(v: float | None) -> str:
@@ -47,10 +54,13 @@ def _coverage_lines(result: CheckResult) -> list[str]:
     return lines
 
 
-def format_result(result: CheckResult, max_elements: int = 12) -> str:
+def format_result(result: CheckResult | TraceResult, max_elements: int = 12) -> str:
     """A readable, actionable account of ``result``: the worst element, its output index, its error
     against the tolerance and the reason for that tolerance, exact and approximate elements
-    separately, the float64 verdict when computed, and a hint on what to do."""
+    separately, the float64 verdict when computed, and a hint on what to do. A
+    :class:`~eqcheck.results.layers.TraceResult` is formatted by :func:`format_trace`."""
+    if isinstance(result, TraceResult):
+        return format_trace(result)
     lines = [
         f"equivariance check {result.name!r}: {result.status.upper()}",
         f"  identity checked: f(rho_in(g) x) == rho_out(g) f(x); group {result.group}, "
@@ -115,11 +125,59 @@ def hint(result: CheckResult) -> str:
     p = result.precision
     if p is not None and p.verdict == "rounding":
         return "the error shrinks in float64: it is rounding; loosen rtol for this dtype"
+    blame = _blame_hint(result)
     if p is not None and p.verdict == "structural":
-        return "the error does not shrink in float64: a layer breaks equivariance; run trace_equivariance to find it"
+        return "the error does not shrink in float64: the model breaks equivariance" + (f"; {blame}" if blame else "")
     if result.status == "failed":
-        return "run trace_equivariance(model, x, g) to find the first layer that breaks"
+        return blame
     return ""
+
+
+def _blame_hint(result: CheckResult) -> str:
+    """Where to look next, by what a trace of the model could do (``result.blame``)."""
+    worst = result.worst
+    at = f", g=<{worst.label}>" if worst is not None else ", g"
+    if result.blame == "ready":
+        return f"run trace_equivariance(model, x{at}) to find the first layer that breaks"
+    if result.blame == "undeclared":
+        return ("to find the layer that breaks it, declare the model's layers with eqcheck.declare(layer, in_rep, "
+                "out_rep) (or give them in_rep / out_rep, escnn in_type / out_type, e3nn irreps_in / irreps_out), "
+                "then run trace_equivariance(model, x, g)")
+    return ""
+
+
+def _layer_line(layer: LayerRecord) -> str:
+    local = "" if layer.local_status is None else (
+        f", alone: {layer.local_status} ({_fmt(layer.local_rel_error)})")
+    if layer.status == "error":
+        return f"    {layer.module:<28} ERROR  {layer.reason}"
+    return (f"    {layer.module:<28} {layer.status:<6} rel_max {_fmt(layer.rel_error)}, rel_norm "
+            f"{_fmt(layer.rel_norm)} [{layer.kind or 'declared'}: {layer.out_action}]{local}")
+
+
+def format_trace(trace: TraceResult, max_layers: int = 40) -> str:
+    """A readable account of a per-layer trace: status, the first layer that breaks, every compared
+    layer in the order it finished (accumulated error, the module alone), what was skipped."""
+    lines = [f"equivariance trace {trace.name!r} at {trace.element}: {trace.status.upper()} ({trace.dtype})"]
+    if trace.reason:
+        lines.append(f"  reason: {trace.reason}")
+    if trace.first_failure is not None:
+        first = trace.layer(trace.first_failure)
+        what = "raises or returns NaN" if first.status == "error" else "is the first to break equivariance"
+        lines.append(f"  first failure: {trace.first_failure} {what}" + (f": {first.reason}" if first.reason else ""))
+        if first.status == "failed" and first.local_status == "passed":
+            lines.append(f"  note: {trace.first_failure} alone is equivariant on its own input, so that input was "
+                         f"already broken by code that is not a declared layer (the parent's forward between the "
+                         f"last passing layer and it)")
+    if trace.layers:
+        lines.append(f"  layers compared: {len(trace.layers)} (accumulated error from the input to each output)")
+        lines.extend(_layer_line(l) for l in trace.layers[:max_layers])
+        if len(trace.layers) > max_layers:
+            lines.append(f"    ... {len(trace.layers) - max_layers} more")
+    if trace.skipped:
+        shown: Any = ", ".join(trace.skipped[:8]) + (" ..." if len(trace.skipped) > 8 else "")
+        lines.append(f"  not compared (nothing declared): {len(trace.skipped)}: {shown}")
+    return "\n".join(lines)
 
 
 def _field_lines(result: CheckResult) -> list[str]:

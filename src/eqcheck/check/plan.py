@@ -11,7 +11,9 @@
 * inputs with no entries are refused (:class:`~eqcheck.errors.InvalidArgument`): a check on nothing
   cannot pass;
 * the inputs are cast to the dtype and moved to the module's device, validated by the input action
-  and masked by it (a masked action works on masked data: both sides see the same input).
+  and masked by it (a masked action works on masked data: both sides see the same input);
+* no inputs (``None``): they are drawn from the input action, seeded (:mod:`eqcheck.check.draw`),
+  in the settings' dtype, else the module's own, else torch's default.
 
 :func:`conclude` gives a check its status from its elements' (the one rule: any error ->
 ``error``, any failure -> ``failed``, only exact zeros -> ``untested``, else ``passed``), and
@@ -26,6 +28,7 @@ from typing import Any
 import torch
 
 from eqcheck.check.declarations import as_action, infer_declaration, is_declaration
+from eqcheck.check.draw import draw_input
 from eqcheck.check.settings import CheckSettings
 from eqcheck.check.tolerance import dtype_name
 from eqcheck.errors import EqcheckError, InvalidArgument
@@ -138,9 +141,12 @@ def entry_settings(settings: CheckSettings | None, options: dict[str, Any]) -> C
     return CheckSettings.build(settings, **options)
 
 
-def resolve_dtype(settings: CheckSettings, x: Any) -> torch.dtype:
-    """``settings.dtype``, else the session default (``--eqcheck-dtype``), else ``x``'s dtype."""
+def resolve_dtype(settings: CheckSettings, x: Any, fn: Any = None) -> torch.dtype:
+    """``settings.dtype``, else the session default (``--eqcheck-dtype``), else ``x``'s dtype; with
+    no ``x`` (to be drawn), ``fn``'s own dtype, else torch's default dtype."""
     name = settings.dtype if settings.dtype is not None else collect.get_default("dtype")
+    if name is None and x is None:
+        return module_dtype(fn) or torch.get_default_dtype()
     if name is None:
         found = first_float_dtype(x)
         if found is None:
@@ -196,7 +202,9 @@ def prepare(fn: Any, inputs: Any, settings: CheckSettings, *, in_action: Any = N
     in_act = None if in_decl is None else as_action(in_decl, "in_action", like=x)
     out_act = None if out_decl is None else as_action(out_decl, "out_action")  # refitted to f(x) when bare
     seed = collect.get_default("seed") if settings.seed is None else settings.seed
-    tdtype = resolve_dtype(settings, x)
+    tdtype = resolve_dtype(settings, x, fn)
+    if x is None and in_act is not None:  # no input given: drawn from the input action, seeded
+        x = draw_input(in_act, seed=0 if seed is None else seed, dtype=tdtype, device=module_device(fn))
     if _entries(x) == 0:
         shape = tuple(x.shape) if isinstance(x, torch.Tensor) else "?"
         raise InvalidArgument(REFUSALS[what].format(shape=shape))

@@ -22,12 +22,11 @@ and the other elements are still measured. It never passes on nothing either:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import torch
 
-from eqcheck.check.declarations import as_action, exactness
+from eqcheck.check.declarations import as_action, exactness, is_composite
 from eqcheck.check.elements import choose_elements, coverage, describe_elements
 from eqcheck.check.measure import all_zero, measure_error, movement, round_trip
 from eqcheck.check.plan import InputChanged, Plan, conclude, guarded, prepare
@@ -209,7 +208,7 @@ def run_check(fn: Any, inputs: Any, in_action: Any, out_action: Any, elements: A
             res.status, res.reason = "error", f"f(x) is not finite: {bad}"
             return res
         if plan.refit is not None:  # a bare declaration: act on the output's trailing axes / fields
-            like = y if isinstance(plan.refit, Mapping) else y_parts[0][1]
+            like = y if is_composite(plan.refit) else y_parts[0][1]
             plan.out_action = as_action(plan.refit, "out_action", like=like)
             res.out_action = name_of(plan.out_action)
         try:

@@ -10,6 +10,9 @@ emlp group              eqcheck group        matrix fed to ``rep.rho(M)``
 ``Z(n)``                ``C(n)``               the k-th power of emlp's cyclic generator
 ======================  ===================  ======================================
 
+A module's declaration is read by :func:`module_reps`: emlp's own ``EMLP`` keeps its bound reps
+as ``rep_in`` / ``rep_out``; any module may do the same.
+
 >>> import emlp.groups as eg  # doctest: +SKIP
 >>> eqcheck_group_of(eg.O(3)).name  # doctest: +SKIP
 'O(3)'
@@ -22,12 +25,19 @@ from typing import Any
 from eqcheck.errors import InvalidArgument
 from eqcheck.groups import O2, O3, SO2, SO3, C, Group, S
 
-__all__ = ["eqcheck_group_of", "emlp_group_of", "is_emlp_rep"]
+__all__ = ["eqcheck_group_of", "emlp_group_of", "is_emlp_rep", "module_reps"]
 
 
 def is_emlp_rep(rep: Any) -> bool:
     """True for an emlp ``Rep`` (checked without importing emlp)."""
     return type(rep).__module__.startswith("emlp.") and hasattr(rep, "rho_dense")
+
+
+def module_reps(module: Any) -> tuple[Any, Any] | None:
+    """``(rep_in, rep_out)`` of a module that keeps emlp reps as ``rep_in`` / ``rep_out``
+    (``emlp.nn.pytorch.EMLP``), or None."""
+    reps = getattr(module, "rep_in", None), getattr(module, "rep_out", None)
+    return reps if all(is_emlp_rep(r) for r in reps) else None
 
 
 def _emlp_groups_in(rep: Any) -> list[Any]:

@@ -262,6 +262,10 @@ class CheckResult:
     seed: int | None = None
     expected: str | None = None
     coverage: dict[str, Any] | None = None
+    #: Whether :func:`eqcheck.trace_equivariance` can blame a layer of the model checked:
+    #: ``"ready"`` (some submodule declares its actions), ``"undeclared"`` (submodules, none
+    #: declared), ``"leaf"`` (no submodules, or not a module), None (not asked: a pass).
+    blame: str | None = None
     #: The group elements checked, in the order of ``elements`` (not part of the JSON form).
     group_elements: list[Any] = dataclasses.field(default_factory=list, repr=False, compare=False)
 
@@ -362,6 +366,7 @@ class CheckResult:
             "mode": self.mode,
             "seed": self.seed,
             "expected": self.expected,
+            "blame": self.blame,
             "status": self.status,
             "reason": self.reason,
             "informative": self.informative,
@@ -413,4 +418,5 @@ class CheckResult:
             seed=d.get("seed"),
             expected=d.get("expected"),
             coverage=d.get("coverage"),
+            blame=d.get("blame"),
         )

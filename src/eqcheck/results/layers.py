@@ -147,6 +147,9 @@ class TraceResult:
     ``first_failure`` is the name of the first module (in the order the modules finished) whose
     output error exceeds its tolerance, or whose call raised / returned NaN; None if none did.
     ``skipped`` names the modules whose representation is unknown (not compared).
+    ``status``: the first failing layer's status (``"failed"`` or ``"error"``), ``"passed"`` when
+    every compared layer passed, ``"untested"`` when no layer could be compared (nothing declared:
+    ``reason`` says how to declare).
     """
 
     name: str
@@ -157,6 +160,12 @@ class TraceResult:
     skipped: list[str] = dataclasses.field(default_factory=list)
     test: str | None = None
     model: str | None = None
+    status: str = "passed"
+    reason: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
 
     def layer(self, module: str) -> LayerRecord:
         """The entry of the module named ``module`` (KeyError listing the traced names otherwise)."""
@@ -175,6 +184,8 @@ class TraceResult:
             "layers": [l.to_json() for l in self.layers],
             "first_failure": self.first_failure,
             "skipped": list(self.skipped),
+            "status": self.status,
+            "reason": self.reason,
         }
 
     @classmethod
@@ -190,7 +201,18 @@ class TraceResult:
             skipped=list(d.get("skipped", [])),
             test=d.get("test"),
             model=d.get("model"),
+            status=d.get("status", _old_status(d)),
+            reason=d.get("reason", ""),
         )
+
+
+def _old_status(d: dict[str, Any]) -> str:
+    """The status of a trace recorded before traces had one: its first failure's, else passed."""
+    first = d.get("first_failure")
+    if first is None:
+        return "passed" if d.get("layers") else "untested"
+    layer = next((l for l in d.get("layers", []) if l.get("module") == first), {})
+    return layer.get("status", "failed")
 
 
 @dataclasses.dataclass

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import inspect
 import sys
 import traceback
 from collections.abc import Callable, Iterator
@@ -35,6 +36,7 @@ __all__ = [
     "module_device",
     "safe_deepcopy",
     "caller",
+    "takes_parts",
     "module_mode",
     "seeded",
     "batch_statistics_layers",
@@ -119,9 +121,39 @@ def safe_deepcopy(module: torch.nn.Module) -> torch.nn.Module:
     return copy.deepcopy(module, memo)
 
 
+def _positional(fn: Any) -> tuple[int, int, bool] | None:
+    """``(required, most, star)``: how many positional arguments ``fn`` (a module: its ``forward``)
+    requires, accepts at most, and whether it takes ``*args``; None when unknown."""
+    target = fn.forward if isinstance(fn, torch.nn.Module) else fn
+    try:
+        params = list(inspect.signature(target).parameters.values())
+    except (TypeError, ValueError):
+        return None
+    pos = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    required = sum(1 for p in pos if p.default is p.empty)
+    return required, len(pos), any(p.kind == p.VAR_POSITIONAL for p in params)
+
+
+def takes_parts(fn: Any, x: Any) -> bool:
+    """True when ``fn`` is to be called as ``fn(*x)``: ``x`` is a tuple of ``k >= 2`` parts and ``fn``
+    requires ``k`` positional arguments (an e3nn tensor product's ``forward(x, y)``), or takes
+    ``*args`` and requires none (``ReducedTensorProducts``). A function of one argument gets the
+    tuple itself (a model of ``(positions, features)``)."""
+    return _splats(_positional(fn), x)
+
+
+def _splats(sig: tuple[int, int, bool] | None, x: Any) -> bool:
+    if sig is None or not isinstance(x, (tuple, list)) or len(x) < 2:
+        return False
+    required, most, star = sig
+    return (required == len(x) <= most) or (star and required == 0)
+
+
 def caller(fn: Any) -> Callable[[Any], Any]:
     """``fn`` as a function of plain tensors: escnn modules get their input wrapped into a
-    ``GeometricTensor`` of their ``in_type``; outputs are unwrapped (:func:`eqcheck.util.trees.unwrap`)."""
+    ``GeometricTensor`` of their ``in_type``; a tuple goes in as several arguments when ``fn``
+    takes them (:func:`takes_parts`: ``m(x1, x2)``); outputs are unwrapped
+    (:func:`eqcheck.util.trees.unwrap`)."""
     if is_escnn_module(fn):
         enn = escnn_nn()
         in_type = fn.in_type
@@ -132,7 +164,13 @@ def caller(fn: Any) -> Callable[[Any], Any]:
             return unwrap(fn(x))
 
         return call
-    return lambda x: unwrap(fn(x))
+
+    sig = _positional(fn)
+
+    def plain(x: Any) -> Any:
+        return unwrap(fn(*x)) if _splats(sig, x) else unwrap(fn(x))
+
+    return plain
 
 
 def _kind_of(m: torch.nn.Module, word: str) -> bool:

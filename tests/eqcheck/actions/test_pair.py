@@ -46,7 +46,7 @@ def test_pair_validation():
         pair.validate((torch.zeros(1, 4, 5), torch.zeros(2, 3)))
     with pytest.raises(InvalidArgument, match="all actions must share one group"):
         Pair(ImageRotation(C(4)), PointsRotation(SO3()))
-    with pytest.raises(InvalidArgument, match="Pair argument 1 must be Action"):
+    with pytest.raises(InvalidArgument, match="Pair argument 1 must be an Action or a representation's text"):
         Pair(ImageRotation(C(4)), "points")
 
 

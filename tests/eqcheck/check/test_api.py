@@ -320,7 +320,7 @@ def test_assert_equivariant_raises_an_actionable_message():
     assert "tolerance: float32, exact element" in msg and "rounding only" in msg
     assert "exact elements: 4" in msg and "approximate elements: 4" in msg
     assert "verdict structural" in msg
-    assert "trace_equivariance" in msg
+    assert "trace_equivariance" not in msg  # one layer, nothing inside it to blame: no trace hint (issue 19)
 
 
 def test_assert_equivariant_hides_itself_and_returns_passing_results():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+import eqcheck
 from eqcheck import (
     BandLimitedField,
     C,
@@ -71,7 +72,7 @@ def _run(entry, settings=None):
         m = Scale()
         return m, check_equivariance(m, _img(), ROT, ROT, **s)
     if entry == "trace_equivariance":
-        m = torch.nn.Sequential(Scale())
+        m = torch.nn.Sequential(eqcheck.declare(Scale(), ROT, ROT))  # a layer to compare (none: untested)
         return m[0], trace_equivariance(m, _img(), G.element(index=1), in_action=ROT, **s)
     if entry == "lie_derivative":
         m = Scale()

@@ -167,3 +167,75 @@ def test_an_empty_batch_is_refused_not_blamed():
     seq = torch.nn.Sequential(torch.nn.Identity())
     with pytest.raises(InvalidArgument, match="no entries"):
         trace_equivariance(seq, torch.rand(0, 1, 9, 9), C(4).element(index=1), in_action=ImageRotation(C(4)))
+
+
+class _Mul(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.register_buffer("w", torch.as_tensor(w, dtype=torch.float32))
+
+    def forward(self, v):
+        return v * self.w
+
+
+def test_plain_torch_layers_declared_with_declare_are_blamed():
+    import eqcheck
+
+    good, bad = _Mul(2.0), _Mul([1.0, 1.5, 1.0])  # a scalar commutes with rotations; an anisotropy does not
+    model = nn.Sequential(eqcheck.declare(good, "SO(3): vector", "SO(3): vector"),
+                          eqcheck.declare(bad, "SO(3): vector", "SO(3): vector"), nn.Identity())
+    eqcheck.declare(model, "SO(3): vector", "SO(3): vector")
+    check = eqcheck.check_equivariance(model, record=False)  # the input drawn from the declaration
+    assert check.status == "failed" and check.blame == "ready"
+    assert "run trace_equivariance(model, x, g=<" in eqcheck.format_result(check)
+    r = trace_equivariance(model, g=None)  # g: the worst element of a default check
+    assert r.status == "failed" and r.first_failure == "1" and r.layer("0").status == "passed"
+    assert r.layer("1").local_status == "failed" and r.skipped == ["2"]
+    text = eqcheck.format_result(r)
+    assert "FAILED" in text and "first failure: 1 is the first to break" in text
+
+
+def test_nothing_declared_says_so_and_how_to_declare():
+    import eqcheck
+
+    model = nn.Sequential(_Mul([1.0, 1.5, 1.0]))
+    r = trace_equivariance(model, torch.randn(2, 3), eqcheck.SO3().sample(1, generator=0)[0], in_action="SO(3): vector")
+    assert r.status == "untested" and not r.layers and r.first_failure is None
+    assert "eqcheck.declare(layer, in_rep, out_rep)" in r.reason and "out_action=" in r.reason
+    assert "UNTESTED" in eqcheck.format_result(r)
+    # out_action= declares the model's own output: now it is compared
+    g = eqcheck.SO3().sample(1, generator=0)[0]
+    r2 = trace_equivariance(model, torch.randn(2, 3), g, in_action="SO(3): vector", out_action="SO(3): vector")
+    assert r2.status == "failed" and r2.first_failure == "(model)" and r2.layer("(model)").kind == "given"
+    # and a check of that model hints how to make it traceable, not to trace it
+    c = eqcheck.check_equivariance(model, torch.randn(2, 3), "SO(3): vector", "SO(3): vector", record=False)
+    assert c.blame == "undeclared" and "declare the model's layers with eqcheck.declare" in eqcheck.format_result(c)
+    assert TraceResult.from_json(r2.to_json()) == r2
+
+
+def test_e3nn_models_are_blamed_down_to_their_layers():
+    pytest.importorskip("e3nn")
+    import eqcheck
+    from e3nn import o3
+
+    class Block(nn.Module):
+        def __init__(self, break_it):
+            super().__init__()
+            self.irreps_in, self.irreps_out = o3.Irreps("2x0e + 1x1o"), o3.Irreps("1x0e + 1x1o")
+            self.lin = o3.Linear(self.irreps_in, "1x0e + 2x1o")
+            self.tp = o3.FullyConnectedTensorProduct("1x0e + 2x1o", "1x0e + 2x1o", self.irreps_out)
+            self.break_it = break_it
+
+        def forward(self, x):
+            y = self.lin(x)
+            if self.break_it:  # not a layer: breaks rotations between lin and tp
+                y = y * torch.tensor([1.0, 1.5, 1.0, 1.0, 1.0, 1.0, 1.0])
+            return self.tp(y, y)  # two arguments: traced as m(x1, x2)
+
+    torch.manual_seed(0)
+    assert trace_equivariance(Block(False).eval(), g=eqcheck.O3().inversion()).status == "passed"
+    r = trace_equivariance(Block(True).eval(), g=eqcheck.O3().sample(1, generator=1)[0])
+    assert r.status == "failed" and r.first_failure == "tp"
+    assert r.layer("lin").status == "passed" and r.layer("tp").kind == "e3nn"
+    assert r.layer("tp").local_status == "passed"  # tp alone is fine: its input was broken before it
+    assert "already broken by code that is not a declared layer" in eqcheck.format_result(r)
