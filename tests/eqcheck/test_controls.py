@@ -46,5 +46,6 @@ def test_untested_batchnorm_leaves_running_stats_alone():
     c.fn.train()
     r = _run(c)
     assert r.passed and "orbit batch" in r.reason
+    # exact by construction: a buffer nothing wrote to
     assert torch.equal(c.fn.running_mean, before), "the check must run on a copy in train mode"
     assert c.fn.training, "the module's own mode must be restored"

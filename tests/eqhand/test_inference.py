@@ -43,6 +43,7 @@ def test_predictor_is_the_model_on_the_resized_batch(checkpoint):
     x = torch.rand(2, 3, 32, 32)
     with torch.no_grad():
         expected = p.model(resize_images(x, 16))
+    # exact by construction: the same operations on the same values in one process
     assert torch.equal(p(x), expected) and p(x).shape == (2, 954, 3)
     # negative control: without the resize the model sees another input and answers differently
     with torch.no_grad():

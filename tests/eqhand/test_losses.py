@@ -145,6 +145,7 @@ def test_hand_loss_is_mesh_loss_on_mesh_batches_and_joint_loss_on_joint_batches(
     pred = target + torch.randn(2, 954, 3, generator=g) * 3
     a = loss(pred, target)
     b = MeshLoss(_template().neighbours())(pred, target)
+    # exact by construction: on a mesh batch the hand loss is MeshLoss itself, the same operations
     assert torch.equal(a["total"], b["total"]) and a["joint"] == 0
     w = torch.as_tensor(default_regressor().weights, dtype=torch.float32)
     joints = torch.matmul(w, target)

@@ -25,9 +25,9 @@ def mesh():
 
 
 def test_identity_gives_zero(mesh):
-    assert mpvpe(mesh, mesh).tolist() == [0.0, 0.0]
+    assert mpvpe(mesh, mesh).tolist() == [0.0, 0.0]  # exact by construction: x - x = 0
     assert pa_mpvpe(mesh, mesh).max().item() < 1e-9
-    assert f_score(mesh, mesh, 5.0).tolist() == [1.0, 1.0]
+    assert f_score(mesh, mesh, 5.0).tolist() == [1.0, 1.0]  # exact by construction: a ratio of counts, all within
 
 
 def test_mpvpe_hand_computed():
@@ -91,7 +91,7 @@ def test_f_score_tiny_example():
     # threshold is strict: a distance of exactly 2 does not count at 2
     assert f_score(pred, target, 2.0, align=False).item() == pytest.approx(2 * 0.25 * 0.25 / 0.5)
     # far away: both zero, F = 0 (no division by zero)
-    assert f_score(pred + 1000, target, 5.0, align=False).item() == 0.0
+    assert f_score(pred + 1000, target, 5.0, align=False).item() == 0.0  # exact by construction: no point within
 
 
 def test_mesh_metrics_and_accumulator(mesh):
@@ -135,8 +135,11 @@ def _joints(b=3, seed=0):
 
 def test_joint_metrics_zero_on_equal_and_root_relative():
     j = _joints()
-    assert torch.all(mpjpe(j, j) == 0) and torch.all(pa_mpjpe(j, j) < 1e-9)
-    assert torch.all(pck_auc(j, j) == 1.0) and torch.all(orientation_error_deg(j, j) == 0)
+    assert torch.all(mpjpe(j, j) == 0) and torch.all(pa_mpjpe(j, j) < 1e-9)  # mpjpe: exact by construction, x - x = 0
+    # the AUC is a trapezoid sum over the thresholds (computed: to rounding); the orientation error of
+    # equal joints is atan2(.) - atan2(.) of the same values, exact by construction
+    assert torch.allclose(pck_auc(j, j), torch.ones(3, dtype=torch.float64), rtol=0, atol=1e-12)
+    assert torch.all(orientation_error_deg(j, j) == 0)
     shifted = j + torch.tensor([5.0, -7.0, 300.0], dtype=torch.float64)  # another root position
     assert torch.allclose(mpjpe(shifted, j), torch.zeros(3, dtype=torch.float64), atol=1e-9)
 

@@ -37,6 +37,7 @@ def consistent(out):
 
 
 def same_weights(a, b):
+    # bit-identical on one machine: resuming replays the same operations (across CPU vendors only close: docs/TRAINING.md)
     return all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])
 
 

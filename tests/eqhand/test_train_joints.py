@@ -69,6 +69,7 @@ def test_fine_tune_on_joints_only_data_with_resume(joints_only, synthetic_checkp
                     blueprint=standin_models_on_template(), progress=False, resume=True)
     assert [r["loss"] for r in resumed.history] == [r["loss"] for r in h]
     for k, v in full.model.state_dict().items():
+        # bit-identical on one machine: resuming replays the same operations (across CPU vendors only close: docs/TRAINING.md)
         assert torch.equal(v, resumed.model.state_dict()[k]), k
 
 

@@ -9,7 +9,8 @@ A field is a continuous function on the plane, supported inside the image's insc
     x_c(p) = \sum_m a_{cm}\, e^{-|p - q_m|^2 / 2 s_m^2} \quad (\texttt{"blobs"}),
 
 with ``p`` in units of the image's half side (``p = (column - c, c - row) / (S / 2)``, y up,
-``c = (S - 1) / 2``), wave vectors ``|k_m| <= bandwidth`` (cycles per half side) and a smooth
+``c = (S - 1) / 2``), wave vectors ``min_bandwidth <= |k_m| <= bandwidth`` (cycles per half side;
+an annulus when ``min_bandwidth > 0``) and a smooth
 radial window ``w`` that is 1 inside ``0.5 R`` and 0 outside ``R`` (``R = radius``). Rendering
 the element ``g`` of angle ``theta`` *samples* the rotated field,
 
@@ -78,6 +79,9 @@ class BandLimitedField:
     - ``bandwidth``: the largest spatial frequency, cycles per half side (``"fourier"``); for
       ``"blobs"`` the Gaussian widths are ``s >= 1 / (2 pi bandwidth)``, which puts all but
       ``e^-2`` of the spectrum's amplitude below ``bandwidth``.
+    - ``min_bandwidth`` (``"fourier"`` only): the smallest ``|k|``, cycles per half side (default 0:
+      the whole disc). An annulus with ``offset=0`` puts all of the field's energy at the scale a
+      test probes (e.g. where a filter's fourth-order anisotropy is of order one).
     - ``modes``: Fourier modes (or blobs) per field. ``radius``: the support, as a fraction of
       the half side (``<= 1``: inside the inscribed disc, so rotation never leaves the image).
     - ``kind``: ``"fourier"`` (default) or ``"blobs"``. ``seed``: the draw.
@@ -86,7 +90,7 @@ class BandLimitedField:
 
     def __init__(self, channels: int = 3, bandwidth: float = 4.0, *, modes: int = 16, batch: int = 1,
                  radius: float = 0.95, kind: str = "fourier", seed: int = 0, offset: float = 0.5,
-                 scale: float = 0.5) -> None:
+                 scale: float = 0.5, min_bandwidth: float = 0.0) -> None:
         for name, v in (("channels", channels), ("modes", modes), ("batch", batch)):
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise InvalidArgument(f"{name} must be a positive int, got {name}={v!r}")
@@ -97,14 +101,23 @@ class BandLimitedField:
                 f"radius must be in (0, 1] (a fraction of the half side; > 1 would leave the inscribed "
                 f"disc and be cut by the image border when rotated), got {radius!r}"
             )
+        if not (isinstance(min_bandwidth, (int, float)) and 0 <= min_bandwidth < bandwidth):
+            raise InvalidArgument(
+                f"min_bandwidth must be a number in [0, bandwidth) = [0, {bandwidth!r}) cycles per half side, "
+                f"got {min_bandwidth!r}")
         self.kind = check_one_of(kind, KINDS, "kind")
+        if min_bandwidth and self.kind != "fourier":
+            raise InvalidArgument(f"min_bandwidth applies to kind='fourier' only (the blobs have no annulus), got kind={kind!r}")
+        self.min_bandwidth = float(min_bandwidth)
         self.channels, self.bandwidth, self.modes, self.batch = channels, float(bandwidth), modes, batch
         self.radius, self.seed, self.offset, self.scale = float(radius), seed, float(offset), float(scale)
         g = torch.Generator().manual_seed(int(seed))
         n = (batch, modes)
         if self.kind == "fourier":
             # wave vectors uniform in the disc |k| <= bandwidth (cycles per half side)
-            rad = bandwidth * torch.rand(n, generator=g, dtype=torch.float64).sqrt()
+            u = torch.rand(n, generator=g, dtype=torch.float64)
+            lo = self.min_bandwidth  # uniform in the annulus lo <= |k| <= bandwidth (the disc when lo = 0)
+            rad = bandwidth * u.sqrt() if lo == 0 else (lo * lo + (bandwidth * bandwidth - lo * lo) * u).sqrt()
             ang = 2 * math.pi * torch.rand(n, generator=g, dtype=torch.float64)
             self._k = torch.stack((rad * ang.cos(), rad * ang.sin()), dim=-1)  # (B, M, 2)
             self._amp = torch.randn(batch, channels, modes, generator=g, dtype=torch.float64) / math.sqrt(modes)
@@ -118,9 +131,9 @@ class BandLimitedField:
             self._amp = torch.randn(batch, channels, modes, generator=g, dtype=torch.float64)
 
     @classmethod
-    def at_pixel_bandwidth(cls, kmax: float, size: int, **kwargs) -> "BandLimitedField":
-        """The field whose bandwidth is ``kmax`` cycles per pixel at ``size`` pixels."""
-        return cls(bandwidth=float(kmax) * size / 2, **kwargs)
+    def at_pixel_bandwidth(cls, kmax: float, size: int, *, kmin: float = 0.0, **kwargs) -> "BandLimitedField":
+        """The field whose wave numbers lie in ``[kmin, kmax]`` cycles per pixel at ``size`` pixels."""
+        return cls(bandwidth=float(kmax) * size / 2, min_bandwidth=float(kmin) * size / 2, **kwargs)
 
     def cycles_per_pixel(self, size: int) -> float:
         """The bandwidth in cycles per pixel when rendered at ``size`` pixels."""
@@ -156,5 +169,6 @@ class BandLimitedField:
         return self.render(g, size, dtype)
 
     def __repr__(self) -> str:
-        return (f"BandLimitedField({self.kind}, channels={self.channels}, bandwidth={self.bandwidth:g} "
+        band = f"{self.min_bandwidth:g}-{self.bandwidth:g}" if self.min_bandwidth else f"{self.bandwidth:g}"
+        return (f"BandLimitedField({self.kind}, channels={self.channels}, bandwidth={band} "
                 f"cycles/half side, modes={self.modes}, batch={self.batch}, seed={self.seed})")

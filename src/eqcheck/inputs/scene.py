@@ -56,19 +56,21 @@ class AngularMoment:
 
     ``fibre``: a :class:`~eqcheck.actions.FieldTypeAction` (its :meth:`fibre_matrix` gives
     ``rho(g)``). Calling it on ``(B, C, n, n)`` gives the moments as a real ``(B, C, 2)`` tensor;
-    :meth:`act` applies ``e^{-i m theta} rho(g)`` to such a tensor.
+    :meth:`act` applies ``e^{-i m theta} rho(g)`` to such a tensor. ``frequency`` (cycles per pixel):
+    the band-pass moment of :mod:`eqcheck.inputs.summaries`.
     """
 
-    def __init__(self, fibre: Any, order: int = 1) -> None:
+    def __init__(self, fibre: Any, order: int = 1, frequency: float | None = None) -> None:
         if not hasattr(fibre, "fibre_matrix"):
             raise InvalidArgument(
                 f"AngularMoment needs the field's fibre action (a FieldTypeAction), got {type(fibre).__name__}"
             )
-        self.fibre, self.order = fibre, int(order)
-        self.name = f"angular moment m={order} of {fibre.name}"
+        self.fibre, self.order, self.frequency = fibre, int(order), frequency
+        band = "" if frequency is None else f", band-pass {frequency:g} cycles/px"
+        self.name = f"angular moment m={order}{band} of {fibre.name}"
 
     def __call__(self, y: Any) -> torch.Tensor:
-        return torch.view_as_real(angular_moment(getattr(y, "tensor", y), self.order))
+        return torch.view_as_real(angular_moment(getattr(y, "tensor", y), self.order, self.frequency))
 
     def act(self, g: Element, m: torch.Tensor) -> torch.Tensor:
         mc = torch.view_as_complex(m.contiguous())

@@ -41,7 +41,16 @@ the image centre):
 * ``image-stride``: a stride-2 sampling on an even grid (every other pixel, repeated back to the
   size): the sampling lattice leaves the rotation centre, the quarter turns break;
 * ``image-reflect``: the input mirrored left-right (a reflection instead of a rotation);
-* ``image-cubic``: ``x + 0.001 s y^3`` (y the row coordinate in [-1, 1]).
+* ``image-cubic``: ``x + 0.001 s y^3`` (y the row coordinate in [-1, 1]);
+* ``image-{plus,square,diamond}-{4px,8th}``: half the image replaced by a C4-symmetric,
+  non-isotropic blur (:mod:`eqcheck.mutants.filters`) of radius 4 pixels or an eighth of the
+  side: exact at the quarter turns, wrong at 45 degrees by a fourth-order term in ``|k| r``.
+
+Regular fields on the plane (the output of a module whose ``out_type`` is regular fields: a
+residual block, a nonlinearity inside one, the encoder):
+
+* ``field-{plus,square,diamond}-{4px,8th}``: the same filters on every channel of the field's
+  grid (so they commute with the fibre permutations): exact at the quarter turns, wrong at 45.
 
 Constants (0.001, 0.5, 30 degrees) are scaled by the data's own RMS, so a mutant is as large
 relative to the data at every stage; none is tuned to a suite.
@@ -56,6 +65,7 @@ from dataclasses import dataclass
 import torch
 
 from eqcheck.mutants.declared import Signature
+from eqcheck.mutants.filters import SHAPES, anisotropic_filter, radius_for
 
 __all__ = ["Kind", "KINDS", "kinds_for", "kind_named", "fibre_permutation", "commuting_shifts"]
 
@@ -293,6 +303,33 @@ def _image_cubic(sig: Signature):
     return m, f"x + {CUBIC:g} s y^3 (y the row coordinate): a coordinate-dependent term, exact at 0 and 180 deg only"
 
 
+def _filter(shape: str, scale: str) -> Callable[[Signature], tuple]:
+    size = "4 px" if scale == "fixed" else "an eighth of the side"
+
+    def build(sig: Signature):
+        def m(x: torch.Tensor) -> torch.Tensor:
+            if x.dim() < 3 or x.shape[-1] != x.shape[-2]:
+                raise _NotHere(f"an anisotropic filter needs a square grid (..., n, n), got {tuple(x.shape)}")
+            return anisotropic_filter(x, shape, radius_for(scale, x.shape[-1]))
+
+        return m, (f"half the data replaced by a {shape}-shaped blur of radius {size}: the stencil is mapped onto "
+                   f"itself by the quarter turns (exact at 0, 90, 180, 270 deg), not isotropic (its gain along "
+                   f"the axes and the diagonals differs at fourth order in |k| r), so it breaks 45 deg")
+
+    return build
+
+
+def _filter_kinds() -> tuple[Kind, ...]:
+    out = []
+    for side, prefix, data, where in (("input", "image", ("image",), "image"), ("output", "field", ("regular",), "field")):
+        for shape in SHAPES:
+            for scale, tag in (("fixed", "4px"), ("relative", "8th")):
+                size = "4 px" if scale == "fixed" else "side/8"
+                out.append(Kind(f"{prefix}-{shape}-{tag}", side, data, f"{shape} blur ({size}) mixed into the {where}",
+                                _filter(shape, scale)))
+    return tuple(out)
+
+
 class _NotHere(Exception):
     """A mutant that cannot act on this particular call (e.g. image-stride on an odd grid)."""
 
@@ -326,6 +363,7 @@ KINDS: tuple[Kind, ...] = (
     Kind("image-stride", "input", ("image",), "stride 2 on an even grid", _image_stride),
     Kind("image-reflect", "input", ("image",), "reflection instead of rotation", _image_reflect),
     Kind("image-cubic", "input", ("image",), "coordinate-dependent term", _image_cubic),
+    *_filter_kinds(),
 )
 _BY_NAME = {k.name: k for k in KINDS}
 

@@ -74,6 +74,7 @@ def test_every_action_keeps_dtype_and_device_and_does_not_modify_its_input(devic
         for g in (G.element(index=1), G.element(index=2)):
             y = act(g, x)
             assert y.dtype == dtype and y.device == x.device and y.shape == x.shape, act.name
+            # exact by construction: the input must be left untouched (nothing computed)
             assert torch.equal(x, x0), act.name
             if device != "cpu":
                 assert torch.allclose(y.cpu(), act(g, x.cpu()), atol=1e-5), act.name

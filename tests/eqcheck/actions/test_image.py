@@ -39,6 +39,7 @@ def test_counter_clockwise_on_screen():
     x[..., 0, 2] = 1.0
     y = ImageRotation(C(4))(C(4).element(index=1), x)
     assert y[0, 0, 0, 0] == 1.0 and y.sum() == 1.0
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(y, torch.rot90(x, 1, dims=(-2, -1)))
 
 
@@ -51,7 +52,9 @@ def test_multiples_of_90_are_exact_permutations(S, dtype):
         g = SO2().element(degrees=90 * k)
         assert act.is_exact(g)
         y = act(g, x)
+        # exact by construction: rot90 and flips move pixels, no arithmetic
         assert y.dtype == dtype and torch.equal(y, torch.rot90(x, k, dims=(-2, -1)))
+        # exact by construction: the same values, sorted
         assert torch.equal(y.flatten().sort().values, x.flatten().sort().values)
     g = SO2().element(degrees=90)
     assert torch.equal(act(g, act(g, act(g, act(g, x)))), x)  # g^4 = e, exactly
@@ -135,15 +138,19 @@ def test_is_exact():
 def test_circle_mask():
     for S in (1, 2, 5, 8, 9):
         m = disc_mask(S)
-        assert torch.equal(m, torch.rot90(m, 1, dims=(0, 1))) and m.any()
+        assert torch.equal(m, torch.rot90(m, 1, dims=(0, 1))) and m.any()  # booleans: the disc mask is symmetric
     m9 = disc_mask(9)
     assert not m9[0, 0] and m9[0, 4] and m9[4, 4] and m9.sum() < 81
     act = ImageRotation(C8, mask="circle")
     x = torch.rand(2, 3, 9, 9, generator=torch.Generator().manual_seed(1))
+    # exact by construction: masked pixels are multiplied by 0
     assert torch.equal(act.mask(x)[..., ~m9], torch.zeros_like(x[..., ~m9]))
+    # exact by construction: the identity only applies the 0/1 mask
     assert torch.equal(act(C8.identity(), x), act.mask(x))
     # exact elements compose exactly on masked images, and the masked region is invariant
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(act(G90, act(G90, x)), act(G90 * G90, x))
+    # exact by construction: masked pixels are multiplied by 0
     assert torch.equal(act(G45, x)[..., ~m9], torch.zeros_like(x[..., ~m9]))
     b = torch.ones(9, 9, dtype=torch.bool)
     assert torch.equal(act.mask(b), m9)  # works on bool masks too
@@ -157,8 +164,9 @@ def test_shapes_dtypes_and_purity():
     for g in (C8.identity(), G45, G90):
         y = act(g, x)
         assert y.shape == x.shape and y.dtype == x.dtype and y is not x
-    assert torch.equal(x, x0)
+    assert torch.equal(x, x0)  # exact by construction: the input must be left untouched
     assert act(G45, torch.rand(7, 7)).shape == (7, 7)
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(act(G90, torch.arange(9).reshape(3, 3)), torch.rot90(torch.arange(9).reshape(3, 3)))
 
 

@@ -27,9 +27,11 @@ def test_pair_acts_componentwise():
     g = G.element(index=2)
     out = pair(g, (img, pts))
     assert isinstance(out, tuple) and len(out) == 2
+    # exact by construction: the same operations on the same values in one process
     assert torch.equal(out[0], pair.actions[0](g, img)) and torch.equal(out[1], pair.actions[1](g, pts))
     assert pair.is_exact(g) and not pair.is_exact(G.element(index=1)) and not pair.always_exact
     masked = pair.mask((img, pts))
+    # exact by construction: the same operations on the same values in one process
     assert torch.equal(masked[0], pair.actions[0].mask(img)) and masked[1] is pts
     assert [e.index for e in pair.exact_elements()] == [0, 2, 4, 6]
     three = Pair(PointsRotation(SO3()), RepAction(vector(SO3())), Trivial(SO3()))
@@ -62,6 +64,7 @@ def test_image_to_mesh_is_the_conventions_pair():
     g = C(8).element(index=2)
     img, verts = torch.rand(2, 3, 9, 9), torch.randn(2, 954, 3)
     out_img, out_verts = law(g, (img, verts))
+    # exact by construction: rot90 and a 0/1 mask
     assert torch.equal(out_img, torch.rot90(img, 1, dims=(-2, -1)) * law.image.mask(torch.ones(9, 9)))
     Rz_minus = torch.tensor([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # Rz(-90 degrees)
     assert torch.allclose(out_verts, verts @ Rz_minus.T, atol=1e-6)

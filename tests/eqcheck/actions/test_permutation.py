@@ -28,6 +28,7 @@ def test_laws_and_consistency(p, q):
     x = torch.randn(2, 5, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
     A = torch.randn(5, 5, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
     N, Ed = NodePermutation(S(5)), EdgePermutation(S(5))
+    # exact by construction: a permutation moves values, no arithmetic
     assert torch.equal(N(p, N(q, x)), N(p * q, x)) and torch.equal(Ed(p, Ed(q, A)), Ed(p * q, A))
     # node j moves to p(j): the permutation matrix on the node axis
     assert torch.allclose(N(p, x), torch.einsum("ij,bjc->bic", p.matrix, x))
@@ -41,6 +42,7 @@ def test_laws_and_consistency(p, q):
     M2 = torch.zeros(5, 5)
     pei = EdgeIndexPermutation(S(5))(p, ei)
     M2[pei[0], pei[1]] = 1
+    # exact by construction: a permutation moves values, no arithmetic
     assert torch.equal(M2, EdgePermutation(S(5), axes=(-2, -1))(p, M))
 
 

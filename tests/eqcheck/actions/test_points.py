@@ -65,6 +65,7 @@ def test_camera_frame_law_matches_image_rotation_through_a_pinhole(k):
     p = torch.tensor([3.0 * 5 / f * 1, -2.0 * 5 / f, 5.0], dtype=torch.float64)  # 3 px right, 2 px up
     g = C(4).element(index=k)
     rotated_image = ImageRotation(C(4))(g, render(p))
+    # exact by construction: both sides are one-hot images at rounded pixel positions
     assert torch.equal(render(PointsRotation(C(4), frame="camera")(g, p[None])[0]), rotated_image)
     if k != 2:
         assert not torch.equal(render(PointsRotation(C(4))(g, p[None])[0]), rotated_image)

@@ -25,6 +25,7 @@ def test_is_an_exact_action_of_d4(S):
     assert len(act.exact_elements()) == 8
     for g in D(4).elements():
         for h in D(4).elements():
+            # exact by construction: rot90 and flips move pixels, no arithmetic
             assert torch.equal(act(g, act(h, x)), act(g * h, x))
     f = D(4).element(index=0, flip=True)
     assert torch.equal(act(f, x), x.flip(-1))  # left-right: x -> -x
@@ -36,6 +37,7 @@ def test_interpolated_elements_and_o2():
     o = ImageReflection(O2(), mask="circle")
     x = torch.rand(1, 1, 9, 9, dtype=torch.float64)
     g = O2().element(degrees=90, flip=True)
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert o.is_exact(g) and torch.equal(o(g, x), torch.rot90(o.mask(x).flip(-1), 1, dims=(-2, -1)))
     assert not o.is_exact(O2().element(degrees=30, flip=True))
     with pytest.raises(InvalidArgument, match="For rotations only use ImageRotation"):
@@ -47,4 +49,5 @@ def test_interpolated_elements_and_o2():
 def test_flip_conjugates_rotation_to_its_inverse_on_images(g, h):
     act = ImageReflection(D(4))
     x = torch.arange(25.0).reshape(1, 1, 5, 5)
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(act(g, act(h, x)), act(g * h, x))

@@ -99,7 +99,9 @@ def test_emlp_cyclic_shift_group():
     act = RepAction(V(emlp_groups.Z(4)))
     assert act.group == C(4)
     g = C(4).element(index=1)
+    # exact by construction: permutation matrices (products of 0 and 1)
     assert (act.matrix(g) @ act.matrix(g) - act.matrix(g * g)).abs().max() == 0
+    # exact by construction: the identity's permutation matrix
     assert torch.equal(act.matrix(C(4).identity()), torch.eye(4, dtype=torch.float64))
 
 
@@ -174,6 +176,7 @@ def test_emlp_reflection_and_permutation_groups():
 
     assert eqcheck_group_of(eg.O(3)) == O3() and eqcheck_group_of(eg.S(4)) == S(4)
     p = S(4).element(perm=(1, 2, 0, 3))
+    # exact by construction: a copy of the same matrix, nothing computed
     assert torch.equal(RepAction(V(eg.S(4))).matrix(p), p.matrix)
     with enable_x64():
         basis = np.asarray(((V**2)(eg.SO(3)) >> V(eg.SO(3))).equivariant_basis(), dtype=np.float64)

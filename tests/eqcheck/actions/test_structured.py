@@ -101,7 +101,7 @@ def test_the_action_acts_field_by_field_and_keeps_the_type():
     g = G.sample(1, generator=0)[0]
     out = OUT(g, GraphOut(torch.randn(1, 5, 3), torch.ones(1, 5, 2), torch.ones(1, 1), torch.randn(1, 5, 3), 5))
     assert isinstance(out, GraphOut) and out.n_nodes == 5
-    assert torch.equal(out.energy, torch.ones(1, 1))
+    assert torch.equal(out.energy, torch.ones(1, 1))  # exact by construction: the invariant passes through untouched
     nt = INP(g, Graph(torch.randn(1, 5, 3), torch.ones(1, 5, 2)))
     assert isinstance(nt, Graph)
     assert OUT.is_exact(g) and "energy=Trivial(SO(3))" in OUT.name
@@ -112,6 +112,7 @@ def test_the_action_laws_hold_field_by_field(g, h):
     """e.x = x and g.(h.x) = (gh).x, on every field (rotations of points are exact matrix products)."""
     x = _graph(b=1, n=4)
     e = OUT.group.identity()
+    # exact by construction: the identity moves nothing
     assert all(torch.equal(a, b) for a, b in zip(INP(e, x).values(), x.values()))
     left, right = INP(g, INP(h, x)), INP(G.compose(g, h), x)
     for k in x:

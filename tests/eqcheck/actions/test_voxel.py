@@ -25,6 +25,7 @@ def test_cube_symmetries_are_an_exact_action(G):
     els = G.elements()
     for g in els[::5]:
         for h in els[::7]:
+            # exact by construction: rot90 and flips move pixels, no arithmetic
             assert torch.equal(act(g, act(h, x)), act(g * h, x))
     outs = {tuple(act(g, x).reshape(-1)[:20].tolist()) for g in els}
     assert len(outs) == G.order  # distinct elements act differently

@@ -23,7 +23,7 @@ def test_classify_rules():
     assert classify(0.4, 0.004).verdict == "inconclusive"  # shrinks 100x: neither
     assert classify(1e-3, 1e-6).verdict == "inconclusive"
     p = classify(1e-6, 2e-7)
-    assert p.verdict == "structural" and p.ratio == 5.0
+    assert p.verdict == "structural" and p.ratio == pytest.approx(5.0, rel=1e-12)  # 1e-6 / 2e-7, computed
     up = classify(1e-6, 2e-7, upcast=True)  # float32 parameters carried into float64
     assert up.verdict == "rounding" and "float32" in up.reason
     assert classify(0.4, 0.4, upcast=True).verdict == "structural"

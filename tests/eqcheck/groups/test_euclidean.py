@@ -48,7 +48,7 @@ def test_box_bounds_translations():
 
 def test_embeddings_and_parity():
     r = SO3().element(degrees=90)
-    assert E(3).coerce(r).translation.abs().max() == 0
+    assert E(3).coerce(r).translation.abs().max() == 0  # exact by construction: no translation is set
     assert E(3).coerce(O3().inversion()).parity == -1
     assert E(3).coerce(E(3, reflections=False).sample(1, generator=0)[0]).parity == 1
     with pytest.raises(InvalidArgument):

@@ -36,6 +36,7 @@ def test_pickles_to_the_same_group():
     m = MatrixGroup("Klein", [torch.diag(torch.tensor(d, dtype=torch.float64)) for d in
                               ([1.0, 1, 1], [1.0, -1, -1], [-1.0, 1, -1], [-1.0, -1, 1])], "SO(3)")
     back = pickle.loads(pickle.dumps(m))
+    # exact by construction: a copy of the same matrix, nothing computed
     assert back == m and back.order == 4 and torch.equal(back.elements()[3].matrix, m.elements()[3].matrix)
 
 

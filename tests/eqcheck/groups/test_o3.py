@@ -24,6 +24,7 @@ def test_axioms():
 def test_inversion_is_central_and_parity_is_det():
     G = O3()
     inv = G.inversion()
+    # exact by construction: the inversion's matrix is built as -I
     assert torch.equal(inv.matrix, -torch.eye(3, dtype=torch.float64)) and (inv * inv).is_identity
     for g in G.sample(20, generator=0):
         assert inv * g == g * inv
@@ -46,6 +47,7 @@ def test_sampling_mixes_parities_and_embeddings():
     s = O3().sample(2000, generator=1)
     assert abs(sum(g.parity < 0 for g in s) / 2000 - 0.5) < 0.05
     r = SO3().element(degrees=30, axis=(1, 2, 3))
+    # exact by construction: a copy of the same matrix, nothing computed
     assert torch.equal(O3().coerce(r).matrix, r.matrix) and O3().coerce(r).parity == 1
     assert O3().coerce(C(4).element(index=1)).radians == pytest.approx(torch.pi / 2)
     assert O3().rotation_part(O3().element(degrees=90, parity=-1)).label == "SO(3) (90° about z)"

@@ -31,6 +31,7 @@ def test_finite_listing_and_projection():
     g = els[7]
     assert G.element(factors=(G.factor(g, 0), G.factor(g, 1))) == g
     assert G.coerce(S(3).element(perm=(1, 0, 2))) == G.element(factors=(C(4).identity(), S(3).element(perm=(1, 0, 2))))
+    # exact by construction: the factors' matrices copied into blocks
     assert torch.equal(g.matrix, torch.block_diag(G.factor(g, 0).matrix, G.factor(g, 1).matrix))
 
 

@@ -36,6 +36,7 @@ def test_listing_and_sign():
 def test_matrix_moves_node_j_to_p_j():
     g = S(3).element(perm=(2, 0, 1))
     e = torch.eye(3, dtype=torch.float64)
+    # exact by construction: a permutation matrix times a basis vector (0 and 1)
     assert torch.equal(g.matrix @ e[:, 0], e[:, 2])
     assert S(3).cycles(g) == [(0, 2, 1)] and g.label == "S3 (0 2 1)"
     assert S(5).element(cycles=[(0, 1), (2, 3, 4)]).key == (1, 0, 3, 4, 2)

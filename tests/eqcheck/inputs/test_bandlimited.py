@@ -48,7 +48,7 @@ def test_field_lives_inside_the_disc_and_bandwidth_in_pixels():
     assert math.isclose(f.cycles_per_pixel(64), 0.1) and math.isclose(f.bandwidth, 3.2)
     x = f.render(SO2().element(degrees=30), 64)
     assert x.shape == (1, 2, 64, 64) and x.dtype == torch.float64
-    assert float(x[..., ~disc_mask(64)].abs().max()) == 0.0
+    assert float(x[..., ~disc_mask(64)].abs().max()) == 0.0  # exact by construction: the window is 0 there
     assert f.render(None, 8, dtype=torch.float32).dtype == torch.float32
 
 

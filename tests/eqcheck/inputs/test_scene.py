@@ -25,7 +25,7 @@ def test_moment_of_a_field_rotated_by_90_is_exact():
             a = angular_moment(fa(g, F), m)
             b = expected_moment(angular_moment(F, m), fa.fibre_matrix(g), g.radians, m)
             torch.testing.assert_close(a, b, atol=1e-12, rtol=1e-12)
-    assert moment_weights(4, 0).imag.abs().max() == 0
+    assert moment_weights(4, 0).imag.abs().max() == 0  # exact by construction: z^0 = 1, times a real window
 
 
 def _regular_type(n):

@@ -81,7 +81,7 @@ def test_a_path_target_hits_the_submodule_inside_that_class_only():
 def test_a_kind_that_does_not_apply_is_skipped_and_counted():
     with installed("Rotator/fibre-pair-swap") as h:
         out = Rotator()(torch.ones(1, 3, 2))
-    assert torch.equal(out, 2 * torch.ones(1, 3, 2))
+    assert torch.equal(out, 2 * torch.ones(1, 3, 2))  # exact by construction: small integers, doubled
     assert h.stats["mutated"] == 0 and any("does not apply" in k for k in h.stats)
 
 

@@ -114,8 +114,38 @@ def test_image_kinds_and_applicability():
         assert out.shape == img.shape and not torch.equal(out, img), name
         rot = torch.rot90(img, 1, dims=(-2, -1))
         assert float((m(rot) - torch.rot90(m(img), 1, dims=(-2, -1))).abs().max()) > 1e-6, name
-    assert {k.name for k in kinds_for(IMAGE)} == {"image-shift", "image-stride", "image-reflect", "image-cubic"}
+    filters = {f"image-{s}-{r}" for s in ("plus", "square", "diamond") for r in ("4px", "8th")}
+    assert {k.name for k in kinds_for(IMAGE)} == {"image-shift", "image-stride", "image-reflect", "image-cubic"} | filters
     assert {k.side for k in KINDS} == {"input", "output"}
+    fields = {f"field-{s}-{r}" for s in ("plus", "square", "diamond") for r in ("4px", "8th")}
+    assert fields <= {k.name for k in kinds_for(REG)}
+
+
+def _turn(x: torch.Tensor, k: int = 1) -> torch.Tensor:
+    return torch.rot90(x, k, dims=(-2, -1))
+
+
+@pytest.mark.parametrize("name", [f"{side}-{s}-{r}" for side in ("image", "field") for s in ("plus", "square", "diamond")
+                                  for r in ("4px", "8th")])
+def test_filter_kinds_are_exact_at_quarter_turns_and_wrong_at_45_degrees(name):
+    """Measured on a plane wave along x and the same wave along the diagonal (45 degrees): the
+    filter gains differ, while a quarter turn of any input commutes with the filter to rounding."""
+    import math
+
+    sig = IMAGE if name.startswith("image") else REG
+    m, breaks = kind_named(name).build(sig)
+    x = torch.rand(2, 16, 33, 33, dtype=torch.float64, generator=torch.Generator().manual_seed(3))
+    for k in (1, 2, 3):
+        assert float((m(_turn(x, k)) - _turn(m(x), k)).abs().max()) < 1e-14, (name, k)
+    i = torch.arange(33, dtype=torch.float64) - 16
+    I, J = torch.meshgrid(i, i, indexing="ij")
+    f = 0.08  # cycles per pixel: |k| r = 0.32 (4 px) / 0.33 (33 px / 8)
+    axis = torch.cos(2 * math.pi * f * J)[None, None]
+    diag = torch.cos(2 * math.pi * f * (I + J) / math.sqrt(2))[None, None]
+    centre = (slice(None), slice(None), slice(12, 21), slice(12, 21))  # away from the zero padding
+    gain = lambda w: float((m(w)[centre] * w[centre]).sum() / (w[centre] ** 2).sum())  # noqa: E731
+    assert abs(gain(axis) - gain(diag)) > 5e-3, (name, gain(axis), gain(diag))
+    assert "45 deg" in breaks and "quarter turns" in breaks
 
 
 def test_unknown_kind_names_the_known_ones():

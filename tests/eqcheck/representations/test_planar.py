@@ -40,4 +40,4 @@ def test_errors():
         irrep(D(8), 1, -1)
     with pytest.raises(InvalidArgument, match="sign\\(group\\) needs S\\(n\\)"):
         sign(SO3())
-    assert sign(S(4))(S(4).element(cycles=[(0, 1, 2)])).item() == 1.0
+    assert sign(S(4))(S(4).element(cycles=[(0, 1, 2)])).item() == 1.0  # exact by construction: an integer sign

@@ -104,11 +104,11 @@ def test_regular_permutes_and_has_the_regular_character():
 
 def test_vector_is_the_defining_matrix_and_irrep1():
     g = SO2().element(degrees=30)
-    assert torch.equal(vector(SO2())(g), g.matrix)
+    assert torch.equal(vector(SO2())(g), g.matrix)  # exact by construction: a copy of the same matrix, nothing computed
     assert torch.allclose(irrep(SO2(), 1)(g), g.matrix, atol=1e-15)
     h = C(8).element(index=1)
     assert torch.allclose(irrep(C(8), 1)(h), h.matrix, atol=1e-15)
-    assert irrep(C(8), 4)(h).item() == -1.0 and irrep(C(8), 4).dim == 1
+    assert irrep(C(8), 4)(h).item() == pytest.approx(-1.0, abs=1e-15) and irrep(C(8), 4).dim == 1  # cos(pi), computed
 
 
 def test_direct_sums_and_multiplicities():
@@ -118,7 +118,7 @@ def test_direct_sums_and_multiplicities():
     assert rho.describe() == "2 trivial (dim 1) + 1 irrep(1) (dim 2) + 1 regular (dim 8) of C8"
     g = G.element(index=3)
     expected = torch.block_diag(torch.eye(2, dtype=torch.float64), irrep(G, 1)(g), regular(G)(g))
-    assert torch.equal(rho(g), expected)
+    assert torch.equal(rho(g), expected)  # exact by construction: the same blocks, copied into place
     four = 4 * regular(G)
     assert four.dim == 32 and four.name == "4*regular" and len(four.flat_parts()) == 4
     assert (regular(G) * 2).dim == 16

@@ -40,6 +40,7 @@ def test_homomorphism_orthogonality_and_harmonics(l, polar):
 
 def test_l1_bases():
     R = SO3().sample(1, generator=3)[0].matrix
+    # exact by construction: wigner_d copies R for l = 1
     assert torch.equal(wigner_d(1, R), R)  # e3nn's basis: (x, y, z)
     P = torch.eye(3, dtype=torch.float64)[[1, 2, 0]]
     assert torch.allclose(wigner_d(1, R, "z"), P @ R @ P.T, atol=1e-15)  # textbook: (y, z, x)

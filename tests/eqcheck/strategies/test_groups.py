@@ -1,4 +1,5 @@
-"""Strategies of the new groups: valid elements, shrinking to the identity, both branches drawn."""
+"""Strategies of the new groups: valid elements, never the identity unless asked (then shrinking
+to it), both branches drawn."""
 
 import doctest
 
@@ -7,7 +8,8 @@ from hypothesis import find, given, settings
 
 import eqcheck.strategies.groups
 from eqcheck.groups import O2, O3, SO3, D, DirectProduct, E, S
-from eqcheck.strategies import elements
+from eqcheck.strategies import elements, is_degenerate_element
+from eqcheck.strategies.groups import _moves_nothing
 
 GROUPS = [D(4), O2(), O3(), S(6), E(3, box=3.0), E(2, reflections=False), DirectProduct(SO3(), S(4))]
 
@@ -18,8 +20,34 @@ def test_doctest():
 
 
 @pytest.mark.parametrize("G", GROUPS, ids=str)
-def test_shrinks_to_the_identity(G):
-    assert find(elements(G), lambda g: True).is_identity
+def test_shrinks_to_the_identity_only_when_asked(G):
+    assert find(elements(G, identity=True), lambda g: True).is_identity
+    simplest = find(elements(G), lambda g: True)
+    assert simplest in G and not simplest.is_identity and not is_degenerate_element(simplest)
+
+
+@pytest.mark.parametrize("G", GROUPS, ids=str)
+def test_no_degenerate_element_is_drawn(G):
+    """The identity, and composites of near-identity parts (an identity rotation with no shift, an
+    SO(3) identity with parity +1, a product of identities), are never drawn by default."""
+
+    @settings(max_examples=80, deadline=None, database=None)
+    @given(elements(G))
+    def draw(g):
+        assert not g.is_identity and not is_degenerate_element(g) and not _moves_nothing(g), g
+
+    draw()
+    assert find(elements(G, identity=True), lambda g: g.is_identity).is_identity  # the control: asked, it is drawn
+
+
+def test_single_element_groups_refuse_to_draw_without_the_identity():
+    from eqcheck.errors import InvalidArgument
+    from eqcheck.groups import C
+
+    for G in (C(1), S(1)):
+        with pytest.raises(InvalidArgument, match="no element but the identity; pass identity=True"):
+            elements(G)
+        assert find(elements(G, identity=True), lambda g: True).is_identity
 
 
 @pytest.mark.parametrize("G", [D(4), O2(), O3(), E(3)], ids=str)

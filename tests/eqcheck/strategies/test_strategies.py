@@ -1,4 +1,4 @@
-"""eqcheck.strategies: what each strategy draws, and that elements shrink toward the identity."""
+"""eqcheck.strategies: what each strategy draws; no degenerate element and no symmetric input unless asked."""
 
 import doctest
 import math
@@ -27,19 +27,43 @@ def test_doctest():
 
 
 @pytest.mark.parametrize("G", [C(8), SO2(), SO3()], ids=lambda G: G.name)
-def test_elements_shrink_to_the_identity(G):
-    assert find(S.elements(G), lambda g: True, settings=FIND).is_identity
+def test_elements_shrink_to_the_identity_only_when_asked(G):
+    assert find(S.elements(G, identity=True), lambda g: True, settings=FIND).is_identity
+    first = find(S.elements(G), lambda g: True, settings=FIND)
+    assert not first.is_identity and not S.is_degenerate_element(first)
+
+
+@pytest.mark.parametrize("G", [C(8), SO2(), SO3()], ids=lambda G: G.name)
+def test_no_degenerate_element_even_derandomised(G):
+    """The fast profile (8 derandomised examples) and a long random run: never the identity, never
+    a rotation below MIN_ANGLE; the near-identity branch still reaches MIN_ANGLE."""
+    from eqcheck.strategies.element import MIN_ANGLE, _angle
+
+    seen = []
+    for profile in (dict(max_examples=8, derandomize=True), dict(max_examples=100)):
+        @settings(database=None, deadline=None, **profile)
+        @given(S.elements(G))
+        def draw(g):
+            seen.append(g)
+            assert not S.is_degenerate_element(g), g
+
+        draw()
+    assert len(seen) >= 8
+    if G.name != "C8":
+        near = find(S.elements(G), lambda g: _angle(g) < 2 * MIN_ANGLE, settings=FIND)
+        assert MIN_ANGLE <= _angle(near) < 2 * MIN_ANGLE
 
 
 def test_cyclic_shrinks_to_the_smallest_counterexample():
-    assert find(S.elements(C(8)), lambda g: not g.is_identity, settings=FIND).index == 1
+    assert find(S.elements(C(8)), lambda g: True, settings=FIND).index == 1
     assert find(S.elements(C(8)), lambda g: g.index % 2 == 1 and g.index > 3, settings=FIND).index == 5
 
 
 def test_so2_special_cases_are_drawn():
     quarter = find(S.elements(SO2()), lambda g: abs(g.radians - math.pi / 2) < 1e-15, settings=FIND)
     assert quarter.degrees == 90
-    near = find(S.elements(SO2()), lambda g: 0 < min(g.radians, 2 * math.pi - g.radians) < 1e-3, settings=FIND)
+    near = find(S.elements(SO2()), lambda g: min(g.radians % (2 * math.pi), -g.radians % (2 * math.pi)) < 1e-3,
+                settings=FIND)
     assert not near.is_identity
     generic = find(S.elements(SO2()), lambda g: 0.1 < g.radians % (math.pi / 2) < 1.4, settings=FIND)
     assert generic in SO2()
@@ -63,7 +87,8 @@ def test_exact_elements():
         assert a.index % 2 == 0 and b.degrees in (0, 90, 180, 270)
 
     check()
-    assert find(S.exact_elements(ImageRotation(C(8))), lambda g: True, settings=FIND).index == 2  # no identity: degenerate
+    assert find(S.exact_elements(ImageRotation(C(8))), lambda g: True, settings=FIND).index == 2  # the quarter turn
+    assert find(S.exact_elements(ImageRotation(C(8)), identity=True), lambda g: True, settings=FIND).is_identity
     # every element of SO(3) acts exactly on points: the whole group is drawn
     g = find(S.exact_elements(PointsRotation(SO3())), lambda g: g.radians is None, settings=FIND)
     assert g in SO3()
@@ -139,7 +164,7 @@ def test_generic_elements_are_generic_in_every_example_even_derandomised(G):
     draw()
     assert len(seen) == 8 and all(_generic(G, g) for g in seen)
     assert not any(_generic(G, g) for g in S.special_examples(G))
-    assert not any(g.is_identity for g in S.special_examples(G))  # the identity is degenerate: no evidence
+    assert S.special_examples(G)[0].is_identity
     with pytest.raises(Exception, match="finite group"):
         S.generic_elements(C(8))
 
@@ -164,3 +189,59 @@ def test_with_special_examples_runs_every_special_element_then_the_drawn_ones():
     assert sorted(g.label for g, _ in seen[:len(specials)]) == sorted(g.label for g in specials)  # explicit examples first
     assert all(s == 7 for _, s in seen[:len(specials)])
     assert len(seen) > len(specials) and all(_generic(G, g) for g, _ in seen[len(specials):])
+
+
+@settings(max_examples=25, deadline=None)
+@given(S.images(channels=[1, 3], sizes=[2, 3, 5, 8], batch_size=[1, 3]), S.images(sizes=9, smooth=True, dtype=torch.float64))
+def test_images_are_generic(noise, smooth):
+    """Every drawn image is at least GENERIC_MIN away from its image under each quarter turn and flip."""
+    from eqcheck.strategies.tensors import GENERIC_MIN, image_asymmetry
+
+    assert (image_asymmetry(noise.double()) > GENERIC_MIN).all() and (image_asymmetry(smooth) > GENERIC_MIN).all()
+
+
+def test_asymmetry_measure_and_the_mixed_plane():
+    from eqcheck.strategies.tensors import ASYMMETRIC_SHARE, _plane, image_asymmetry
+
+    x = torch.rand(1, 2, 7, 7, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    sym = x + torch.rot90(x, 1, (-2, -1)) + torch.rot90(x, 2, (-2, -1)) + torch.rot90(x, 3, (-2, -1))  # C4-invariant
+    mirror = x + torch.flip(x, (-1,))  # invariant under one flip only
+    assert float(image_asymmetry(torch.ones(1, 3, 5, 5))) == 0.0  # exact: every symmetry permutes equal pixels
+    assert float(image_asymmetry(sym)) < 1e-15 and float(image_asymmetry(mirror)) < 1e-15
+    assert float(image_asymmetry(x)) > 0.1
+    for n in range(2, 18):  # the plane has no grid symmetry at any size, so a symmetric fill is repaired
+        assert float(image_asymmetry(_plane(n, torch.float64)[None, None])) > 0.05, n
+        mixed = (1 - ASYMMETRIC_SHARE) * torch.ones(1, 1, n, n) + ASYMMETRIC_SHARE * _plane(n, torch.float32)
+        assert float(image_asymmetry(mixed.double())) > 1e-3, n
+
+
+@settings(max_examples=25, deadline=None)
+@given(S.point_clouds(n=[3, 5, 200], batch_size=[None, 2], dtype=torch.float64), S.point_clouds(n=2))
+def test_point_clouds_are_generic(x, pair):
+    from eqcheck.strategies.tensors import GENERIC_MIN, cloud_degeneracy
+
+    assert (cloud_degeneracy(x) > GENERIC_MIN).all() and (cloud_degeneracy(pair) > GENERIC_MIN).all()
+
+
+def test_cloud_degeneracy_sees_coincident_and_axial_points():
+    from eqcheck.strategies.tensors import cloud_degeneracy
+
+    p = torch.randn(6, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    assert float(cloud_degeneracy(p)) > 1e-2
+    equal = p.clone()
+    equal[3] = equal[1]  # a transposition of nodes 1 and 3 leaves it unchanged
+    axial = torch.outer(torch.arange(1.0, 7.0, dtype=torch.float64), torch.tensor([0.0, 0.0, 1.0]))  # on the z axis
+    planar = p.clone()
+    planar[:, 2] = 0  # the reflection z -> -z fixes every point
+    assert float(cloud_degeneracy(equal)) < 1e-12
+    assert float(cloud_degeneracy(axial)) < 1e-12 and float(cloud_degeneracy(planar)) < 1e-12
+    assert float(cloud_degeneracy(torch.zeros(4, 3, dtype=torch.float64))) < 1e-12
+
+
+def test_degenerate_inputs_are_refused_with_the_reason():
+    with pytest.raises(InvalidArgument, match="low < high .* constant image"):
+        S.images(low=0.5, high=0.5)
+    with pytest.raises(InvalidArgument, match="scale > 0"):
+        S.point_clouds(scale=0.0)
+    with pytest.raises(InvalidArgument, match="at least 2 pixels"):
+        find(S.images(sizes=1), lambda x: True, settings=FIND)

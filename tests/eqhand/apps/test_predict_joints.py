@@ -43,10 +43,10 @@ def test_joints_json_overlay_and_the_mirror_identity(checkpoint, tmp_path):
     assert ja["hand"] == "right" and jb["hand"] == "left" and ja["joint_names"] == list(JOINT_NAMES)
     a, b = np.array(ja["joints3d"]), np.array(jb["joints3d"])
     assert a.shape == (21, 3) and np.abs(a).max() > 1
-    assert np.array_equal(b, a * [-1, 1, 1])
+    assert np.array_equal(b, a * [-1, 1, 1])  # exact by construction: sign flips and coordinate swaps, no rounding
     va = trimesh.load(ra["meshes"][0], process=False).vertices
     vb = trimesh.load(rb["meshes"][0], process=False).vertices
-    assert np.array_equal(vb, va * [-1, 1, 1])
+    assert np.array_equal(vb, va * [-1, 1, 1])  # exact by construction: sign flips and coordinate swaps, no rounding
     # negative control: the mirrored image called a right hand is not the mirrored answer
     rc = _predict(checkpoint, tmp_path / "b.png", tmp_path / "rc")
     c = np.array(json.loads(Path(rc["joints"]).read_text())["joints3d"])

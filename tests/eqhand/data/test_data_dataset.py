@@ -32,6 +32,7 @@ def test_sample_dict_matches_the_conventions(synth_root):
         ds[5]
     assert isinstance(open_dataset(synth_root / "train"), SynthDataset)
     cached = SynthDataset(synth_root / "val", cache=True)
+    # exact by construction: a stored copy read back
     assert torch.equal(cached[1]["image"], s["image"]) and torch.equal(cached[1]["image"], s["image"])
     with pytest.raises(DataFileError, match="dataset root"):
         open_dataset(synth_root)
@@ -49,6 +50,7 @@ def test_downsampling_is_exact_block_averaging_and_commutes_with_rot90(synth_roo
     assert torch.allclose(K[0, 0] * j[:, 0] / j[:, 2] + 3.5, small["joints2d"][:, 0].double(), atol=1e-3)
     rot = SynthDataset(synth_root / "val_rot90", size=8)[0]
     assert torch.equal(rot["image"], torch.rot90(small["image"], 1, dims=(-2, -1)))  # bit for bit
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(rot["mask"], torch.rot90(small["mask"], 1, dims=(-2, -1)))
     with pytest.raises(DataError, match="divide"):
         SynthDataset(synth_root / "val", size=7)
@@ -57,9 +59,11 @@ def test_downsampling_is_exact_block_averaging_and_commutes_with_rot90(synth_roo
 def test_make_synthetic_and_loader():
     a = make_synthetic(3, size=24, seed=1, rotation=0.0)
     b = make_synthetic(3, size=24, seed=1, rotation=0.0)
+    # exact by construction: the same operations on the same values in one process
     assert all(torch.equal(a[i]["image"], b[i]["image"]) for i in range(3))
     assert a[0]["rotation_deg"] == 0.0
     turned = make_synthetic(3, size=24, seed=1, rotation=0.0, extra_rotation_deg=90.0)
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(turned[2]["image"], torch.rot90(a[2]["image"], 1, dims=(-2, -1)))
     assert torch.allclose(turned[2]["vertices"][:, 0], a[2]["vertices"][:, 1])
     ranged = make_synthetic(4, size=16, seed=0, rotation=(-20.0, 20.0))
@@ -78,6 +82,7 @@ def test_synthetic_sample_is_the_rendered_sample_dict():
 
     s = synthetic_sample(0, 1, SynthConfig(size=16))
     assert s["image"].shape == (3, 16, 16) and s["image"].dtype == torch.float32 and s["mask"].shape == (16, 16)
+    # exact by construction: the same operations on the same values in one process
     assert torch.equal(s["image"], make_synthetic(2, size=16, seed=0)[1]["image"])
 
 
@@ -90,6 +95,7 @@ def test_block_average_commutes_with_quarter_turns_exactly():
     pixels = rng.integers(0, 256, size=(12, 12, 3), dtype=np.uint8)
     for q in range(4):
         turned = np.ascontiguousarray(np.rot90(pixels, q, axes=(0, 1)))
+        # exact by construction: integer block sums (uint8 in, int64 arithmetic)
         assert np.array_equal(block_average_uint8(turned, 4), np.rot90(block_average_uint8(pixels, 4), q, axes=(0, 1)))
     with pytest.raises(SizeNotDivisible, match="must divide"):
         block_average_uint8(pixels, 5)
@@ -117,7 +123,7 @@ def test_block_sums_need_no_int64_copy_of_the_image():
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert out.dtype == np.int64 and np.array_equal(out, ref)
+    assert out.dtype == np.int64 and np.array_equal(out, ref)  # exact by construction: integer arithmetic
     assert peak < a.nbytes, f"block_sums allocated {peak} bytes for a {a.nbytes}-byte image"
 
 

@@ -39,6 +39,7 @@ def test_loads_joints_in_mm_with_handedness(tmp_path):
         assert s["has_mesh"] is False and torch.isnan(s["vertices"]).all()
         assert s["is_left"] == rec["is_left"]
         assert torch.allclose(s["joints3d"], torch.from_numpy(rec["joints3d"]), atol=1e-3)  # centred: R = I
+        # exact by construction: the same uint8 -> float / 255 operation on the same bytes
         assert torch.equal(s["image"], torch.from_numpy(rec["image"].transpose(2, 0, 1).copy()).float() / 255)
     off = ds.record(1)
     assert off["K"][0, 2] == off["K"][1, 2] == 15.5  # re-centred

@@ -32,6 +32,7 @@ def test_rotated45_matches_the_rerendered_45_degree_family():
         assert torch.allclose(got["vertices"], ref["vertices"], atol=1e-3)
         assert torch.allclose(got["joints3d"], ref["joints3d"], atol=1e-3)
         if k % 2 == 0:
+            # exact by construction: the same operations on the same values in one process
             assert torch.equal(got["image"], ref["image"]) and torch.equal(got["mask"], ref["mask"])
         else:  # interpolated: close to the re-render inside the central disc, not equal
             h = got["image"].shape[-1]
@@ -42,6 +43,7 @@ def test_rotated45_matches_the_rerendered_45_degree_family():
             iou = (got["mask"] & ref["mask"]).sum() / (got["mask"] | ref["mask"]).sum()
             assert iou > 0.85
     # odd angles are exact quarter turns of one interpolated image
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert torch.equal(ds[3]["image"], torch.rot90(ds[1]["image"], 1, dims=(-2, -1)))
 
 

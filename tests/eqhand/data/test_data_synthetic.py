@@ -31,6 +31,7 @@ def test_record_keys_shapes_and_units():
 def test_same_seed_same_arrays_other_seed_other_hand():
     a, b = generate_sample(1, 2, CFG), generate_sample(1, 2, CFG)
     for k in a:
+        # exact by construction: the same operations on the same values in one process
         assert np.array_equal(a[k], b[k]), k
     c = generate_sample(2, 2, CFG)
     assert not np.array_equal(a["vertices"], c["vertices"])
@@ -55,19 +56,25 @@ def test_rotated_records_equal_a_rerender_exactly():
     scene = up.scene.rotated(theta)
     base = generate_sample(0, 1, cfg, split="val")
     img = render(scene.rotated(90), cfg.camera()).image
+    # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
     assert np.array_equal(rotate_record(base, 1)["image"], np.round(img * 255).astype(np.uint8))
     fam = generate_val_family(0, 1, cfg)
+    # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
     assert np.array_equal(fam["val"][0]["image"], base["image"])
     for k, split in ((1, "val_rot90"), (2, "val_rot180"), (3, "val_rot270")):
         r = fam[split][0]
+        # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
         assert np.array_equal(r["image"], np.rot90(base["image"], k))
         assert r["extra_rotation_deg"] == 90 * k and np.isclose(r["rotation_deg"], base["rotation_deg"] + 90 * k)
         x, y = base["vertices"][:, 0], base["vertices"][:, 1]
         expect = {1: (y, -x), 2: (-x, -y), 3: (-y, x)}[k]  # points @ Rz(-90 k).T, exactly
+        # exact by construction: sign flips and coordinate swaps, no rounding
         assert np.array_equal(r["vertices"][:, 0], expect[0]) and np.array_equal(r["vertices"][:, 1], expect[1])
     r45 = fam["val_rot45"]
     assert [r["extra_rotation_deg"] for r in r45] == [45.0 * k for k in range(8)]
+    # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
     assert np.array_equal(r45[2]["image"], fam["val_rot90"][0]["image"])
+    # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
     assert np.array_equal(r45[3]["image"], np.rot90(r45[1]["image"], 1))
 
 

@@ -54,7 +54,9 @@ def test_mask_is_the_hand_only_and_rotations_stay_exact():
     fam = generate_val_family(0, i, RC)
     for k in (1, 2, 3):
         t = rotate_record(fam["val"][0], k)
+        # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
         assert np.array_equal(t["image"], fam[f"val_rot{90 * k}"][0]["image"])
+        # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
         assert np.array_equal(t["mask"], fam[f"val_rot{90 * k}"][0]["mask"])
 
 
@@ -73,10 +75,13 @@ def test_clutter_background_turns_exactly_and_sensor_changes_pixels():
     bg = sample_background(np.random.default_rng(4), ("clutter",))
     a = bg.render(33)
     for k in (1, 2, 3):
+        # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
         assert np.array_equal(bg.rotated(90 * k).render(33), np.rot90(a, k, axes=(0, 1)))
+    # exact by construction: rot90 and flips move pixels, no arithmetic
     assert np.array_equal(bg.mirrored().render(33), a[:, ::-1])
     img = np.random.default_rng(0).uniform(size=(32, 32, 3))
     d = draw_world("realcrops", 0, 0, 1)
+    # exact by construction: integer pixel values moved or rounded, no float arithmetic compared
     assert np.array_equal(apply_sensor(img, None), np.round(img * 255).astype(np.uint8))
     assert not np.array_equal(apply_sensor(img, d), apply_sensor(img, None))
     assert isinstance(bg, Background) and bg.kind == "clutter"

@@ -41,6 +41,7 @@ def test_regressor_commutes_with_similarities_and_the_mirror(reg):
 def test_serialisation_round_trip_and_topology_check(reg):
     d = reg.to_dict()
     back = JointRegressor.from_dict(d)
+    # exact by construction: a stored copy read back
     assert np.array_equal(back.weights, reg.weights) and back.topology_hash == reg.topology_hash
     torch.save(d, "/dev/null")  # plain lists, strings: loads with weights_only=True
     with pytest.raises(ValueError, match="topology"):

@@ -19,7 +19,7 @@ def test_prototypes_cover_open_fist_pinch_pointing():
 def test_samples_are_deterministic_and_within_limits():
     lim = np.radians(DOF_LIMITS_DEG)
     a = [sample_pose(np.random.default_rng(7)).angles for _ in range(2)]
-    assert np.array_equal(a[0], a[1])
+    assert np.array_equal(a[0], a[1])  # exact by construction: the same operations on the same values in one process
     rng = np.random.default_rng(0)
     poses = np.stack([sample_pose(rng).angles for _ in range(200)])
     assert np.all(poses >= lim[:, 0] - 1e-12) and np.all(poses <= lim[:, 1] + 1e-12)

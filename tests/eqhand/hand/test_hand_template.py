@@ -95,7 +95,7 @@ def test_bending_a_joint_bends_the_surface(tpl):
     moved = np.linalg.norm(bent - rest, axis=1)
     lo, hi = tpl.parts["index"]
     palm = tpl.parts["palm"]
-    assert moved[palm[0]:palm[1]].max() == 0  # the palm stays
+    assert moved[palm[0]:palm[1]].max() == 0  # the palm stays (exact by construction: its transform is the identity)
     assert moved[tpl.parts["middle"][0]:tpl.parts["middle"][1]].max() == 0
     assert moved[lo:hi].max() > 30  # the index tip swings by several cm
     # the surface stays connected: no edge is stretched to more than twice its rest length

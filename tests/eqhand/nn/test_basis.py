@@ -79,6 +79,7 @@ def test_same_basis_with_and_without_jax_x64(fresh_cache):
     finally:
         jax.config.update("jax_enable_x64", before)
     for p in pairs:
+        # exact by construction: the solver is numpy float64 whatever jax's x64 switch: the same computation twice
         np.testing.assert_array_equal(theirs[p], ours[p])
 
 
@@ -99,7 +100,7 @@ def test_cache_round_trip(fresh_cache):
     finally:
         basis_mod._solve = real_solve
     assert calls == []  # read from disk, not solved
-    np.testing.assert_array_equal(first, again)
+    np.testing.assert_array_equal(first, again)  # exact by construction: a stored copy read back
     assert not again.flags.writeable
 
 
@@ -123,6 +124,7 @@ def test_corrupted_cache_file_is_detected_and_resolved(fresh_cache, damage):
     basis_mod.clear_memory_cache()
     with pytest.warns(BasisCacheWarning, match="could not be used"):
         again = hom_basis(SO(2), 1, 1)
+    # exact by construction: the re-solved basis is the same computation as the first
     np.testing.assert_array_equal(again, good)
     basis_mod.clear_memory_cache()
     np.testing.assert_array_equal(hom_basis(SO(2), 1, 1), good)  # the file was rewritten: no warning now

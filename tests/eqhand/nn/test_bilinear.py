@@ -53,7 +53,7 @@ def test_state_dict_round_trip_and_weight_layout():
     x = torch.randn(3, a.layout_in.size)
     assert not torch.equal(a(x), b(x))
     b.load_state_dict(a.state_dict())
-    assert torch.equal(a(x), b(x))
+    assert torch.equal(a(x), b(x))  # exact by construction: the same operations on the same values in one process
 
 
 def test_output_stays_order_one_for_wide_inputs():

@@ -42,8 +42,8 @@ def test_split_merge_round_trip_with_permutation():
     groups = lay.split(x)
     assert {r: tuple(t.shape) for r, t in groups.items()} == {0: (5, 1, 1), 1: (5, 2, 2), 2: (5, 1, 4)}
     # the scalar sits after the two vectors in the source order
-    assert torch.equal(groups[0][:, 0, 0], x[:, 4])
-    assert torch.equal(lay.merge(groups), x)
+    assert torch.equal(groups[0][:, 0, 0], x[:, 4])  # exact by construction: a permutation moves values, no arithmetic
+    assert torch.equal(lay.merge(groups), x)  # exact by construction: a permutation moves values, no arithmetic
 
 
 def test_errors_say_what_was_expected():

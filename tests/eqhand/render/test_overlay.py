@@ -26,6 +26,7 @@ def test_quarter_turn_identity_bit_for_bit(mesh):
         c, s = np.round(np.cos(np.radians(-90 * k))), np.round(np.sin(np.radians(-90 * k)))
         rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])  # Rz(-k 90deg): the image turned CCW by k 90deg
         b = overlay_image(np.rot90(img, k).copy(), v @ rz.T, f)
+        # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
         assert np.array_equal(np.rot90(a, k), b)
     assert not np.array_equal(a, overlay_image(img, v @ np.diag([-1.0, 1, 1]), f))  # not symmetric: a real test
     assert (np.abs(a.astype(int) - img).sum(-1) > 0).mean() > 0.02  # the mesh is drawn

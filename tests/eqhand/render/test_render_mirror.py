@@ -33,9 +33,11 @@ def test_mirrored_scene_renders_the_flipped_image(size, index, background):
     assert (mir.mask != base.mask[:, ::-1]).sum() <= 2
     both = mir.mask & base.mask[:, ::-1]
     assert np.abs(mir.image[both] - flipped[both]).max() < 1e-9
+    # background pixels: exact by construction (the mirrored background is the flipped one, pixel for pixel)
     assert np.abs(mir.image[~mir.mask & ~base.mask[:, ::-1]] - flipped[~mir.mask & ~base.mask[:, ::-1]]).max() == 0.0
     # twice mirrored is the scene itself
     twice = scene.mirrored().mirrored()
+    # exact by construction: sign flips and coordinate swaps, no rounding
     assert np.array_equal(twice.vertices, scene.vertices) and np.array_equal(twice.faces, scene.faces)
 
 
@@ -43,6 +45,7 @@ def test_mirror_commutes_with_quarter_turns_the_other_way():
     scene, cam = _scene(32, 2, "texture")
     a = render(scene.mirrored().rotated(90), cam)
     b = render(scene.rotated(-90).mirrored(), cam)
+    # exact by construction: mirrors and quarter turns permute coordinates and flip signs, so the same geometry is rasterised
     assert np.array_equal(a.mask, b.mask)
     assert np.abs(a.image - b.image).max() < 1e-9
 

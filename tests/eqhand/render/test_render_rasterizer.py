@@ -51,7 +51,7 @@ def test_back_face_culling_changes_nothing_on_the_closed_template():
     K = PinholeCamera(48, 70.0).K
     a = rasterize(v, t.faces, K, 48)
     b = rasterize(v, t.faces, K, 48, cull_back=True)
-    assert np.array_equal(a.mask, b.mask)
+    assert np.array_equal(a.mask, b.mask)  # booleans from the same edge tests: culling removes no front face
     assert np.allclose(a.depth[a.mask], b.depth[b.mask])
     # culling really removes faces: with reversed winding it keeps the far side of the hand
     c = rasterize(v, t.faces[:, [0, 2, 1]], K, 48, cull_back=True)

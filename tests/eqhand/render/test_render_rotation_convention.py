@@ -39,6 +39,7 @@ def test_quarter_turns_are_exact(size, index, background, supersample):
         expect = torch.rot90(img, k, dims=(-2, -1)).numpy().transpose(1, 2, 0)
         differing = int((turned.image != expect).any(axis=-1).sum())
         assert differing == 0, f"{differing} pixels differ at k={k}"
+        # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
         assert np.array_equal(turned.mask, np.rot90(base.mask, k))
 
 
@@ -62,6 +63,7 @@ def test_negative_control_lights_and_background_must_rotate():
     stale_bg = Scene(turned.vertices, scene.faces, scene.albedo, turned.lighting, scene.background)
     expect = np.rot90(base.image, 1, axes=(0, 1))
     a, b = render(stale_lights, cam), render(stale_bg, cam)
+    # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
     assert np.array_equal(a.mask, np.rot90(base.mask))  # geometry alone is still right
     assert (np.abs(a.image - expect) > 1e-3).any(axis=-1).sum() > 20
     assert (np.abs(b.image - expect) > 1e-3).any(axis=-1).sum() > 20
@@ -104,6 +106,7 @@ def test_background_alone_rotates_exactly():
     for size in (16, 17):
         img = bg.render(size)
         for k in (1, 2, 3):
+            # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
             assert np.array_equal(bg.rotated(90 * k).render(size), np.rot90(img, k, axes=(0, 1)))
         assert not np.array_equal(bg.rotated(-90).render(size), np.rot90(img, 1, axes=(0, 1)))
     cam = PinholeCamera(16, 20.0)
@@ -121,5 +124,7 @@ def test_quarter_turns_are_exact_at_full_size(size):
         base = render(scene, cfg.camera(), supersample=1 + index % 2)
         for k in (1, 2, 3):
             turned = render(scene.rotated(90 * k), cfg.camera(), supersample=1 + index % 2)
+            # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
             assert np.array_equal(turned.image, np.rot90(base.image, k, axes=(0, 1)))
+            # exact by construction: at quarter turns rz_deg is a signed permutation, so pixel centres map onto pixel centres
             assert np.array_equal(turned.mask, np.rot90(base.mask, k))

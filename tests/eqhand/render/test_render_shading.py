@@ -19,7 +19,9 @@ def test_lambertian_law():
 def test_lights_rotate_with_the_scene():
     light = sample_lighting(np.random.default_rng(3))
     r = light.rotated(90)
+    # exact by construction: sign flips and coordinate swaps, no rounding
     assert np.array_equal(r.directions[:, 0], light.directions[:, 1])
+    # exact by construction: sign flips and coordinate swaps, no rounding
     assert np.array_equal(r.directions[:, 1], -light.directions[:, 0])
 
 
@@ -50,4 +52,5 @@ def test_backgrounds_and_block_mean():
     x = rng.uniform(size=(8, 8, 3))
     m = block_mean(x, 2)
     assert np.allclose(m, x.reshape(4, 2, 4, 2, 3).mean(axis=(1, 3)))
-    assert np.array_equal(block_mean(np.rot90(x, 1, axes=(0, 1)), 2), np.rot90(m, 1, axes=(0, 1)))
+    # the mean of the same four values summed in another order: equal to rounding, not bit for bit
+    assert np.allclose(block_mean(np.rot90(x, 1, axes=(0, 1)), 2), np.rot90(m, 1, axes=(0, 1)), rtol=0, atol=1e-15)

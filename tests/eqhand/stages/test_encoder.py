@@ -145,6 +145,7 @@ def test_average_pool_exports_to_plain_torch(pooling):
     other = Encoder(fields=2, latent_fields=3, num_blocks=2, pooling=pooling)
     other.load_state_dict(state)
     with torch.no_grad():
+        # exact by construction: the filters are rebuilt from the same weights by the same operations
         assert torch.equal(other.eval()(x).tensor, enc(x).tensor)
 
 
@@ -190,6 +191,7 @@ def test_eval_mode_deepcopy_and_state_dict_across_modes(encoder):
         other = Encoder(fields=2, latent_fields=3).train(mode)
         other.load_state_dict(state)
         with torch.no_grad():
+            # exact by construction: the filters are rebuilt from the same weights by the same operations
             assert torch.equal(other.eval()(x).tensor, y)
 
 

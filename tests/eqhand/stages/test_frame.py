@@ -13,7 +13,9 @@ from eqhand.stages.frame import P, CameraFrame
 def test_maps_math_to_camera_axes_and_scales():
     f = CameraFrame(num_points=2, scale=100.0)
     v = torch.tensor([[[1.0, 2.0, 3.0], [-0.5, 0.25, 0.0]]])
+    # exact by construction: small dyadic values times 100 and sign flips
     assert torch.equal(f(v), torch.tensor([[[100.0, -200.0, -300.0], [-50.0, -25.0, 0.0]]]))
+    # exact by construction: P is a signed permutation (products of 0 and +-1; its LU divides by +-1)
     assert torch.equal(P @ P, torch.eye(3, dtype=torch.float64)) and torch.det(P) == 1
 
 

@@ -104,6 +104,7 @@ def test_negative_control_position_dependent_read_fails():
 def test_accepts_geometric_tensor_and_bad_input():
     vm = VectorMap(REGULAR)
     x = torch.randn(2, REGULAR.size, 2, 2)
+    # exact by construction: the same operations on the same values in one process
     assert torch.equal(vm(enn.GeometricTensor(x, REGULAR)), vm(x))
     with pytest.raises(ValueError, match=r"expected a latent \(B, 24, n, n\)"):
         vm(torch.randn(2, 16, 2, 2))
