@@ -7,8 +7,9 @@
 #   make bench   pytest-benchmark suites (speed ratios, side by side)
 #   make report  render reports/index.html from the latest results JSON
 #   make faults  the fault suite, thorough: two writers, kill -9, a full disk, flipped bits, bad pixels
-#   make mutants every equivariance mutant of every stage against the property suites, float32 and
-#                float64 (eqcheck mutate; score + survivors printed, reports/mutants.json, resumable)
+#   make mutants every equivariance mutant of every stage (and inside the encoder's residual blocks)
+#                against the property suites, float32 and float64 (eqcheck mutate; score + survivors
+#                printed, reports/mutants.json, resumable)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -66,7 +67,8 @@ bench: setup
 # of the model itself (and their fixed float32 constants do not run under --eqcheck-dtype float64).
 mutants: setup
 	$(BIN)/eqcheck mutate --jobs 2 --dtype float32 --dtype float64 $(MUTANTS_FLAGS) \
-	  --target 'Encoder=encoder@properties/test_encoder.py' \
+	  --target 'Encoder=encoder@properties/test_encoder_isotropy.py,properties/test_encoder.py' \
+	  --target 'ResidualBlock:body.2=encoder block@properties/test_encoder_isotropy.py' \
 	  --target 'VectorMap=vector map@properties/test_vector_map.py' \
 	  --target 'Projection3D=projection@properties/test_projection.py' \
 	  --target 'Decoder=decoder@properties/test_decoder.py' \

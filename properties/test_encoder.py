@@ -220,3 +220,4 @@ def test_negative_control_stride_two_encoder_fails():
     x = torch.rand(1, 3, 64, 64, generator=torch.Generator().manual_seed(5))
     r = eqcheck.check_equivariance(broken, x, IMAGE, FieldTypeAction(broken.out_type), elements=[2], record=False)
     assert r.status == "failed" and r.elements[0].rel_max > 1e-2, eqcheck.format_result(r)
+

@@ -117,6 +117,7 @@ def test_mirrored_image_gives_mirrored_mesh_exactly(seed, flags):
     with torch.no_grad():
         a = predict_hand(MODEL, mirror_image(x), ~h)
         b = mirror_points(predict_hand(MODEL, x, h))
+    # exact by construction: mirroring twice gives the same pixels, so the model runs the same operations
     assert torch.equal(a, b)
 
 

@@ -36,7 +36,8 @@ import torch
 
 from eqcheck.errors import InvalidArgument, check_one_of
 
-__all__ = ["SHAPES", "FIXED_RADIUS", "RELATIVE", "MIX", "stencil", "radius_for", "anisotropic_filter", "anisotropy"]
+__all__ = ["SHAPES", "FIXED_RADIUS", "RELATIVE", "MIX", "DIRECT_TAPS", "stencil", "radius_for", "anisotropic_filter",
+           "anisotropy"]
 
 SHAPES = ("plus", "square", "diamond")
 #: The fixed radius (pixels): twice the radius of the 5x5 kernels of the models here. At 2 pixels
@@ -76,8 +77,24 @@ def anisotropic_filter(x: torch.Tensor, shape: str, radius: int, mix: float = MI
         raise InvalidArgument(f"an image filter needs (..., H, W), got shape {tuple(x.shape)}")
     k = stencil(shape, radius, x.dtype, x.device)
     flat = x.reshape(-1, 1, *x.shape[-2:])
-    y = torch.nn.functional.conv2d(flat, k[None, None], padding=radius).reshape(x.shape)
-    return (1 - mix) * x + mix * y
+    if k.numel() <= DIRECT_TAPS:
+        y = torch.nn.functional.conv2d(flat, k[None, None], padding=radius)
+    else:  # large stencils: a direct convolution would unfold (taps x pixels) values; use the FFT
+        y = _fft_filter(flat, k, radius)
+    return (1 - mix) * x + mix * y.reshape(x.shape)
+
+
+#: Stencils with at most this many taps are applied by a direct convolution, larger ones by the FFT.
+DIRECT_TAPS = 81
+
+
+def _fft_filter(flat: torch.Tensor, k: torch.Tensor, r: int) -> torch.Tensor:
+    """``conv2d(flat, k, padding=r)`` (zero padding, same size) by the FFT, for ``(N, 1, H, W)``."""
+    h, w = flat.shape[-2:]
+    size = (h + 2 * r, w + 2 * r)
+    spec = torch.fft.rfft2(flat, s=size) * torch.fft.rfft2(torch.flip(k, (0, 1)), s=size)
+    full = torch.fft.irfft2(spec, s=size)
+    return full[..., r: r + h, r: r + w]  # the linear convolution has h + 2r samples; "same" is its middle
 
 
 def anisotropy(shape: str, radius: int, k: float, mix: float = MIX) -> float:

@@ -20,7 +20,8 @@ def check_axioms(G, orthogonal: bool = True, max_examples: int = 40) -> None:
     exact key equality for finite groups, and ``parity == sign(det)`` of the orthogonal part."""
 
     @settings(max_examples=max_examples, deadline=None, report_multiple_bugs=False)
-    @given(elements(G), elements(G), elements(G))
+    # the identity is a group element like any other here (trivial groups have no other)
+    @given(elements(G, identity=True), elements(G, identity=True), elements(G, identity=True))
     def check(a, b, c):
         e = G.identity()
         assert close((a * b) * c, a * (b * c))

@@ -42,7 +42,8 @@ def test_factories_are_cached_and_validated():
 
 def _axioms(G):
     @settings(report_multiple_bugs=False)
-    @given(elements(G), elements(G), elements(G))
+    # the identity is a group element like any other here (C1 has no other)
+    @given(elements(G, identity=True), elements(G, identity=True), elements(G, identity=True))
     def check(a, b, c):
         e = G.identity()
         assert close(G.compose(G.compose(a, b), c), G.compose(a, G.compose(b, c)))  # associativity

@@ -60,3 +60,19 @@ def test_the_filter_mixes_half_and_keeps_constants_inside():
     assert float(y[0, 0, 10, 10]) == pytest.approx(1.0, abs=1e-15)  # a mean of ones, computed
     assert float(y[0, 0, 0, 0]) == pytest.approx(0.5 + 0.5 * 9 / 25, abs=1e-15)  # zero padding at the corner
     assert math.isclose(F.MIX, 0.5)
+
+
+@pytest.mark.parametrize("shape", F.SHAPES)
+def test_large_stencils_by_fft_match_the_direct_convolution(shape):
+    """Above DIRECT_TAPS taps the filter runs by the FFT (a direct convolution of a 65x65 stencil on a
+    256 px field would unfold 70 GB); on a stencil small enough for both, the two agree to rounding."""
+    x = torch.rand(3, 2, 20, 20, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    k = F.stencil(shape, 5)
+    flat = x.reshape(-1, 1, 20, 20)
+    direct = torch.nn.functional.conv2d(flat, k[None, None], padding=5)
+    assert torch.allclose(F._fft_filter(flat, k, 5), direct, atol=1e-14)
+    big = torch.rand(1, 1, 256, 256, dtype=torch.float32)
+    y = F.anisotropic_filter(big, shape, 32)
+    assert y.shape == big.shape and y.dtype == torch.float32
+    turned = F.anisotropic_filter(torch.rot90(big, 1, (-2, -1)), shape, 32)
+    assert torch.allclose(turned, torch.rot90(y, 1, (-2, -1)), atol=1e-5)
