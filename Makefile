@@ -67,8 +67,8 @@ bench: setup
 # of the model itself (and their fixed float32 constants do not run under --eqcheck-dtype float64).
 mutants: setup
 	$(BIN)/eqcheck mutate --jobs 2 --dtype float32 --dtype float64 $(MUTANTS_FLAGS) \
-	  --target 'Encoder=encoder@properties/test_encoder_isotropy.py,properties/test_encoder.py' \
-	  --target 'ResidualBlock:body.2=encoder block@properties/test_encoder_isotropy.py' \
+	  --target 'Encoder=encoder@properties/test_encoder.py' \
+	  --target 'ResidualBlock:body.2=encoder block@properties/test_encoder.py' \
 	  --target 'VectorMap=vector map@properties/test_vector_map.py' \
 	  --target 'Projection3D=projection@properties/test_projection.py' \
 	  --target 'Decoder=decoder@properties/test_decoder.py' \
