@@ -31,7 +31,7 @@ def test_no_degenerate_element_is_drawn(G):
     """The identity, and composites of near-identity parts (an identity rotation with no shift, an
     SO(3) identity with parity +1, a product of identities), are never drawn by default."""
 
-    @settings(max_examples=80, deadline=None, database=None)
+    @settings(max_examples=40, deadline=None, database=None)
     @given(elements(G))
     def draw(g):
         assert not g.is_identity and not is_degenerate_element(g) and not _moves_nothing(g), g

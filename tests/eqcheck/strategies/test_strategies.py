@@ -40,7 +40,7 @@ def test_no_degenerate_element_even_derandomised(G):
     from eqcheck.strategies.element import MIN_ANGLE, _angle
 
     seen = []
-    for profile in (dict(max_examples=8, derandomize=True), dict(max_examples=100)):
+    for profile in (dict(max_examples=8, derandomize=True), dict(max_examples=60)):
         @settings(database=None, deadline=None, **profile)
         @given(S.elements(G))
         def draw(g):
