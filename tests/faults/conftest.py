@@ -169,10 +169,14 @@ def same_weights(a: Path, b: Path) -> bool:
 
 
 def log_records(run: Path) -> list[dict]:
-    """``log.jsonl`` without the per-epoch wall time."""
+    """``log.jsonl`` without the per-epoch wall times (``eqhand.train.TIME_KEYS``: the epoch's and
+    its parts')."""
+    from eqhand.train import TIME_KEYS
+
     recs = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines() if line.strip()]
     for r in recs:
-        r.pop("time_s", None)
+        for key in TIME_KEYS:
+            r.pop(key, None)
     return recs
 
 

@@ -150,10 +150,13 @@ def generic_elements(group: Group) -> SearchStrategy[Element]:
     return SEEDS.map(lambda s: group.sample(1, generator=s)[0]).filter(lambda g: _generic(group, g))
 
 
-def special_examples(group: Group) -> list[Element]:
-    """The special elements of ``group`` (identity first), for ``@example`` decorators."""
+def special_examples(group: Group, identity: bool = False) -> list[Element]:
+    """The special elements of ``group`` for ``@example`` decorators, the identity only with
+    ``identity=True`` (first then): it leaves every input unchanged, so a check at it alone is
+    degenerate (no evidence; ``assert_equivariant`` raises on its ``untested``)."""
     check_type(group, Group, "group")
-    return list(group.special_elements()) if hasattr(group, "special_elements") else [group.identity()]
+    specials = list(group.special_elements()) if hasattr(group, "special_elements") else [group.identity()]
+    return [g for g in specials if identity or not g.is_identity]
 
 
 def with_special_examples(group: Group, name: str = "g", **fixed: Any):

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jinja2
 import pytest
+import torch
 from PIL import Image
 
 import eqcheck.report
@@ -381,3 +382,26 @@ def test_checks_that_got_their_declared_status_are_shown_as_expected():
     assert shown_status({"status": "failed", "expected": "passed"}) == "failed"
     assert shown_status({"status": "passed", "expected": "failed"}) == "passed"
     assert shown_status({"status": "failed"}) == "failed"
+
+
+def test_degenerate_elements_and_coverage_are_shown():
+    """Issue 18: the page says per element whether it was degenerate (moved the input by rounding
+    only), per check how many elements were evidence and which generators were covered."""
+    from eqcheck import C, ImageRotation, check_equivariance
+
+    x = torch.randn(2, 1, 9, 9, generator=torch.Generator().manual_seed(0))
+    act = ImageRotation(C(4))
+    mixed = check_equivariance(lambda t: 2 * t, x, in_action=act, out_action=act, elements=[0, 1])
+    identity_only = check_equivariance(lambda t: 2 * t, x, in_action=act, out_action=act, elements=[0])
+    assert (mixed.status, identity_only.status) == ("passed", "untested")
+    html = render_html({"schema": SCHEMA_ID, "checks": [mixed.to_json(), identity_only.to_json()]})
+    assert html.count(">degenerate</span>") == 2  # the identity, in each check
+    assert "1 informative element(s) of 2; 1 degenerate" in html
+    assert "0 informative element(s) of 1; 1 degenerate" in html
+    assert 'C4[1] (90°) <span class="badge passed">covered</span>' in html
+    assert 'C4[1] (90°) <span class="badge failed">not covered</span>' in html
+    assert "leaves the input unchanged" in html  # the untested check's reason, in words
+    # an old record without the fields shows neither line (nothing is made up)
+    old = {k: v for k, v in mixed.to_json().items() if k not in ("informative", "degenerate", "coverage")}
+    html_old = render_html({"schema": SCHEMA_ID, "checks": [old]})
+    assert "<dt>evidence</dt>" not in html_old and "<dt>coverage</dt>" not in html_old

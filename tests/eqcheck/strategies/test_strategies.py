@@ -164,7 +164,8 @@ def test_generic_elements_are_generic_in_every_example_even_derandomised(G):
     draw()
     assert len(seen) == 8 and all(_generic(G, g) for g in seen)
     assert not any(_generic(G, g) for g in S.special_examples(G))
-    assert S.special_examples(G)[0].is_identity
+    assert not any(g.is_identity for g in S.special_examples(G))  # the identity is degenerate: no evidence
+    assert S.special_examples(G, identity=True)[0].is_identity
     with pytest.raises(Exception, match="finite group"):
         S.generic_elements(C(8))
 
