@@ -30,11 +30,12 @@ setup: $(STAMP)
 
 # Two sessions: the suite (its plugin writes reports/results.json and reports/index.html at the
 # end), then the browser tests, which open the report just written in headless Chromium. The time
-# of each phase (set-up, chromium, unit tests, browser tests) is printed at the end (scripts/timed-phases.sh).
+# of each phase (set-up, chromium, unit tests, browser tests) is printed at the end (scripts/timed-phases.sh),
+# and the 15 slowest tests after the suite (to keep the budget in view).
 verify:
 	@bash scripts/timed-phases.sh "set-up" $(MAKE) --no-print-directory setup -- \
 	  "chromium" bash scripts/ensure-chromium.sh -- \
-	  "unit tests" $(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser" -- \
+	  "unit tests" $(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser" --durations=15 -- \
 	  "browser tests" env EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser \
 	    --eqcheck-no-report tests/eqcheck/report
 
