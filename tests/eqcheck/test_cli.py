@@ -99,15 +99,8 @@ def test_storage_refusals_are_one_line_exit_2_and_leave_no_folder(tmp_path, caps
 
 
 @pytest.fixture
-def tiny_disk(tmp_path):
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True, text=True)
-    if done.returncode:
-        pytest.skip(f"cannot mount a 64 KB tmpfs here ({done.stderr.strip() or done.returncode}); the real "
-                    "full-disk test needs root and permission to mount")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+def tiny_disk(mount_tmpfs):
+    return mount_tmpfs("64k")
 
 
 def test_a_real_full_disk_keeps_the_old_page(tiny_disk, tmp_path, capsys):

@@ -284,13 +284,6 @@ def reference_report(server, world: World) -> None:
 
 
 @pytest.fixture
-def tiny_disk(tmp_path):
+def tiny_disk(mount_tmpfs):
     """A 2 MB tmpfs at ``tmp_path / "tiny"`` (skipped with the reason where mounting is not allowed)."""
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True, text=True)
-    if done.returncode:
-        pytest.skip(f"cannot mount a 2 MB tmpfs here ({done.stderr.strip() or done.returncode}); the full-disk "
-                    "cases need root and permission to mount")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+    return mount_tmpfs("2m")

@@ -16,15 +16,8 @@ from eqcheck.util.full_disk import StorageError, format_mb, mount_point, storage
 
 
 @pytest.fixture
-def tiny_disk(tmp_path):
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True, text=True)
-    if done.returncode:
-        pytest.skip(f"cannot mount a 2 MB tmpfs here ({done.stderr.strip() or done.returncode}); the full-disk "
-                    "tests need root and permission to mount")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+def tiny_disk(mount_tmpfs):
+    return mount_tmpfs("2m")
 
 
 def test_a_full_tmpfs_gives_one_line_and_keeps_the_old_file(tiny_disk):
