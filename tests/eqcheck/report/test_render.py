@@ -392,7 +392,8 @@ def test_degenerate_elements_and_coverage_are_shown():
     x = torch.randn(2, 1, 9, 9, generator=torch.Generator().manual_seed(0))
     act = ImageRotation(C(4))
     mixed = check_equivariance(lambda t: 2 * t, x, in_action=act, out_action=act, elements=[0, 1])
-    identity_only = check_equivariance(lambda t: 2 * t, x, in_action=act, out_action=act, elements=[0])
+    identity_only = check_equivariance(lambda t: 2 * t, x, in_action=act, out_action=act, elements=[0],
+                                       expected="untested")
     assert (mixed.status, identity_only.status) == ("passed", "untested")
     html = render_html({"schema": SCHEMA_ID, "checks": [mixed.to_json(), identity_only.to_json()]})
     assert html.count(">degenerate</span>") == 2  # the identity, in each check
