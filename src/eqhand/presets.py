@@ -60,6 +60,10 @@ class TrainConfig:
     - ``precision``: ``fp32``, ``bf16`` (the forward pass under bfloat16 autocast; weights, Adam, the
       loss and evaluation in float32) or ``auto`` (bf16 where the CPU or GPU has it natively, else
       fp32): :mod:`eqhand.precision`. The checkpoint records what it resolved to; resume keeps that.
+    - ``lr_schedule``: ``"step"`` (``StepLR``, above) or ``"cosine"``; ``warmup_epochs``: a linear
+      warm-up of the learning rate over the first epochs (:mod:`eqhand.lr_schedule`).
+    - ``augment``: training-time jitter strengths (:class:`eqhand.augment.Augment`'s fields, e.g.
+      ``{"brightness": 0.2, "scale": 0.1}``); empty = none (the paper's section 3.7).
     - ``preset``: the name of the schedule these settings came from (a name of :data:`SCHEDULES`,
       or a free label such as ``"custom"``).
     """
@@ -88,6 +92,9 @@ class TrainConfig:
     weight_decay: float = 0.0
     grad_clip: float | None = None
     precision: str = "fp32"
+    lr_schedule: str = "step"
+    warmup_epochs: int = 0
+    augment: dict[str, float] = field(default_factory=dict)
     preset: str = "custom"
 
     def to_dict(self) -> dict[str, Any]:
@@ -117,6 +124,11 @@ class TrainConfig:
         if self.precision not in PRECISIONS:
             raise UsageError(f"TrainConfig.precision: expected one of {', '.join(PRECISIONS)}, found {self.precision!r}",
                              fix="pass --precision auto, bf16 or fp32")
+        from eqhand.augment import Augment
+        from eqhand.lr_schedule import lr_factor
+
+        Augment.from_dict(self.augment)
+        lr_factor(0, schedule=self.lr_schedule, epochs=self.epochs, warmup_epochs=self.warmup_epochs)
         if self.laplacian_from_epoch < 0 or self.num_workers < 0 or self.lambda_v < 0 or self.lambda_l < 0:
             raise UsageError("TrainConfig: laplacian_from_epoch, num_workers, lambda_v and lambda_l must be >= 0, got "
                              f"{self.laplacian_from_epoch}, {self.num_workers}, {self.lambda_v}, {self.lambda_l}")

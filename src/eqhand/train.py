@@ -1,10 +1,12 @@
-r"""The training loop: Adam on ``lambda_v L_v + lambda_l L_l`` (Eq. 1 + Eq. 2) with a StepLR schedule.
+r"""The training loop: Adam on ``lambda_v L_v + lambda_l L_l`` (Eq. 1 + Eq. 2) with a per-epoch schedule.
 
 One epoch: the sampler's permutation (seeded with ``seed + epoch``) is cut into global batches of
 ``batch_size`` images ``(B, 3, H, W)`` and true meshes ``(B, 954, 3)`` (mm, root-relative); each
 batch's images are resized to ``image_size``, the model predicts ``(B, 954, 3)``, the loss is
 back-propagated and Adam steps; the learning rate is multiplied by ``lr_gamma`` every
-``lr_step_epochs`` epochs. No data augmentation (the paper's section 3.7).
+``lr_step_epochs`` epochs (or warm-up + cosine: :mod:`eqhand.lr_schedule`). No data augmentation (the paper's
+section 3.7) unless the config's ``augment`` asks for it (:mod:`eqhand.augment`: the ``real`` schedule's jitter,
+drawn from a stream seeded by ``(seed, epoch)``, so resume stays exact).
 
 After each epoch rank 0 appends a JSON line to ``OUT/log.jsonl``, redraws ``OUT/curves.png``
 (at most every :data:`PLOT_EVERY_S` seconds, and after the last epoch), writes ``OUT/latest.pt`` and, when the validation MPVPE (or, without a validation set, the
@@ -55,6 +57,8 @@ from eqhand.hand.handedness import batch_to_right_hand
 from eqhand.losses import HandLoss
 from eqhand.part_clock import PartClock
 from eqhand.precision import autocast, describe, precision_record, resumed_precision
+from eqhand.augment import Augment, augment_images, epoch_generator
+from eqhand.lr_schedule import make_scheduler
 from eqhand.presets import TrainConfig
 from eqhand.registry import MODELS
 from eqhand.reproducible import deterministic, seed_everything, seed_worker
@@ -140,6 +144,8 @@ class _Run:
     progress: bool
     precision: str = "fp32"
     clock: PartClock = dataclasses.field(default_factory=PartClock)
+    augment: Augment = dataclasses.field(default_factory=Augment)
+    augment_stream: torch.Generator | None = None  # the epoch's draws (eqhand.augment.epoch_generator)
     start_epoch: int = 0
     global_step: int = 0
     history: list[dict[str, Any]] = dataclasses.field(default_factory=list)
@@ -261,14 +267,15 @@ def _set_up(cfg: TrainConfig, out: Path, ctx: DistContext, bp: Blueprint, train_
     loss_fn = HandLoss(neighbours, regressor.weights if regressor else np.zeros((21, len(neighbours))),
                        rest, lambda_v=cfg.lambda_v, lambda_l=cfg.lambda_l, unit_mm=cfg.loss_unit_mm).to(ctx.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
+    scheduler = make_scheduler(optimizer, schedule=cfg.lr_schedule, epochs=cfg.epochs, warmup_epochs=cfg.warmup_epochs,
+                               lr_step_epochs=cfg.lr_step_epochs, lr_gamma=cfg.lr_gamma)
     extra = {"camera": camera_stats(train_set), "train_samples": len(train_set)}  # type: ignore[arg-type]
     if regressor is not None and regressor.topology_hash == topology_hash:
         extra["joint_regressor"] = regressor.to_dict()
     extra["precision"] = precision_record(cfg.precision, ctx.device)
     run = _Run(cfg=cfg, ctx=ctx, out=out, mesh_hash=topology_hash, model_config=mcfg, model=model, loss_fn=loss_fn,
                optimizer=optimizer, scheduler=scheduler, train_set=train_set, val_set=val_set, extra=extra,
-               progress=progress, precision=extra["precision"]["used"])
+               progress=progress, precision=extra["precision"]["used"], augment=Augment.from_dict(cfg.augment))
     resuming = resume and run.latest.exists()
     if init_checkpoint is not None and not resuming:
         init = ckpt_io.load_checkpoint(init_checkpoint, map_location=ctx.device)
@@ -312,6 +319,7 @@ def _train_epoch(run: _Run, ddp_model: nn.Module, sampler: Any, epoch: int) -> d
                         pin_memory=ctx.device.type == "cuda")
     w_l = 0.0 if epoch < cfg.laplacian_from_epoch else cfg.lambda_l
     lr = run.optimizer.param_groups[0]["lr"]
+    run.augment_stream = epoch_generator(cfg.seed, epoch)
     ddp_model.train()
     sums = torch.zeros(4, dtype=torch.float64, device=ctx.device)  # n, total, vertex, laplacian
     t0, clock = time.perf_counter(), run.clock
@@ -348,6 +356,7 @@ def _step(run: _Run, ddp_model: nn.Module, batch: Mapping[str, Any], w_l: float,
     cfg, dev = run.cfg, run.ctx.device
     batch = batch_to_right_hand(batch)  # left hands as mirrored right hands (same tensors if none)
     images = resize_images(batch["image"].to(dev, non_blocking=True), cfg.image_size)
+    images = augment_images(images, run.augment, run.augment_stream)  # the batch itself when augment is off
     target = batch["vertices"].to(dev, non_blocking=True)
     with autocast(run.precision, dev):
         pred = ddp_model(images)
