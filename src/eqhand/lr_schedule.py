@@ -33,8 +33,9 @@ def lr_factor(epoch: int, *, schedule: str, epochs: int, warmup_epochs: int = 0,
     if schedule not in LR_SCHEDULES:
         raise UsageError(f"unknown learning-rate schedule {schedule!r}", expected=f"one of {list(LR_SCHEDULES)}",
                          fix="--set lr_schedule=\"cosine\"")
-    if warmup_epochs < 0 or (warmup_epochs > 0 and warmup_epochs >= epochs):
-        raise UsageError(f"warmup_epochs={warmup_epochs} must be in [0, epochs={epochs})")
+    if not 0 <= warmup_epochs <= max(epochs, 1):
+        raise UsageError(f"warmup_epochs={warmup_epochs} must be in [0, epochs={epochs}]",
+                         fix="shorten the warm-up or train longer")
     warm = (epoch + 1) / warmup_epochs if epoch < warmup_epochs else 1.0
     if schedule == "step":
         return warm * lr_gamma ** (epoch // lr_step_epochs)

@@ -31,8 +31,8 @@ from eqhand.sizes import replace_fields, unknown_name
 #: ``TrainConfig.precision``'s values (``eqhand train --precision``; :mod:`eqhand.precision`).
 PRECISIONS = ("auto", "bf16", "fp32")
 
-__all__ = ["TrainConfig", "PRECISIONS", "SCHEDULES", "SCHEDULE_NAMES", "AUTHORS_CODE", "get_preset", "preset_names",
-           "apply_overrides"]
+__all__ = ["TrainConfig", "PRECISIONS", "SCHEDULES", "SCHEDULE_NAMES", "AUTHORS_CODE", "REAL_PRETRAINING_DATA",
+           "get_preset", "preset_names", "apply_overrides"]
 
 
 @dataclass
@@ -157,7 +157,25 @@ SCHEDULES: dict[str, dict[str, Any]] = {
         # equivariance error that keeps falling with refinement (slope 2.4-2.6 against 1.2-1.3).
         "per_model": {"emlp": {"lr": 1e-2, "model_overrides": {"encoder_pooling": "average"}}},
     },
+    # The real-photo protocol (issue 20, docs/TRAINING.md: every lever measured on the proxy): the
+    # synthetic pre-training of `eqhand real` on REAL_PRETRAINING_DATA, then the fine-tuning on the
+    # 500 joint-annotated photos. PROVISIONAL values while the levers are measured.
+    "real-pretrain": {
+        "base": dict(model_preset="small", epochs=12, batch_size=16, lr=1e-3, lr_schedule="cosine", warmup_epochs=1,
+                     image_size=64, laplacian_from_epoch=0, val_split=None),
+        "per_model": {"emlp": {"lr": 1e-2, "model_overrides": {"encoder_pooling": "average"}}},
+    },
+    "real": {
+        "base": dict(model_preset="small", epochs=30, batch_size=16, lr=1e-3, lr_schedule="cosine", warmup_epochs=2,
+                     image_size=64, laplacian_from_epoch=0, val_split=None,
+                     augment={"brightness": 0.25, "contrast": 0.25, "saturation": 0.25, "colour": 0.08,
+                              "noise": 0.02, "scale": 0.1, "translate": 0.08}),
+        "per_model": {"emlp": {"lr": 3e-3, "model_overrides": {"encoder_pooling": "average"}}},
+    },
 }
+
+#: The synthetic world the ``real-pretrain`` schedule trains on (``eqhand data synth`` settings).
+REAL_PRETRAINING_DATA: dict[str, Any] = {"world": "realcrops", "seed": 0, "n_train": 1500, "n_val": 83, "size": 128}
 
 
 SCHEDULE_NAMES: tuple[str, ...] = tuple(SCHEDULES)

@@ -46,4 +46,4 @@ def test_bad_settings_are_refused():
     with pytest.raises(UsageError, match="unknown learning-rate schedule"):
         lr_factor(0, schedule="linear", epochs=3)
     with pytest.raises(UsageError, match="warmup_epochs"):
-        lr_factor(0, schedule="cosine", epochs=3, warmup_epochs=3)
+        lr_factor(0, schedule="cosine", epochs=3, warmup_epochs=4)

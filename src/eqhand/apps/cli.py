@@ -1,4 +1,4 @@
-"""The ``eqhand`` command line: data, train, eval, compare, predict, params.
+"""The ``eqhand`` command line: data, real, train, eval, compare, predict, params.
 
 ``main(argv=None) -> int``; ``eqhand SUBCOMMAND --help`` explains every option. Distributed
 training: ``torchrun --nproc-per-node=N -m eqhand.apps.cli train ...`` (gloo on CPU, nccl on CUDA).
@@ -26,6 +26,7 @@ from typing import Any
 from eqhand import __version__
 from eqhand.apps import parameters
 from eqhand.apps.terminal import ascii_fallback
+from eqhand.apps.real import register as register_real_command
 from eqhand.data.commands import register as register_data_commands
 from eqhand.errors import UsageError, report_error
 from eqhand.folder_lock import hold_folder
@@ -121,6 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     # data (eqhand.data.commands)
     register_data_commands(sub)
+    # real (eqhand.apps.real: the real-photo protocol, `make real`)
+    register_real_command(sub)
 
     # train
     p = sub.add_parser("train", help="train one model with a preset",

@@ -11,7 +11,7 @@ For each model (EMLP, MLP, GNN):
    the 83 validation photos fixed, turned by 90/180/270 degrees and at every 45 degrees, and the
    45-degree cost split into the interpolation's share and the model's
    (:mod:`eqhand.apps.real_eval`), cached per checkpoint in ``RUNS/finetune/MODEL/real-eval.json``.
-5. **report**: ``OUT/`` (default ``reports/real``): Table 2 in joints beside the paper's numbers
+5. **grids**, **report**: ``OUT/`` (default ``reports/real``): Table 2 in joints beside the paper's numbers
    (``table2.md``, ``table2.csv``), ``results.json``, a picture grid of the validation photos per
    model, fixed and at 90 degrees, and ``index.html`` (:mod:`eqhand.apps.real_report`).
 
@@ -180,7 +180,7 @@ def run_real(s: RealSettings) -> dict[str, Any]:
     import torch
 
     from eqhand.apps.real_eval import target_kind, training_set
-    from eqhand.apps.real_report import write_report
+    from eqhand.apps.real_report import make_grids, write_report
     from eqhand.presets import get_preset
 
     kind = target_kind(s.data)
@@ -203,11 +203,13 @@ def run_real(s: RealSettings) -> dict[str, Any]:
         runs[m]["pretrain_config"], runs[m]["finetune_config"] = pre_cfg.to_dict(), ft_cfg.to_dict()
     with _part("handedness", times):
         hands = _handedness(s)
-    with _part("report", times):
-        times["total"] = round(time.perf_counter() - t_all, 1)
-        meta = {"target": str(s.data), "kind": kind, "models": list(s.models), "times_s": times,
-                "threads": torch.get_num_threads(), "load_average": list(os.getloadavg())}
-        paths = write_report(runs, meta, s.out, data=s.data, hands=hands, grids=s.grids)
+    with _part("grids", times):
+        figures = make_grids(runs, s.data, s.out) if s.grids else []
+    times["total"] = round(time.perf_counter() - t_all, 1)
+    meta = {"target": str(s.data), "kind": kind, "models": list(s.models), "times_s": dict(times),
+            "threads": torch.get_num_threads(), "load_average": [round(x, 2) for x in os.getloadavg()]}
+    with _part("report", times):  # the text files: a fraction of a second, printed, not in the files
+        paths = write_report(runs, meta, s.out, hands=hands, figures=figures)
     _log("times: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()))
     _log("written: " + ", ".join(str(p) for p in paths.values()))
     return {"runs": runs, "meta": meta, "paths": {k: str(v) for k, v in paths.items()}}
@@ -225,10 +227,8 @@ def _settings_json(text: str, option: str) -> dict[str, Any]:
     return value
 
 
-def register(sub: Any) -> None:
-    """Add ``eqhand real`` to the CLI's subcommands."""
-    p = sub.add_parser("real", help="the real-photo protocol: pre-train, fine-tune on joints, evaluate, report",
-                       description=(__doc__ or "").split("\n\n")[0])
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``eqhand real`` (also ``python -m eqhand.apps.real``)."""
     p.add_argument("--data", required=True, type=Path,
                    help="Ge et al.'s real-world set (params.mat, pose_gt.mat, images/) or a synthetic stand-in")
     p.add_argument("--runs", type=Path, default=Path("runs/real"), help="run folders (default runs/real)")
@@ -246,6 +246,12 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_cmd_real)
 
 
+def register(sub: Any) -> None:
+    """Add ``eqhand real`` to the CLI's subcommands."""
+    add_arguments(sub.add_parser("real", help="the real-photo protocol: pre-train, fine-tune on joints, evaluate, "
+                                              "report", description=(__doc__ or "").split("\n\n")[0]))
+
+
 def _cmd_real(args: argparse.Namespace) -> int:
     s = RealSettings(data=args.data, runs=args.runs, out=args.out, synth=args.synth, models=tuple(args.models),
                      pretrain_overrides=_settings_json(args.pretrain_set, "--pretrain-set"),
@@ -258,12 +264,23 @@ def _cmd_real(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m eqhand.apps.real ...`` = ``eqhand real ...``."""
-    from eqhand.apps.cli import main as cli_main
+    """``python -m eqhand.apps.real ...``: the same as ``eqhand real ...`` (one error line, status 2, for a
+    user's mistake)."""
+    import sys
 
-    return cli_main(["real", *(argv if argv is not None else __import__("sys").argv[1:])])
+    from eqhand.errors import report_error
+
+    p = argparse.ArgumentParser(prog="python -m eqhand.apps.real", description=(__doc__ or "").split("\n\n")[0])
+    add_arguments(p)
+    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        return _cmd_real(args)
+    except KeyboardInterrupt:
+        print("eqhand real: interrupted; run the same command again to continue where it stopped", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the boundary, as eqhand's CLI
+        return report_error("eqhand real", exc, bool(os.environ.get("EQHAND_DEBUG")))
 
 
 if __name__ == "__main__":
     raise SystemExit(main())
-

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PAPER_TABLE2", "table2_rows", "render_markdown", "draw_tile", "picture_grid", "write_report"]
+__all__ = ["PAPER_TABLE2", "table2_rows", "render_markdown", "draw_tile", "picture_grid", "make_grids", "write_report"]
 
 LABELS = {"emlp": "EMLP", "mlp": "MLP", "gnn": "GNN"}
 #: The paper's Table 2 (mesh error on Ge et al.'s real set, trained on its 500 photos with meshes,
@@ -163,13 +163,15 @@ def _data_uri(img: Any, fmt: str = "JPEG") -> str:
     return f"data:image/{fmt.lower()};base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _grids(runs: Mapping[str, Mapping[str, Any]], data: Path, out: Path) -> list[dict[str, Any]]:
+def make_grids(runs: Mapping[str, Mapping[str, Any]], data: Path, out: Path) -> list[dict[str, Any]]:
     """The picture grids (PNG files in ``out``) from the predictions saved beside each evaluation."""
     from eqhand.apps.real_eval import validation_set
     from eqhand.data.rotated import Rotated90
     from eqhand.hand.template import template
     from eqhand.hand.joints import JointRegressor
 
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     val = validation_set(data)
     views = {"fixed": val, "rot90": Rotated90(val, 1)}
     faces = np.asarray(template().faces, np.int64)
@@ -196,9 +198,10 @@ def _grids(runs: Mapping[str, Mapping[str, Any]], data: Path, out: Path) -> list
     return figures
 
 
-def write_report(runs: Mapping[str, Mapping[str, Any]], meta: Mapping[str, Any], out: Path, *, data: Path,
-                 hands: Mapping[str, Any] | None = None, grids: bool = True) -> dict[str, Path]:
-    """``table2.md``, ``table2.csv``, ``results.json``, the grids and ``index.html`` in ``out``."""
+def write_report(runs: Mapping[str, Mapping[str, Any]], meta: Mapping[str, Any], out: Path, *,
+                 hands: Mapping[str, Any] | None = None, figures: list[dict[str, Any]] | None = None) -> dict[str, Path]:
+    """``table2.md``, ``table2.csv``, ``results.json`` and ``index.html`` in ``out`` (with the grids of
+    :func:`make_grids`, drawn before)."""
     from eqcheck.util.atomic import atomic_write_text
 
     from eqhand.apps.real_page import render_page
@@ -218,7 +221,7 @@ def write_report(runs: Mapping[str, Mapping[str, Any]], meta: Mapping[str, Any],
     slim = {m: {k: v for k, v in r.items() if k not in ("adapted_regressor",)} for m, r in runs.items()}
     atomic_write_text(paths["json"], json.dumps({"meta": meta, "table2": rows, "handedness": hands, "runs": slim},
                                                 indent=1, default=str) + "\n")
-    figures = _grids(runs, data, out) if grids else []
+    figures = figures or []
     for f in figures:
         paths[f"grid-{f['model']}-{f['view']}"] = f["path"]
     atomic_write_text(paths["html"], render_page(rows, meta, figures, hands))
