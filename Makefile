@@ -7,6 +7,9 @@
 #   make bench   pytest-benchmark suites (speed ratios, side by side)
 #   make report  render reports/index.html from the latest results JSON
 #   make faults  the fault suite, thorough: two writers, kill -9, a full disk, flipped bits, bad pixels
+#   make real    REAL=<folder in Ge et al.'s layout>: the real-photo protocol (eqhand real): pre-train on the
+#                realcrops world, fine-tune EMLP, MLP and GNN on the 500 photos' joints, evaluate fixed, rotated
+#                and at every 45 degrees, write reports/real/ (Table 2 in joints, picture grids); resumable
 #   make mutants every equivariance mutant of every stage (and inside the encoder's residual blocks)
 #                against the property suites, float32 and float64 (eqcheck mutate; score + survivors
 #                printed, reports/mutants.json, resumable)
@@ -17,7 +20,7 @@ STAMP  := $(VENV)/.stack-installed
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export PYTHONHASHSEED := 0
 
-.PHONY: setup verify test properties demo bench report clean fuzz mutants faults
+.PHONY: setup verify test properties demo bench report clean fuzz mutants faults real
 
 $(STAMP): requirements/stack.txt pyproject.toml packages/eqcheck/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -37,7 +40,7 @@ verify:
 	  "chromium" bash scripts/ensure-chromium.sh -- \
 	  "unit tests" $(BIN)/python -m pytest -p no:cacheprovider -m "not slow and not browser" --durations=15 -- \
 	  "browser tests" env EQCHECK_REPORT_REQUIRED=1 $(BIN)/python -m pytest -p no:cacheprovider -m browser \
-	    --eqcheck-no-report tests/eqcheck/report
+	    --eqcheck-no-report tests/eqcheck/report tests/eqhand/apps/test_real_browser.py
 
 test: setup
 	$(BIN)/python -m pytest tests
@@ -75,6 +78,12 @@ mutants: setup
 	  --target 'Decoder=decoder@properties/test_decoder.py' \
 	  --target 'CameraFrame=frame@properties/test_frame.py' \
 	  -- properties -k 'not negative_control'
+
+# REAL_FLAGS: more options of `eqhand real` (e.g. --models emlp, --runs DIR, --out DIR); RUNS / OUT of a
+# finished part are kept, so an interrupted `make real` continues where it stopped.
+real: setup
+	@test -n "$(REAL)" || { echo "make real: give REAL=<folder in Ge et al.'s layout (params.mat, pose_gt.mat, images/)>"; exit 2; }
+	$(BIN)/python -m eqhand.apps.real --data "$(REAL)" $(REAL_FLAGS)
 
 report: setup
 	$(BIN)/eqcheck report --results reports/results.json --out reports/

@@ -46,7 +46,7 @@ from torch import nn
 
 from eqhand.hand.handedness import HAND_NAMES, chirality
 
-__all__ = ["HandednessNet", "HandDecision", "WEIGHTS", "PROVENANCE", "INPUT_SIZE", "load_classifier",
+__all__ = ["HandednessNet", "HandDecision", "ClassifiedHand", "WEIGHTS", "PROVENANCE", "INPUT_SIZE", "load_classifier",
            "classify_hand", "symmetric_score", "train_classifier", "accuracy", "main"]
 
 HERE = Path(__file__).resolve().parent
@@ -147,6 +147,24 @@ def classify_hand(images: torch.Tensor, classifier: nn.Module | None = None) -> 
     return [HandDecision(HAND_NAMES[int(v > 0.5)], float(max(v, 1 - v)), float(v)) for v in p.tolist()]
 
 
+class ClassifiedHand:
+    """The :data:`eqhand.inference.Handedness` of ``predict --hand auto``: the classifier decides per image.
+
+    ``hand(images) -> (B,) bool`` (True for left); :attr:`last` keeps the decisions of the last call
+    (side, confidence), for the command to print and to write into the joints JSON."""
+
+    def __init__(self, weights: str | Path | None = None) -> None:
+        self.classifier = load_classifier(weights)  # missing weights fail here, before any model is built
+        self.last: list[HandDecision] = []
+
+    def __call__(self, images: torch.Tensor) -> torch.Tensor:
+        self.last = classify_hand(images, self.classifier)
+        return torch.tensor([d.is_left for d in self.last], dtype=torch.bool, device=images.device)
+
+    def __repr__(self) -> str:
+        return "ClassifiedHand()"
+
+
 def _labelled_images(folders: Sequence[str | Path]) -> tuple[torch.Tensor, torch.Tensor, list[str]]:
     """Images at :data:`INPUT_SIZE` and labels (1 = left, by the joints' chirality) of dataset split folders."""
     from eqhand.data.dataset import SynthDataset
@@ -190,14 +208,16 @@ def _training_batch(x: torch.Tensor, y: torch.Tensor, gen: torch.Generator) -> t
     return augment_images(x, aug, gen), y
 
 
-def train_classifier(x: torch.Tensor, y: torch.Tensor, *, epochs: int = 30, batch_size: int = 64, lr: float = 3e-3,
-                     seed: int = 0, width: int = 16, log=print) -> nn.Module:
-    """Train ``g`` on images ``x (n, 3, 64, 64)`` with labels ``y (n,)`` (1 = left); module docstring."""
+def train_classifier(x: torch.Tensor, y: torch.Tensor, *, epochs: int = 15, batch_size: int = 32, lr: float = 2e-3,
+                     seed: int = 0, width: int = 16, log=print, val: tuple[torch.Tensor, torch.Tensor] | None = None
+                     ) -> nn.Module:
+    """Train ``g`` on images ``x (n, 3, 64, 64)`` with labels ``y (n,)`` (1 = left); module docstring.
+    Adam, the rate cosine-annealed over all steps; ``val`` (images, labels) is scored every 5 epochs."""
     torch.manual_seed(seed)
     g = HandednessNet(width)
     opt = torch.optim.Adam(g.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * math.ceil(len(x) / batch_size)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.15)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=steps)
     gen = torch.Generator().manual_seed(seed + 1)
     g.train()
     for epoch in range(epochs):
@@ -212,7 +232,11 @@ def train_classifier(x: torch.Tensor, y: torch.Tensor, *, epochs: int = 30, batc
             opt.step()
             sched.step()
             total, n = total + float(loss) * len(idx), n + len(idx)
-        log(f"handedness epoch {epoch + 1}/{epochs}: loss {total / n:.4f} ({time.perf_counter() - t0:.1f} s)")
+        note = ""
+        if val is not None and ((epoch + 1) % 5 == 0 or epoch + 1 == epochs):
+            note = f", validation accuracy {accuracy(g, *val):.4f}"
+            g.train()
+        log(f"handedness epoch {epoch + 1}/{epochs}: loss {total / n:.4f} ({time.perf_counter() - t0:.1f} s){note}")
     return g.eval()
 
 
@@ -249,7 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--data", nargs="+", required=True, help="training split folders (eqhand data synth .../train)")
     t.add_argument("--val", nargs="+", required=True, help="validation split folders (hands not trained on)")
     t.add_argument("--out", type=Path, default=WEIGHTS)
-    t.add_argument("--epochs", type=int, default=30)
+    t.add_argument("--epochs", type=int, default=15)
     t.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -257,7 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     vx, vy, vnames = _labelled_images(a.val)
     print(f"training on {len(x)} hands ({int(y.sum())} left): {names}", flush=True)
     t0 = time.perf_counter()
-    g = train_classifier(x, y, epochs=a.epochs, seed=a.seed)
+    g = train_classifier(x, y, epochs=a.epochs, seed=a.seed, log=lambda m: print(m, flush=True), val=(vx, vy))
     acc_val, acc_mirror = accuracy(g, vx, vy), accuracy(g, torch.flip(vx, dims=(-1,)), 1 - vy)
     print(f"validation accuracy {acc_val:.4f} on {len(vx)} hands ({int(vy.sum())} left), mirrored {acc_mirror:.4f}")
     save_classifier(g, a.out, {

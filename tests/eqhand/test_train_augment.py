@@ -5,7 +5,7 @@ import torch
 
 from eqhand.presets import TrainConfig
 from eqhand.train import train
-from training_standins import TOPOLOGY_HASH, BarData, model_fn, neighbours
+from training_standins import BarData, blueprint
 
 AUG = {"brightness": 0.3, "contrast": 0.2, "colour": 0.1, "noise": 0.02, "scale": 0.1, "translate": 0.1}
 
@@ -18,8 +18,7 @@ def cfg(**kw):
 
 
 def run(c, out, **kw):
-    return train(c, out_dir=out, train_set=BarData(8), model_fn=model_fn, neighbours=neighbours(),
-                 topology_hash=TOPOLOGY_HASH, progress=False, **kw)
+    return train(c, out_dir=out, train_set=BarData(8), blueprint=blueprint(), progress=False, **kw)
 
 
 def test_warmup_cosine_rates_and_augmentation_change_the_losses(tmp_path):

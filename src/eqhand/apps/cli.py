@@ -188,9 +188,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-overlay", action="store_true", help="do not write the overlay PNG")
     p.add_argument("--device", help="torch device: cpu, cuda or cuda:N (default cuda when present, else cpu)")
     p.add_argument("--batch-size", type=int, default=8, help="images per forward pass (default 8)")
-    p.add_argument("--hand", choices=("right", "left"), default="right",
-                   help="which hand the images show (default right); left hands are predicted as mirrored right "
-                        "hands and mirrored back")
+    p.add_argument("--hand", choices=("auto", "right", "left"), default="auto",
+                   help="which hand the images show: auto (default) lets a small classifier tell from each image "
+                        "(the side and its confidence are printed and written to the joints JSON); left hands are "
+                        "predicted as mirrored right hands and mirrored back")
     p.add_argument("--max-pixels", type=int, default=None,
                    help="refuse images with more pixels than this (default 64 megapixels, e.g. 8000x8000)")
     p.add_argument("--force", action="store_true",

@@ -266,10 +266,12 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
     ``max_pixels`` or an output that would replace a file eqhand did not write
     (:class:`eqhand.outputs.OutputFolder`; ``force`` allows it) fails before anything is written.
     Then the :class:`eqhand.inference.Predictor` runs on ``batch_size`` images at a time and each
-    answer is written. ``hand``: ``"right"``, ``"left"`` or a :data:`eqhand.inference.Handedness`.
+    answer is written. ``hand``: ``"auto"`` (the left/right classifier decides per image,
+    :class:`eqhand.handedness_classifier.ClassifiedHand`; its side and confidence are printed and written
+    to the joints JSON), ``"right"``, ``"left"`` or a :data:`eqhand.inference.Handedness`.
     """
     formats = _check_arguments(images, formats, batch_size)
-    handedness = FixedHand(hand) if isinstance(hand, str) else hand  # an unknown hand name: refused here
+    handedness = _handedness(hand)  # an unknown hand name, or missing classifier weights: refused here
     folder = OutputFolder(out_dir, "predict", force=force)  # a bad -o fails before the model is loaded
     for p in images:  # so do a missing file, a non-image and one over the pixel limit (header only)
         check_image_header(p, max_pixels)
@@ -288,13 +290,33 @@ def predict_files(checkpoint: str | os.PathLike, images: Sequence[str | os.PathL
     for start in range(0, len(loaded), batch_size):
         batch = loaded[start:start + batch_size]
         answer = predictor.predict(torch.stack([t for _, t, _, _ in batch]))
+        decided = list(getattr(handedness, "last", []))  # the classifier's decisions for this batch
         for i, ((path, _, square, notices), stem) in enumerate(zip(batch, stems[start:start + batch_size])):
-            joints = None if answer.joints is None else {"hand": answer.hands[i], "joints": answer.joints[i].numpy(),
+            side = _side(answer.hands[i], decided[i] if decided else None)
+            if decided:
+                log(f"{path}: {side['hand']} hand (confidence {side['hand_confidence']:.3f}, from the image)")
+            joints = None if answer.joints is None else {**side, "joints": answer.joints[i].numpy(),
                                                          "regressor": predictor.regressor.source}
             records.append(writer.write(path, notices, stem, answer.vertices[i], square, joints))
     if predictor.camera is None and with_overlay:
         log("note: the checkpoint records no camera statistics; the overlay used a default camera")
     return records
+
+
+def _handedness(hand: str | Handedness) -> Handedness:
+    """``"auto"``: the classifier; ``"right"`` / ``"left"``: :class:`eqhand.inference.FixedHand`; else ``hand``."""
+    if hand == "auto":
+        from eqhand.handedness_classifier import ClassifiedHand
+
+        return ClassifiedHand()
+    return FixedHand(hand) if isinstance(hand, str) else hand
+
+
+def _side(hand: str, decision: Any) -> dict[str, Any]:
+    """The joints JSON's hand fields: the side, and where it came from (with the classifier's confidence)."""
+    if decision is None:
+        return {"hand": hand, "hand_source": "given"}
+    return {"hand": hand, "hand_source": "classifier", "hand_confidence": round(float(decision.confidence), 4)}
 
 
 def _check_arguments(images: Sequence[Any], formats: Iterable[str], batch_size: int) -> list[str]:
@@ -355,7 +377,8 @@ class _Writer:
         return rec
 
     def _write_joints(self, path: Path, stem: str, joints: dict[str, Any]) -> Path:
-        doc = {"image": str(path), "hand": joints["hand"], "units": "mm",
+        doc = {"image": str(path), "hand": joints["hand"], "hand_source": joints.get("hand_source", "given"),
+               **({"hand_confidence": joints["hand_confidence"]} if "hand_confidence" in joints else {}), "units": "mm",
                "frame": "camera axes (x right, y down, z forward), root-relative like the mesh",
                "joint_names": list(JOINT_NAMES), "joints3d": np.round(joints["joints"], 4).tolist(),
                "regressor": joints["regressor"]}
