@@ -19,8 +19,9 @@ are learnt, not built in: ``g`` is trained on hands at every in-plane angle.
 ``eqhand data synth``, either world); the label is the chirality of the sample's joints
 (:func:`eqhand.hand.handedness.chirality`), so no flag is needed on disk. Each step draws a random
 quarter turn, a flip (which flips the label) and an in-plane turn of up to 45 degrees per sample, and
-photometric jitter (:mod:`eqhand.augment`); Adam, binary cross-entropy on ``g`` itself (the
-symmetrised ``s`` is used for prediction: for a ``g`` that is already nearly symmetric ``s ~ g``).
+photometric jitter (:mod:`eqhand.augment`); Adam, binary cross-entropy on the flip-odd part
+``(g(x) - g(m x)) / 2`` (what an image and its mirror image share cancels out of the gradient; the
+prediction's ``s`` is its average over the four quarter turns).
 
 **Shipped weights**: ``handedness_classifier.pt`` beside this module (about 250 KB, float32) with its
 provenance in ``handedness_classifier.json`` (the command that made them, the data, the measured
@@ -204,7 +205,8 @@ def _training_batch(x: torch.Tensor, y: torch.Tensor, gen: torch.Generator) -> t
     k = torch.randint(0, 4, (b,), generator=gen)
     x = torch.stack([torch.rot90(xi, int(ki), dims=(-2, -1)) for xi, ki in zip(x, k)])
     x = _turn(x, 90.0 * (torch.rand(b, generator=gen) - 0.5))
-    aug = Augment(brightness=0.3, contrast=0.3, saturation=0.3, colour=0.1, noise=0.03, scale=0.1, translate=0.08)
+    # mild photometric jitter only: the palm's redder skin against the back's is one of the cues (docs/DATA.md)
+    aug = Augment(brightness=0.15, contrast=0.15, noise=0.02, scale=0.1, translate=0.08)
     return augment_images(x, aug, gen), y
 
 
@@ -212,7 +214,7 @@ def train_classifier(x: torch.Tensor, y: torch.Tensor, *, epochs: int = 15, batc
                      seed: int = 0, width: int = 16, log=print, val: tuple[torch.Tensor, torch.Tensor] | None = None
                      ) -> nn.Module:
     """Train ``g`` on images ``x (n, 3, 64, 64)`` with labels ``y (n,)`` (1 = left); module docstring.
-    Adam, the rate cosine-annealed over all steps; ``val`` (images, labels) is scored every 5 epochs."""
+    Adam, the rate cosine-annealed over all steps; ``val`` (images, labels) is scored every 2 epochs."""
     torch.manual_seed(seed)
     g = HandednessNet(width)
     opt = torch.optim.Adam(g.parameters(), lr=lr, weight_decay=1e-4)
@@ -226,14 +228,17 @@ def train_classifier(x: torch.Tensor, y: torch.Tensor, *, epochs: int = 15, batc
         for i in range(0, len(x), batch_size):
             idx = perm[i:i + batch_size]
             xb, yb = _training_batch(x[idx], y[idx], gen)
-            loss = F.binary_cross_entropy_with_logits(g(xb), yb)
+            # the flip-odd part of g, as the prediction uses it: what x and its mirror image share cancels
+            logit = (g(torch.cat([xb, torch.flip(xb, dims=(-1,))])).reshape(2, len(idx)) * torch.tensor([[1.0], [-1.0]])
+                     ).sum(0) / 2
+            loss = F.binary_cross_entropy_with_logits(logit, yb)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             sched.step()
-            total, n = total + float(loss) * len(idx), n + len(idx)
+            total, n = total + loss.item() * len(idx), n + len(idx)
         note = ""
-        if val is not None and ((epoch + 1) % 5 == 0 or epoch + 1 == epochs):
+        if val is not None and ((epoch + 1) % 2 == 0 or epoch + 1 == epochs):
             note = f", validation accuracy {accuracy(g, *val):.4f}"
             g.train()
         log(f"handedness epoch {epoch + 1}/{epochs}: loss {total / n:.4f} ({time.perf_counter() - t0:.1f} s){note}")

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -27,13 +28,18 @@ __all__ = ["camera_stats", "joint_regressor_and_rest", "open_sets"]
 
 
 def camera_stats(dataset: Dataset, n: int = 64) -> dict[str, float]:
-    """Mean focal length (as a fraction of the image width) and hand-centroid depth, for predict's overlay."""
+    """Mean focal length (as a fraction of the image width) and hand-centroid depth, for predict's overlay.
+
+    Joints-only samples (their ``vertices_cam`` NaN) give the depth of their joints' centroid instead."""
     fx, depth = [], []
     for i in range(min(n, len(dataset))):  # type: ignore[arg-type]
         s = dataset[i]
         if "K" in s and "vertices_cam" in s and "image" in s:
             fx.append(float(torch.as_tensor(s["K"])[0, 0]) / float(torch.as_tensor(s["image"]).shape[-1]))
-            depth.append(float(torch.as_tensor(s["vertices_cam"])[:, 2].mean()))
+            z = float(torch.as_tensor(s["vertices_cam"])[:, 2].mean())
+            if not math.isfinite(z) and "joints3d" in s and "root" in s:
+                z = float((torch.as_tensor(s["joints3d"])[:, 2] + torch.as_tensor(s["root"])[2]).mean())
+            depth.append(z)
     if not fx:
         return {}
     return {"fx_over_width": float(np.mean(fx)), "centroid_depth_mm": float(np.mean(depth))}

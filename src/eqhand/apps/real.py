@@ -41,7 +41,7 @@ from eqhand.registry import MODEL_NAMES
 __all__ = ["RealSettings", "run_real", "register", "main", "PROTOCOL_VERSION"]
 
 #: Bumped when the evaluation of a checkpoint would give other numbers (the cache is keyed by it).
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 
 @dataclass
@@ -137,7 +137,7 @@ def evaluate_run(model_name: str, checkpoint: Path, s: RealSettings) -> dict[str
     model, ck = model_from_checkpoint(checkpoint)
     size = int(ck["train_config"]["image_size"])
     adapted, residual = adapt_joint_regressor(model, training_set(s.data, size), size, ck["topology_hash"])
-    sets = evaluation_sets(s.data)
+    sets = evaluation_sets(s.data, size=size)
     results, kept = joint_results(model, sets, size, {"adapted": adapted, "saved": regressor_for_checkpoint(ck)},
                                   keep=("val", "val_rot90"))
     pred_path = checkpoint.parent / "real-predictions.npz"

@@ -34,7 +34,7 @@ from torch.utils.data import Dataset
 
 from eqhand.data.dataset import SynthDataset
 from eqhand.data.joints_only import JointsOnly
-from eqhand.data.realworld import RealWorldDataset, looks_like_ge2019
+from eqhand.data.realworld import RealWorldDataset, looks_like_ge2019, read_square_crop
 from eqhand.data.resize import SizeNotDivisible
 from eqhand.data.rotated import Rotated90
 from eqhand.data.rotated45 import Rotated45
@@ -89,10 +89,13 @@ def _synthetic(folder: Path, size: int | None) -> Dataset:
 
 
 def _real(root: Path, split: str, size: int | None) -> Dataset:
-    try:
-        return RealWorldDataset(root, indices=split, recentre=True, size=size, meshes=False)
-    except SizeNotDivisible:
-        return RealWorldDataset(root, indices=split, recentre=True, meshes=False)
+    """Ge et al.'s ``split`` (re-centred crops, joints only), block-averaged to ``size`` where it divides
+    the crops' size (else at their size, resized per batch like :func:`_synthetic`)."""
+    full = RealWorldDataset(root, indices=split, recentre=True, meshes=False)
+    if size is None or len(full) == 0:
+        return full
+    stored = read_square_crop(full.root / full.params.image_paths[full.indices[0]]).shape[0]
+    return RealWorldDataset(root, indices=split, recentre=True, size=size, meshes=False) if stored % size == 0 else full
 
 
 def training_set(path: str | os.PathLike, size: int) -> Dataset:
@@ -114,8 +117,10 @@ def validation_set(path: str | os.PathLike) -> Dataset:
     return Memo(JointsOnly(_synthetic(p / "val", None)))
 
 
-def evaluation_sets(path: str | os.PathLike, val: Dataset | None = None) -> dict[str, Dataset]:
-    """The views of the module docstring, by name."""
+def evaluation_sets(path: str | os.PathLike, val: Dataset | None = None, size: int | None = None) -> dict[str, Dataset]:
+    """The views of the module docstring, by name. With ``size`` (the model's input size) also
+    ``val_rot45_small``: the odd multiples interpolated after the reduction to ``size`` (what ``eqhand
+    eval`` does), to measure what interpolating at the photo's resolution saves."""
     p = Path(path)
     val = val if val is not None else validation_set(p)
     sets: dict[str, Dataset] = {"val": val}
@@ -123,6 +128,10 @@ def evaluation_sets(path: str | os.PathLike, val: Dataset | None = None) -> dict
         sets[f"val_rot{90 * k}"] = Rotated90(val, k)
     sets["val_rot45"] = Rotated45(val)  # 8 x 83 photos at full size: computed when read, not kept
     sets["roundtrip45"] = Memo(RoundTrip45(val))
+    if size is not None:
+        kind = target_kind(p)
+        small = _real(p, "val", size) if kind == "ge2019" else JointsOnly(_synthetic(p / "val", size))
+        sets["val_rot45_small"] = Rotated45(Memo(small))
     if target_kind(p) == "synthetic" and (p / "val_rot45" / "manifest.json").is_file():
         sets["val_rot45_rendered"] = JointsOnly(_synthetic(p / "val_rot45", None))
     return sets
@@ -157,7 +166,7 @@ def joint_results(model: torch.nn.Module, sets: Mapping[str, Dataset], image_siz
             acc = JointMetricAccumulator()
             acc.update(reg(pred.double()), truth)
             r: dict[str, Any] = acc.summary()
-            if view.startswith("val_rot45"):
+            if view.startswith("val_rot45"):  # val_rot45, val_rot45_small, val_rot45_rendered
                 per = acc.per_sample()
                 r["per_angle"] = {str(int(a)): {k: float(v[angles == a].mean()) for k, v in per.items()}
                                   for a in torch.unique(angles).tolist()}
@@ -174,6 +183,8 @@ def split_45(results: Mapping[str, Mapping[str, Any]], metric: str = "mpjpe") ->
     ert = float(results["roundtrip45"][metric])
     out = {"fixed": e0, "odd45": e45, "roundtrip": ert, "cost": e45 - e0, "interpolation_share": ert - e0,
            "model_share": e45 - ert}
+    if "val_rot45_small" in results:
+        out["odd45_interpolated_at_input_size"] = float(results["val_rot45_small"]["odd"][metric])
     if "val_rot45_rendered" in results:
         rendered = float(results["val_rot45_rendered"]["odd"][metric])
         out["odd45_rendered"] = rendered
