@@ -12,7 +12,7 @@ from PIL import Image
 from eqhand.apps.predict import predict_files
 from eqhand.presets import TrainConfig
 from eqhand.train import train
-from training_standins import BarData, blueprint, standin_models_on_template
+from training_standins import BarData, standin_models_on_template
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +20,7 @@ def checkpoint(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     cfg = TrainConfig(model="standin_plain", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
                       image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), blueprint=blueprint(), progress=False)
+    train(cfg, out_dir=out, train_set=BarData(4), blueprint=standin_models_on_template(), progress=False)
     return out / "latest.pt"
 
 
@@ -42,7 +42,9 @@ def test_auto_hand_is_printed_written_and_mirror_consistent(checkpoint, tmp_path
 
 
 def test_a_given_hand_is_written_as_given(checkpoint, tmp_path):
-    Image.fromarray(np.full((16, 16, 3), 90, np.uint8)).save(tmp_path / "g.png")
+    arr = np.full((16, 16, 3), 90, np.uint8)
+    arr[4:8, 5:7] = 200  # not constant: a blank frame is refused (eqhand.pixels)
+    Image.fromarray(arr).save(tmp_path / "g.png")
     rec = predict_files(checkpoint, [tmp_path / "g.png"], tmp_path / "out", blueprint=standin_models_on_template(),
                         log=lambda _: None, formats=["ply"], hand="left")[0]
     j = json.loads(Path(rec["joints"]).read_text())
