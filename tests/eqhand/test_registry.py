@@ -44,7 +44,7 @@ def test_gnn_uses_the_template_topology_or_given_faces():
 
 def test_names_sizes_and_overrides_are_validated():
     assert MODEL_NAMES == ("emlp", "mlp", "gnn") and SIZE_NAMES == ("paper", "small")
-    assert SCHEDULE_NAMES == ("paper", "cpu")
+    assert SCHEDULE_NAMES == ("paper", "cpu", "real-pretrain", "real")
     with pytest.raises(UsageError, match="unknown model 'cnn'"):
         build_model("cnn")
     with pytest.raises(UsageError, match=r"unknown model size \(of 'mlp'\) 'large'; choose one of \['paper', 'small'\]"):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib.util
 import io
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -22,6 +23,7 @@ pytestmark = pytest.mark.browser
 _PROBE = Path(__file__).resolve().parents[2] / "eqcheck" / "report" / "browser_probe.py"
 _spec = importlib.util.spec_from_file_location("real_browser_probe", _PROBE)
 probe = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = probe  # registered first: its dataclasses look their module up
 _spec.loader.exec_module(probe)  # the report tests' probe: what a reader's browser sees of a page
 
 MARKUP = '<img src=x onerror=alert(1)>'
