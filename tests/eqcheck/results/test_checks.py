@@ -33,7 +33,7 @@ def test_a_result_survives_its_json_round_trip():
 
 
 def test_a_broken_model_round_trips_as_failed_with_its_worst_element():
-    r = check_equivariance(lambda t: t + torch.arange(81.0).reshape(9, 9), X, ACT, ACT, elements=[1])
+    r = check_equivariance(lambda t: t + torch.arange(81.0).reshape(9, 9), X, ACT, ACT, elements=[1], expected="failed")
     back = CheckResult.from_json(json.loads(r.to_json_string()))
     assert back.status == "failed" and back.worst.label == r.worst.label
 
