@@ -347,8 +347,11 @@ def test_front_end_and_block_45_degree_errors_fall_with_refinement(front_end, on
 
     def error(fn, out_type, render_at):
         fa = FieldTypeAction(out_type)
+        # float64 by construction (the stages are cast to it, and a ladder's finest error, 4e-4, sits
+        # near float32's floor), so it stays float64 under `--eqcheck-dtype float32` (the mutant runs)
         return lambda S: odd_error(check_rendered(fn, render_at(S), fa, [1, 3], group=C8, record=False,
-                                                  summary=AngularMoment(fa, 1, frequency=6.4 / S), rtol=10.0))
+                                                  summary=AngularMoment(fa, 1, frequency=6.4 / S), rtol=10.0,
+                                                  dtype="float64"))
 
     verdicts = {
         "front end": refine(error(enc, enc.out_type, lambda S: lambda g: image.render(g, S)), ladder,
