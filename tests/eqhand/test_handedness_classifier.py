@@ -31,8 +31,8 @@ def test_flip_odd_and_quarter_turn_invariant(trained):
     g = load_classifier() if trained else HandednessNet(8).eval()
     x = _images()
     s = symmetric_score(g, x)
-    # the flip swaps the two sums of the same eight per-image outputs: exact
-    assert torch.equal(symmetric_score(g, torch.flip(x, dims=(-1,))), -s)
+    # the flip swaps the two sums of the same eight per-image outputs (in another batch order: to rounding)
+    torch.testing.assert_close(symmetric_score(g, torch.flip(x, dims=(-1,))), -s, atol=1e-6, rtol=1e-6)
     for k in (1, 2, 3):  # the four turns are summed in another order: equal to rounding
         torch.testing.assert_close(symmetric_score(g, torch.rot90(x, k, dims=(-2, -1))), s, atol=1e-5, rtol=1e-5)
 

@@ -20,20 +20,14 @@ from eqhand.errors import UsageError
 from eqhand.hand.handedness import mirror_image, mirror_points
 from eqhand.hand.joints import JointRegressor
 from eqhand.inference import FixedHand, load_predictor, model_from_checkpoint, predict_hand
-from eqhand.presets import TrainConfig
-from eqhand.train import train
 from eqhand.blueprint import Blueprint
 from eqhand.hand.mesh import Mesh
-from training_standins import BarData, blueprint, faces, model_fn, neighbours
+from training_standins import blueprint, faces, model_fn, neighbours, one_step_checkpoint
 
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    cfg = TrainConfig(model="standin_plain", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
-                      image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), blueprint=blueprint(), progress=False)
-    return out / "latest.pt"
+    return one_step_checkpoint(tmp_path_factory.mktemp("run"))
 
 
 def test_predictor_is_the_model_on_the_resized_batch(checkpoint):

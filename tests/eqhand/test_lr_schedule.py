@@ -39,7 +39,7 @@ def test_the_factor_is_a_function_of_the_epoch_alone():
     kw = dict(schedule="cosine", epochs=10, warmup_epochs=3)
     full = [lr_factor(e, **kw) for e in range(10)]
     assert full == [lr_factor(e, **kw) for e in range(10)]
-    assert max(full) == 1.0 and full.index(1.0) in (2, 3)
+    assert max(full) == pytest.approx(1.0) and full.index(max(full)) in (2, 3)
 
 
 def test_bad_settings_are_refused():

@@ -22,7 +22,7 @@ def test_parts_sum_their_spans_and_count_them():
     assert list(d) == ["a", "b"] and d["a"]["count"] == 3 and d["b"]["count"] == 1
     assert d["a"]["wall_s"] >= 0.03  # three sleeps of 10 ms
     assert d["a"]["wall_s"] + d["b"]["wall_s"] <= total + 1e-3  # parts that do not nest fit in their span
-    assert clock.wall("never") == 0.0
+    assert clock.wall("never") == 0.0  # exact by construction: a part never timed adds nothing
 
 
 def test_a_block_that_raises_is_still_counted_and_negative_spans_are_refused():

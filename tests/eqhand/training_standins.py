@@ -119,3 +119,15 @@ def blueprint() -> Blueprint:
 def standin_models_on_template() -> Blueprint:
     """The stand-in models on the real hand template (its topology hash, so the joint regressor fits)."""
     return Blueprint(build=model_fn, mesh=template_mesh())
+
+
+def one_step_checkpoint(out, model: str = "standin_plain", on: Blueprint | None = None):
+    """``out / "latest.pt"`` of one training step of the stand-in ``model`` (width 4, 16 px) on
+    :class:`BarData`, built with blueprint ``on`` (default :func:`blueprint`)."""
+    from eqhand.presets import TrainConfig
+    from eqhand.train import train
+
+    cfg = TrainConfig(model=model, model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
+                      image_size=16, val_split=None, max_steps=1, preset="test")
+    train(cfg, out_dir=out, train_set=BarData(4), blueprint=on or blueprint(), progress=False)
+    return out / "latest.pt"

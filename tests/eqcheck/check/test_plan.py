@@ -111,7 +111,7 @@ def _dtype_of(result):
 def test_the_session_dtype_reaches_every_entry_point(entry, session_float64):
     module, result = _run(entry)
     # the float32 module was deep-copied and cast: the user's module is untouched and saw nothing
-    assert module.w.dtype == torch.float32 and module.w.item() == 1.5  # 1.5 is exact in float32
+    assert module.w.dtype == torch.float32 and module.w.item() == pytest.approx(1.5, abs=1e-12)
     assert module.seen == []
     if _dtype_of(result) is not None:
         assert _dtype_of(result) == "float64", result

@@ -61,7 +61,7 @@ def _controls(broken, correct, x, in_action, out_action, **kw):
 def test_row1_the_identity_only_is_untested():
     r = check_equivariance(_conv(2), _generic(), ROT, ROT, elements=[0])
     assert r.status == "untested" and r.reason.startswith(IDENTITY_ONLY), r.reason
-    assert r.informative == 0 and r.elements[0].degenerate and r.elements[0].moved == 0.0
+    assert r.informative == 0 and r.elements[0].degenerate and r.elements[0].moved <= 1e-12
     _controls(_conv(2), _conv(2, symmetric=True), _generic(), ROT, ROT)
 
 

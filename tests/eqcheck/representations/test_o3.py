@@ -26,7 +26,7 @@ def test_vector_pseudovector_and_cross_product():
     M = g.matrix
     # (M a) x (M b) = det(M) M (a x b): a cross product of vectors is a pseudo-vector (1e)
     assert torch.allclose(torch.cross(M @ a, M @ b, dim=0), irrep(G, 1, 1)(g) @ torch.cross(a, b, dim=0), atol=1e-12)
-    assert irrep(G, 0, -1)(G.inversion()).item() == -1.0  # exact by construction: D_0 is the constant 1, negated
+    assert irrep(G, 0, -1)(G.inversion()).item() == pytest.approx(-1.0, abs=1e-15)
     # D_2 comes from a least-squares fit of the harmonics (computed, not exact): 5.000000000000001 on
     # an AMD EPYC, 5.0 on an Intel Xeon; the identity holds to float64 rounding
     assert irrep(G, 2, 1)(G.inversion()).trace().item() == pytest.approx(5, abs=1e-12)

@@ -34,7 +34,7 @@ def test_a_damaged_results_file_is_refused_by_the_report(tmp_path):
     from eqcheck.results.recorder import write_results
 
     path = write_results(tmp_path / "results.json", DOC)
-    assert load_results(path)["checks"][0]["max_error"] == 1.25e-07
+    assert load_results(path)["checks"][0]["max_error"] == 1.25e-07  # exact by construction: a JSON literal read back
     path.write_text(path.read_text().replace("1.25e-07", "1.35e-07"))
     with pytest.raises(ResultsSchemaError, match=r"results.json: its content does not match the SHA-256"):
         load_results(path)

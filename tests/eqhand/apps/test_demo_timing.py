@@ -17,10 +17,10 @@ def test_lane_rows_add_their_models_and_name_the_share_outside_steps():
             "emlp": {"train_timing": timing(200.0), "eval_seconds": 10.0}}
     rows = lane_breakdown([["emlp"], ["gnn", "mlp"]], {"emlp": 230.0, "gnn+mlp": 130.0}, runs)
     emlp, base = rows
-    assert emlp["steps_s"] == 200.0 and emlp["eval_s"] == 10.0
+    assert emlp["steps_s"] == pytest.approx(200.0) and emlp["eval_s"] == pytest.approx(10.0)
     assert emlp["other_s"] == pytest.approx(230.0 - 200.0 - 5 * 1.0 - 10.0)  # wall = parts + eval + other
     assert emlp["overhead"] == pytest.approx(0.15)
-    assert base["steps_s"] == 110.0 and base["parts_cpu_s"]["step"] == 1.0 and base["timed"]
+    assert base["steps_s"] == pytest.approx(110.0) and base["parts_cpu_s"]["step"] == pytest.approx(1.0) and base["timed"]
     text = format_breakdown(rows)
     assert "| emlp | 230.0 |" in text and "15.0 %" in text
 

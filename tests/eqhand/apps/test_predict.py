@@ -8,19 +8,13 @@ from PIL import Image
 
 from eqhand.apps.predict import NotAnImage, export_mesh, load_image, overlay, predict_files
 from eqhand.errors import UsageError
-from eqhand.presets import TrainConfig
 from eqhand.hand.template import template
-from eqhand.train import train
-from training_standins import BarData, blueprint, faces
+from training_standins import BarData, blueprint, faces, one_step_checkpoint
 
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    cfg = TrainConfig(model="standin_sym", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
-                      image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), blueprint=blueprint(), progress=False)
-    return out / "latest.pt"
+    return one_step_checkpoint(tmp_path_factory.mktemp("run"), "standin_sym")
 
 
 def varied(w, h=None, seed=0):

@@ -13,18 +13,12 @@ from PIL import Image
 from eqhand.hand.skeleton import JOINT_NAMES
 from eqhand.apps.predict import predict_files
 from eqhand.errors import UsageError
-from eqhand.presets import TrainConfig
-from eqhand.train import train
-from training_standins import BarData, standin_models_on_template
+from training_standins import BarData, one_step_checkpoint, standin_models_on_template
 
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    cfg = TrainConfig(model="standin_plain", model_overrides={"width": 4}, epochs=1, batch_size=4, lr=1e-2,
-                      image_size=16, val_split=None, max_steps=1, preset="test")
-    train(cfg, out_dir=out, train_set=BarData(4), blueprint=standin_models_on_template(), progress=False)
-    return out / "latest.pt"
+    return one_step_checkpoint(tmp_path_factory.mktemp("run"), "standin_plain", standin_models_on_template())
 
 
 def _predict(ckpt, img, out, **kw):

@@ -32,11 +32,12 @@ def test_allowed_non_finite_pixels_are_replaced_and_the_image_kept(tmp_path):
     assert any(n.startswith("replaced 3 non-finite pixel(s) of 256 (2 NaN, 1 +inf)") for n in notices)
     grey = tensor[0].numpy()
     assert grey.max() > 0.9 and grey[15, 15] > grey[0, 15] > 0  # scaled by the largest finite value, not by inf
-    assert np.array_equal(tensor[0], tensor[1])
+    assert np.array_equal(tensor[0], tensor[1])  # exact by construction: the grey channel is copied
     finite = np.isfinite(a)
     clean = np.where(finite, a, 0.0).astype(np.float64)
     expected = np.clip(clean / clean.max() * 255 + 0.5, 0, 255).astype(np.uint8)  # the reader's own scaling
-    assert np.array_equal((grey * 255).round().astype(np.uint8)[finite], expected[finite])
+    got = (grey * 255).round().astype(np.int16)[finite]
+    assert np.abs(got - expected[finite].astype(np.int16)).max() <= 1  # a grey level: rounding at .5 may differ
 
 
 def test_an_image_of_one_value_is_refused_unless_allowed(tmp_path):
